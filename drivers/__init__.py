@@ -1,0 +1,1 @@
+"""Hardware drivers (Dynamixel gantry, photometers, power meter). Filled in by later issues."""

@@ -1,0 +1,146 @@
+"""The ``rig`` command line. Machine-readable output (--json) goes to stdout, messages to stderr.
+
+Exit codes: 0 done, 1 failed (device or data fault), 2 bad usage, config or input file,
+130 interrupted.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from rig import __version__
+from rig.errors import RigError, UsageError
+
+app = typer.Typer(
+    name="rig",
+    help="goniorig: photometric rig controller, photometry and file formats.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+)
+
+
+def _reports_errors(fn):
+    """Turn the project's errors into one line on stderr and the documented exit code."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except RigError as exc:
+            Console(stderr=True, highlight=False, soft_wrap=True).print(f"rig: {exc}", markup=False)
+            raise typer.Exit(exc.exit_code) from None
+
+    return wrapper
+
+
+def _version(value: bool):
+    if value:
+        typer.echo(f"rig {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _main(
+    version: Annotated[
+        bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version.")
+    ] = False,
+):
+    """goniorig: photometric rig controller, photometry and file formats."""
+
+
+@app.command()
+@_reports_errors
+def units(
+    value: Annotated[float, typer.Argument(help="The number to convert.")],
+    src: Annotated[str, typer.Argument(metavar="FROM", help="Unit to convert from, e.g. footlambert.")],
+    dst: Annotated[str, typer.Argument(metavar="TO", help="Unit to convert to, e.g. nit.")],
+    digits: Annotated[int, typer.Option(min=1, max=17, help="Significant figures printed.")] = 4,
+):
+    """Convert a photometric quantity between units, e.g. `rig units 1 footlambert nit` → 3.426."""
+    from rig.units import convert
+
+    if not math.isfinite(value):
+        raise UsageError(f"VALUE must be a finite number, got {value}")
+    typer.echo(f"{convert(value, src, dst):.{digits}g}")
+
+
+@app.command()
+@_reports_errors
+def integrate(
+    source: Annotated[str, typer.Argument(help="An .ies or .ldt file.")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object to stdout.")] = False,
+):
+    """Total flux, zonal lumens, beam/field angles, CIE flux code and efficacy of a distribution."""
+    from rig.formats import read_distribution
+    from rig.photometry import summary
+
+    path = Path(source)
+    dist = read_distribution(path)
+    result = {"source": str(path), **summary(dist)}
+    if as_json:
+        typer.echo(json.dumps(_jsonable(result)))
+    else:
+        _print_summary(result)
+
+
+def _jsonable(obj):
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    return obj
+
+
+def _deg(v) -> str:
+    return "—" if v is None else f"{v:.1f}°"
+
+
+def _print_summary(r: dict) -> None:
+    out = Console(highlight=False)
+    u = r["flux_u_lm"]
+    flux_text = f"{r['flux_lm']:.1f} lm" + (f" ± {u:.2g} lm (discretisation)" if u is not None else "")
+    head = Table(title=f"{r['source']}", show_header=False, box=None)
+    head.add_row("total flux", flux_text)
+    head.add_row("  down / up", f"{r['flux_down_lm']:.1f} lm / {r['flux_up_lm']:.1f} lm")
+    head.add_row("max intensity", f"{r['max_cd']:.1f} cd")
+    head.add_row("symmetry", f"{r['symmetry']} ({r['n_c']} C × {r['n_gamma']} γ, {r['interpolation']} cubic)")
+    head.add_row("CIE flux code", " ".join(str(n) for n in r["cie_flux_code"]))
+    eff = r["efficacy_lm_per_w"]
+    head.add_row("efficacy", "— (no input watts in the file)" if eff is None else f"{eff:.1f} lm/W")
+    out.print(head)
+    beams = Table(title="beam and field angles")
+    for col in ("plane", "beam (IES)", "field (IES)", "beam (CIE)", "field (CIE)"):
+        beams.add_column(col, justify="right")
+    for plane in ("C0-C180", "C90-C270"):
+        beams.add_row(
+            plane,
+            _deg(r["beam_angle_deg"][plane]),
+            _deg(r["field_angle_deg"][plane]),
+            _deg(r["beam_angle_cie_deg"][plane]),
+            _deg(r["field_angle_cie_deg"][plane]),
+        )
+    out.print(beams)
+    zones = Table(title="zonal lumens")
+    zones.add_column("zone", justify="right")
+    zones.add_column("lm", justify="right")
+    zones.add_column("% of total", justify="right")
+    for zone, lm in r["zonal_lm"].items():
+        zones.add_row(f"{zone}°", f"{lm:.1f}", f"{100 * lm / r['flux_lm']:.1f}")
+    out.print(zones)
+
+
+def main() -> None:
+    """Console-script entry point."""
+    app()

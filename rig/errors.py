@@ -1,0 +1,38 @@
+"""Errors a user can cause or meet, each with the exit code the CLI gives it.
+
+Exit codes (also in the README): 0 done, 1 failed (device or data fault), 2 bad usage,
+config or input file, 130 interrupted.
+"""
+
+from __future__ import annotations
+
+
+class RigError(Exception):
+    """Base of the errors the CLI reports as one line, without a traceback."""
+
+    exit_code = 1
+
+
+class UsageError(RigError):
+    """A bad argument, unit, option or config value (exit 2)."""
+
+    exit_code = 2
+
+
+class ParseError(RigError):
+    """A photometric file that cannot be read: says ``FILE:LINE: what is wrong`` (exit 2)."""
+
+    exit_code = 2
+
+    def __init__(self, path: str, line: int | None, message: str):
+        self.path = str(path)
+        self.line = line
+        self.message = message
+        where = f"{self.path}:{line}" if line is not None else self.path
+        super().__init__(f"{where}: {message}")
+
+
+class DataError(RigError):
+    """Data that is readable but unusable for the asked computation (exit 2)."""
+
+    exit_code = 2

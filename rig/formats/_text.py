@@ -1,0 +1,124 @@
+"""Reading photometric text files safely: size limit, binary refusal, tokens with line numbers."""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import unicodedata
+from dataclasses import dataclass
+from pathlib import Path
+
+from rig.errors import ParseError
+
+#: Files larger than this are refused before they are read (the largest real IES/LDT files are ~1 MB).
+MAX_BYTES = 16 * 1024 * 1024
+
+_CONTROL_OK = {9, 10, 12, 13}  # tab, LF, FF, CR (a DOS EOF 0x1a is allowed only at the end)
+
+
+def read_lines(path: str | Path) -> list[str]:
+    """The file's lines (no line ends), refusing missing, huge and binary files with a ParseError."""
+    p = Path(path)
+    try:
+        size = os.stat(p).st_size
+    except OSError as exc:
+        raise ParseError(str(p), None, f"cannot read: {exc.strerror or exc}") from None
+    if p.is_dir():
+        raise ParseError(str(p), None, "is a directory, not a photometric file")
+    if size > MAX_BYTES:
+        raise ParseError(str(p), None, f"file is {size} bytes; files over {MAX_BYTES // (1024 * 1024)} MiB are refused")
+    try:
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise ParseError(str(p), None, f"cannot read: {exc.strerror or exc}") from None
+    if raw.startswith(b"\xef\xbb\xbf"):
+        raw = raw[3:]
+    raw = raw.rstrip(b"\x1a\r\n")
+    for i, byte in enumerate(raw):
+        if byte < 32 and byte not in _CONTROL_OK:
+            line = raw.count(b"\n", 0, i) + 1
+            raise ParseError(str(p), line, f"binary data (byte 0x{byte:02x}): not a text photometric file")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        text = raw.decode("latin-1")  # what EULUMDAT and older IES files use in practice
+    return text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+
+
+@dataclass(frozen=True)
+class Token:
+    """One number-to-be with the 1-based line it stands on."""
+
+    text: str
+    line: int
+
+
+_SPLIT = re.compile(r"[\s,]+")
+
+
+def tokens(lines: list[str], first_line: int) -> list[Token]:
+    """Whitespace- or comma-separated tokens of lines[first_line-1:], with their line numbers."""
+    out: list[Token] = []
+    for n, line in enumerate(lines[first_line - 1 :], start=first_line):
+        out.extend(Token(t, n) for t in _SPLIT.split(line.strip()) if t)
+    return out
+
+
+def number(path: str, tok: Token, what: str) -> float:
+    """The token as a finite float, or a ParseError naming its line and what was expected."""
+    try:
+        v = float(tok.text)
+    except ValueError:
+        raise ParseError(path, tok.line, f"expected a number for {what}, got '{_short(tok.text)}'") from None
+    if not math.isfinite(v):
+        raise ParseError(path, tok.line, f"{what} is not a finite number: '{_short(tok.text)}'")
+    return v
+
+
+def integer(path: str, tok: Token, what: str) -> int:
+    """The token as an integer (a decimal point is allowed if the value is whole, as LM-63-1986 does)."""
+    v = number(path, tok, what)
+    if v != int(v):
+        raise ParseError(path, tok.line, f"{what} must be a whole number, got '{_short(tok.text)}'")
+    return int(v)
+
+
+def _short(s: str, n: int = 40) -> str:
+    s = s.strip()
+    return s if len(s) <= n else s[: n - 1] + "…"
+
+
+def ascii_text(s: str) -> str:
+    """Text made plain ASCII for writers (accents dropped, other characters replaced by '?')."""
+    s = unicodedata.normalize("NFKD", s)
+    s = "".join(ch for ch in s if not unicodedata.combining(ch))
+    s = s.encode("ascii", "replace").decode("ascii")
+    return "".join(ch if 32 <= ord(ch) < 127 else " " for ch in s)
+
+
+def decimals_for(values, significant: int = 7, most: int = 6) -> int:
+    """Decimal places that give the largest |value| about ``significant`` significant digits."""
+    big = max((abs(float(v)) for v in values), default=0.0)
+    if big <= 0:
+        return 1
+    return max(0, min(most, significant - 1 - math.floor(math.log10(big))))
+
+
+def angle_decimals(values) -> int:
+    """Fewest decimal places (0–4) that represent every angle exactly (to 1e-9)."""
+    for d in range(5):
+        if all(abs(round(float(v), d) - float(v)) < 1e-9 for v in values):
+            return d
+    return 6
+
+
+def fmt(values, decimals: int) -> list[str]:
+    """Fixed-point strings, with −0 written as 0."""
+    out = []
+    for v in values:
+        s = f"{float(v):.{decimals}f}"
+        if s.startswith("-") and float(s) == 0:
+            s = s[1:]
+        out.append(s)
+    return out

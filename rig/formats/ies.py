@@ -1,0 +1,355 @@
+"""IES LM-63 photometric files (1986, 1991, 1995, 2002, 2019): reader and writer.
+
+Layout and rules: PHOTOMETRY.md §2.1 (AGi32 docs, LM-63-2002 excerpt, Radiance ies2rad.c).
+Only Type C photometry (photometric type 1) is read; Types A and B are refused with a clear message.
+The writer follows the rules that independent readers cope with (PHOTOMETRY.md §3): space
+delimiters, CR LF, ASCII, −1 lumens for absolute photometry, horizontal angles ending at 0, 90, 180
+or 360 (360 included for full data), lines under 256 characters.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import re
+from pathlib import Path
+
+import numpy as np
+
+from rig.distribution import Distribution, Symmetry
+from rig.errors import DataError, ParseError
+from rig.formats._text import Token, angle_decimals, ascii_text, decimals_for, fmt, integer, number, read_lines, tokens
+
+VERSIONS = {
+    "IESNA:LM-63-1995": "1995",
+    "IESNA:LM-63-2002": "2002",
+    "IES:LM-63-2019": "2019",
+    "IESNA91": "1991",
+}
+_KEYWORD = re.compile(r"^\[([^\]]*)\]\s*(.*)$")
+_KEY_OK = re.compile(r"^_?[A-Z0-9_]+$")
+#: LM-63-2019 file generation type for a measured file (unaccredited lab) and for resampled data.
+FILEGEN_MEASURED = 1.00000
+FILEGEN_INTERPOLATED = 1.01000
+
+
+def read_ies(path: str | Path) -> Distribution:
+    """Read an IES file into a :class:`Distribution` (absolute candela: values × multiplier)."""
+    path = str(path)
+    lines = read_lines(path)
+    first = lines[0].strip() if lines else ""
+    version = VERSIONS.get(first.upper())
+    if version is None and first.upper().startswith("IES"):
+        raise ParseError(path, 1, f"unknown IES version line '{first[:40]}'")
+    i = 1 if version else 0
+    version = version or "1986"
+    keywords: dict[str, str] = {}
+    labels: list[str] = []
+    last_key = None
+    tilt_line = None
+    while i < len(lines):
+        text = lines[i].strip()
+        if text.upper().startswith("TILT"):
+            tilt_line = i + 1
+            break
+        m = _KEYWORD.match(text)
+        if m:
+            key, value = m.group(1).strip().upper(), m.group(2).strip()
+            if key == "MORE" and last_key is not None:
+                keywords[last_key] = f"{keywords[last_key]}\n{value}"
+            else:
+                if key in keywords:  # repeated keyword: keep both values
+                    keywords[key] = f"{keywords[key]}\n{value}"
+                else:
+                    keywords[key] = value
+                last_key = key
+        elif text:
+            labels.append(text)
+        i += 1
+    if tilt_line is None:
+        raise ParseError(path, len(lines), "no TILT= line: not an IES file, or the file is truncated")
+    tilt_text = lines[tilt_line - 1].strip()
+    if "=" not in tilt_text:
+        raise ParseError(
+            path, tilt_line, f"TILT line must read TILT=NONE, TILT=INCLUDE or TILT=<file>, got '{tilt_text[:40]}'"
+        )
+    tilt = tilt_text.split("=", 1)[1].strip()
+    toks = _Tokens(path, tokens(lines, tilt_line + 1), len(lines))
+    extra: dict[str, object] = {"format": "ies", "version": version, "labels": labels}
+    if tilt.upper() == "NONE":
+        extra["tilt"] = "NONE"
+    elif tilt.upper() == "INCLUDE":
+        geometry = toks.integer("TILT lamp-to-luminaire geometry")
+        if geometry not in (1, 2, 3):
+            raise ParseError(path, toks.line, f"TILT lamp-to-luminaire geometry must be 1, 2 or 3, got {geometry}")
+        n = toks.integer("number of TILT angle/multiplier pairs")
+        if n < 1 or n > 1000:
+            raise ParseError(path, toks.line, f"number of TILT pairs must be 1–1000, got {n}")
+        angles = [toks.number("TILT angle") for _ in range(n)]
+        factors = [toks.number("TILT multiplying factor") for _ in range(n)]
+        extra["tilt"] = {"geometry": geometry, "angles": angles, "factors": factors}
+    else:
+        extra["tilt"] = {"file": tilt}
+
+    n_lamps = toks.integer("number of lamps")
+    lumens = toks.number("lumens per lamp")
+    mult = toks.number("candela multiplier")
+    n_v = toks.integer("number of vertical angles")
+    n_h = toks.integer("number of horizontal angles")
+    ptype_tok = toks.peek()
+    ptype = toks.integer("photometric type")
+    units = toks.integer("units type")
+    width, length, height = (toks.number(w) for w in ("width", "length", "height"))
+    ballast = toks.number("ballast factor")
+    filegen = toks.number("file generation type" if version == "2019" else "ballast-lamp photometric factor")
+    watts = toks.number("input watts")
+    line1 = ptype_tok.line
+    if n_lamps < 1:
+        raise ParseError(path, line1, f"number of lamps must be at least 1, got {n_lamps}")
+    if lumens <= 0 and lumens != -1:
+        raise ParseError(
+            path, line1, f"lumens per lamp must be positive, or -1 for absolute photometry; got {lumens:g}"
+        )
+    if mult <= 0:
+        raise ParseError(path, line1, f"candela multiplier must be positive, got {mult:g}")
+    if not 2 <= n_v <= 10000:
+        raise ParseError(path, line1, f"number of vertical angles must be 2–10000, got {n_v}")
+    if not 1 <= n_h <= 10000:
+        raise ParseError(path, line1, f"number of horizontal angles must be 1–10000, got {n_h}")
+    if ptype == 2:
+        raise ParseError(
+            path, line1, "Type B photometry (photometric type 2) is not supported; convert the file to Type C"
+        )
+    if ptype == 3:
+        raise ParseError(
+            path, line1, "Type A photometry (photometric type 3) is not supported; convert the file to Type C"
+        )
+    if ptype != 1:
+        raise ParseError(path, line1, f"photometric type must be 1 (C), 2 (B) or 3 (A), got {ptype}")
+    if units not in (1, 2):
+        raise ParseError(path, line1, f"units type must be 1 (feet) or 2 (meters), got {units}")
+    if watts < 0:
+        raise ParseError(path, toks.line, f"input watts must not be negative, got {watts:g}")
+
+    v_toks = toks.take(n_v, "vertical angles")
+    h_toks = toks.take(n_h, "horizontal angles")
+    v = np.array([number(path, t, "vertical angle") for t in v_toks])
+    h = np.array([number(path, t, "horizontal angle") for t in h_toks])
+    _check_vertical(path, v, v_toks)
+    symmetry = _check_horizontal(path, h, h_toks)
+    c_toks = toks.take(n_v * n_h, "candela values")
+    cd = np.array([number(path, t, "candela value") for t in c_toks]).reshape(n_h, n_v)
+    bad = np.argwhere(cd < 0)
+    if bad.size:
+        t = c_toks[int(bad[0][0] * n_v + bad[0][1])]
+        raise ParseError(path, t.line, f"candela value {t.text} is negative")
+    rest = toks.rest()
+    if rest:
+        raise ParseError(
+            path,
+            rest[0].line,
+            f"{len(rest)} values after the last candela value: the counts ({n_v} vertical × {n_h} "
+            "horizontal angles) do not match the data",
+        )
+    cd = cd * mult
+    if symmetry is Symmetry.AXIAL:
+        h = np.array([0.0])
+    extra.update(
+        n_lamps=n_lamps,
+        lumens_per_lamp=lumens,
+        multiplier=mult,
+        units=units,
+        width=width,
+        length=length,
+        height=height,
+        ballast_factor=ballast,
+        filegen=filegen,
+    )
+    return Distribution(
+        c_deg=h,
+        gamma_deg=v,
+        cd=cd,
+        symmetry=symmetry,
+        lamp_lumens=None if lumens == -1 else n_lamps * lumens,
+        input_watts=watts if watts > 0 else None,
+        keywords=keywords,
+        extra=extra,
+    )
+
+
+class _Tokens:
+    """A cursor over the numeric tokens, raising ParseError with the right line when they run out."""
+
+    def __init__(self, path: str, toks: list[Token], n_lines: int):
+        self.path, self.toks, self.pos, self.n_lines = path, toks, 0, n_lines
+
+    @property
+    def line(self) -> int:
+        if self.pos < len(self.toks):
+            return self.toks[self.pos].line
+        return self.toks[-1].line if self.toks else self.n_lines
+
+    def peek(self) -> Token:
+        if self.pos >= len(self.toks):
+            raise ParseError(self.path, self.line, "file ends early: the numeric header is incomplete")
+        return self.toks[self.pos]
+
+    def _next(self, what: str) -> Token:
+        if self.pos >= len(self.toks):
+            raise ParseError(self.path, self.line, f"file ends early: expected {what}")
+        tok = self.toks[self.pos]
+        self.pos += 1
+        return tok
+
+    def number(self, what: str) -> float:
+        return number(self.path, self._next(what), what)
+
+    def integer(self, what: str) -> int:
+        return integer(self.path, self._next(what), what)
+
+    def take(self, n: int, what: str) -> list[Token]:
+        have = len(self.toks) - self.pos
+        if have < n:
+            raise ParseError(self.path, self.line, f"file ends early: expected {n} {what}, found {max(have, 0)}")
+        out = self.toks[self.pos : self.pos + n]
+        self.pos += n
+        return out
+
+    def rest(self) -> list[Token]:
+        return self.toks[self.pos :]
+
+
+def _check_vertical(path: str, v: np.ndarray, toks: list[Token]) -> None:
+    for k, a in enumerate(v):
+        if a < 0:
+            raise ParseError(
+                path, toks[k].line, f"vertical angle {toks[k].text} is negative: Type C angles run 0 to 180"
+            )
+        if a > 180:
+            raise ParseError(path, toks[k].line, f"vertical angle {toks[k].text} is above 180")
+        if k and a <= v[k - 1]:
+            raise ParseError(
+                path, toks[k].line, f"vertical angles must ascend: {toks[k].text} follows {toks[k - 1].text}"
+            )
+
+
+def _check_horizontal(path: str, h: np.ndarray, toks: list[Token]) -> Symmetry:
+    for k, a in enumerate(h):
+        if a < 0:
+            raise ParseError(
+                path, toks[k].line, f"horizontal angle {toks[k].text} is negative: Type C angles run 0 to 360"
+            )
+        if a > 360:
+            raise ParseError(path, toks[k].line, f"horizontal angle {toks[k].text} is above 360")
+        if k and a <= h[k - 1]:
+            raise ParseError(
+                path, toks[k].line, f"horizontal angles must ascend: {toks[k].text} follows {toks[k - 1].text}"
+            )
+    if h.size == 1:
+        return Symmetry.AXIAL
+    first, last = h[0], h[-1]
+    if first == 90 and last == 270:
+        return Symmetry.BILATERAL90
+    if first != 0:
+        raise ParseError(
+            path, toks[0].line, f"the first horizontal angle must be 0 (or 90 for 90–270 data), got {toks[0].text}"
+        )
+    if last == 90:
+        return Symmetry.QUADRANT
+    if last == 180:
+        return Symmetry.BILATERAL
+    if 180 < last <= 360:
+        return Symmetry.NONE
+    raise ParseError(
+        path,
+        toks[-1].line,
+        f"the last horizontal angle must be 0, 90, 180, or above 180 up to 360; got {toks[-1].text}",
+    )
+
+
+# ------------------------------------------------------------------------------------------ writer
+
+_REQUIRED = ("TEST", "TESTLAB", "ISSUEDATE", "MANUFAC")
+
+
+def ies_text(dist: Distribution, version: str = "2019", filegen: float | None = None) -> str:
+    """The distribution as IES LM-63-2019 (default) or -2002 text, with CR LF line ends.
+
+    ``filegen``: the 2019 file generation type (default: the value read from a 2019 file, else
+    1.00000, "test at an unaccredited lab"; use :data:`FILEGEN_INTERPOLATED` for resampled data).
+    """
+    if version not in ("2002", "2019"):
+        raise ValueError("version must be '2002' or '2019'")
+    g = dist.gamma_deg
+    if not ((g[0] == 0 or g[0] == 90) and (g[-1] == 90 or g[-1] == 180)):
+        raise DataError(
+            "an IES Type C file needs vertical angles from 0 or 90 to 90 or 180; "
+            f"this distribution spans {g[0]:g}–{g[-1]:g}"
+        )
+    c, cd = _planes_for_ies(dist)
+    kw = {k: v for k, v in dist.keywords.items() if _KEY_OK.match(k) and k != "MORE"}
+    defaults = {
+        "TEST": "unnamed",
+        "TESTLAB": "unknown",
+        "ISSUEDATE": _dt.date.today().isoformat(),
+        "MANUFAC": "unknown",
+    }
+    out = ["IES:LM-63-2019" if version == "2019" else "IESNA:LM-63-2002"]
+    for key in _REQUIRED:
+        out.extend(_keyword_lines(key, kw.pop(key, "") or defaults[key]))
+    for key, value in kw.items():
+        if key == "FILEGENINFO" and version != "2019":
+            continue
+        out.extend(_keyword_lines(key, value))
+    out.append("TILT=NONE")
+    ex = dist.extra
+    n_lamps = int(ex.get("n_lamps", 1)) if dist.lamp_lumens is not None else 1
+    lumens = -1 if dist.lamp_lumens is None else dist.lamp_lumens / n_lamps
+    units = int(ex.get("units", 2))
+    dims = [float(ex.get(k, 0.0)) for k in ("width", "length", "height")]
+    if filegen is None:
+        filegen = float(ex["filegen"]) if ex.get("version") == "2019" and "filegen" in ex else FILEGEN_MEASURED
+    second = f"{filegen:.5f}" if version == "2019" else "1"
+    watts = dist.input_watts or 0.0
+    out.append(
+        " ".join([str(n_lamps), _num(lumens), "1", str(g.size), str(c.size), "1", str(units), *(_num(d) for d in dims)])
+    )
+    out.append(" ".join([_num(float(ex.get("ballast_factor", 1.0))), second, _num(watts)]))
+    out.extend(_rows(fmt(g, angle_decimals(g))))
+    out.extend(_rows(fmt(c, angle_decimals(c))))
+    d = decimals_for(cd.ravel())
+    for row in cd:
+        out.extend(_rows(fmt(row, d)))
+    return "\r\n".join(ascii_text(line) for line in out) + "\r\n"
+
+
+def write_ies(dist: Distribution, path: str | Path, version: str = "2019", filegen: float | None = None) -> None:
+    """Write :func:`ies_text` to ``path`` (ASCII)."""
+    Path(path).write_bytes(ies_text(dist, version, filegen).encode("ascii"))
+
+
+def _planes_for_ies(dist: Distribution) -> tuple[np.ndarray, np.ndarray]:
+    if dist.symmetry in (Symmetry.AXIAL, Symmetry.QUADRANT, Symmetry.BILATERAL):
+        return dist.c_deg, dist.cd
+    c, cd = dist.expanded()  # full data (the 1995 90–270 form is not written)
+    return np.append(c, 360.0), np.concatenate([cd, cd[:1]], axis=0)
+
+
+def _keyword_lines(key: str, value: str) -> list[str]:
+    parts = [p.strip() for p in str(value).split("\n")] or [""]
+    chunks: list[str] = []
+    for p in parts:
+        while len(p) > 200:
+            cut = p.rfind(" ", 0, 200)
+            cut = cut if cut > 0 else 200
+            chunks.append(p[:cut])
+            p = p[cut:].strip()
+        chunks.append(p)
+    return [f"[{key}] {chunks[0]}".rstrip()] + [f"[MORE] {c}".rstrip() for c in chunks[1:]]
+
+
+def _rows(items: list[str], per_line: int = 10) -> list[str]:
+    return [" ".join(items[k : k + per_line]) for k in range(0, len(items), per_line)]
+
+
+def _num(v: float) -> str:
+    return f"{v:.6f}".rstrip("0").rstrip(".") if v != int(v) else str(int(v))

@@ -1,0 +1,152 @@
+"""Kink-aware piecewise-cubic interpolation of sampled intensity profiles, and its exact integrals.
+
+Real distributions have kinks: a downlight's intensity reaches zero at γ = 90° and stays there, a
+cut-off shield drops it to zero part-way. A cubic laid across such a point rings and loses the
+accuracy it has elsewhere, so the samples are split into segments at every zero sample that borders
+a non-zero one, and each segment gets its own cubic spline.
+
+Two modes:
+
+- ``linear``: a cubic spline through the values.
+- ``log``: a cubic spline through log(values), exponentiated; exact for Gaussian-like beams and far
+  better for narrow spots (cosˢ with large s). It needs positive values, so a segment's zero end
+  points are joined to it by straight lines.
+
+Where a profile is even about an end point (the poles γ = 0° and 180° of a C-integrated profile),
+that end gets a zero-slope (clamped) condition.
+
+Integrals of f(x)·w(x) over any [lo, hi] are computed piece by piece with 16-point Gauss–Legendre
+quadrature on each knot interval, which for a cubic (or exp of a cubic) times sin x over intervals
+of up to 90° is exact to rounding.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+MODES = ("linear", "log")
+
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
+_ZERO_REL = 1e-12
+
+
+@dataclass(frozen=True)
+class _Piece:
+    """One segment [lo, hi] and its evaluator."""
+
+    lo: float
+    hi: float
+    knots: np.ndarray
+    f: Callable[[np.ndarray], np.ndarray]
+
+
+def zero_breaks(y: np.ndarray) -> list[int]:
+    """Indices where the profile must be split: the ends, and every zero sample next to a non-zero one."""
+    y = np.asarray(y, dtype=float)
+    n = y.size
+    scale = float(np.max(np.abs(y))) if n else 0.0
+    zero = np.abs(y) <= _ZERO_REL * scale
+    breaks = {0, n - 1}
+    for j in range(1, n - 1):
+        if zero[j] and (not zero[j - 1] or not zero[j + 1]):
+            breaks.add(j)
+    return sorted(breaks)
+
+
+def _spline(x: np.ndarray, y: np.ndarray, even_lo: bool, even_hi: bool) -> Callable[[np.ndarray], np.ndarray]:
+    if x.size == 2:
+        return lambda t: np.interp(t, x, y)
+    left = (1, 0.0) if even_lo else "not-a-knot"
+    right = (1, 0.0) if even_hi else "not-a-knot"
+    if x.size == 3 and left == right == "not-a-knot":
+        left = right = "natural"
+    return CubicSpline(x, y, bc_type=(left, right))
+
+
+class Piecewise:
+    """A kink-aware interpolant of samples (x ascending, degrees), evaluated and integrated in radians.
+
+    ``even_ends`` says whether the profile is even about its first / last sample (zero slope there).
+    """
+
+    def __init__(self, x_deg, y, mode: str = "linear", even_ends: tuple[bool, bool] = (False, False)):
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}")
+        x = np.radians(np.asarray(x_deg, dtype=float))
+        y = np.asarray(y, dtype=float)
+        if x.size != y.size or x.size < 2 or np.any(np.diff(x) <= 0):
+            raise ValueError("need ≥ 2 samples with strictly ascending x")
+        self.mode = mode
+        self.x = x
+        self.y = y
+        scale = float(np.max(np.abs(y)))
+        self._zero = np.abs(y) <= _ZERO_REL * scale
+        self.pieces: list[_Piece] = []
+        brk = zero_breaks(y)
+        last = x.size - 1
+        for a, b in zip(brk[:-1], brk[1:], strict=True):
+            self._add_segment(a, b, even_lo=even_ends[0] and a == 0, even_hi=even_ends[1] and b == last)
+
+    @property
+    def log_ok(self) -> bool:
+        """True if every non-zero segment is positive, so the log mode is available."""
+        return bool(np.all(self.y[~self._zero] > 0))
+
+    def _add_segment(self, a: int, b: int, even_lo: bool, even_hi: bool) -> None:
+        x, y, z = self.x[a : b + 1], self.y[a : b + 1], self._zero[a : b + 1]
+        if np.all(z):
+            self.pieces.append(_Piece(x[0], x[-1], x, lambda t: np.zeros_like(t)))
+            return
+        if self.mode == "linear" or np.any(y[~z] <= 0):
+            self.pieces.append(_Piece(x[0], x[-1], x, _spline(x, y, even_lo, even_hi)))
+            return
+        # log mode: peel zero end points off as straight lines
+        i0, i1 = 0, x.size - 1
+        if z[0]:
+            self.pieces.append(_Piece(x[0], x[1], x[:2], _line(x[:2], y[:2])))
+            i0, even_lo = 1, False
+        if z[-1]:
+            i1, even_hi = x.size - 2, False
+        if i1 > i0:
+            xs, ys = x[i0 : i1 + 1], np.log(y[i0 : i1 + 1])
+            spl = _spline(xs, ys, even_lo, even_hi)
+            self.pieces.append(_Piece(xs[0], xs[-1], xs, lambda t, s=spl: np.exp(s(t))))
+        if z[-1]:
+            self.pieces.append(_Piece(x[-2], x[-1], x[-2:], _line(x[-2:], y[-2:])))
+
+    def __call__(self, x_deg) -> np.ndarray:
+        """Interpolated values at x (degrees); 0 outside the sampled range."""
+        t = np.radians(np.asarray(x_deg, dtype=float))
+        out = np.zeros_like(t)
+        for p in self.pieces:
+            m = (t >= p.lo) & (t <= p.hi)
+            if np.any(m):
+                out[m] = p.f(t[m])
+        return out
+
+    def integral(self, lo_deg: float, hi_deg: float, weight: Callable[[np.ndarray], np.ndarray] | None = None) -> float:
+        """∫ f(x)·w(x) dx over [lo, hi] ∩ sampled range, x in radians (w = 1 when not given)."""
+        lo, hi = np.radians(lo_deg), np.radians(hi_deg)
+        total = 0.0
+        for p in self.pieces:
+            edges = np.clip(p.knots, lo, hi)
+            a, b = edges[:-1], edges[1:]
+            keep = b > a
+            if not np.any(keep):
+                continue
+            a, b = a[keep], b[keep]
+            mid, half = 0.5 * (a + b), 0.5 * (b - a)
+            t = mid[:, None] + half[:, None] * _GL_X[None, :]
+            v = p.f(t.ravel()).reshape(t.shape)
+            if weight is not None:
+                v = v * weight(t)
+            total += float(np.sum(half[:, None] * _GL_W[None, :] * v))
+        return total
+
+
+def _line(x: np.ndarray, y: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+    return lambda t: np.interp(t, x, y)

@@ -1,0 +1,408 @@
+"""Photometry of a measured or file distribution: intensity, flux, zones, beam, flux code, isolux.
+
+Conventions (DESIGN §2): Type C coordinates, γ = 0 at nadir; I in cd, Φ in lm, E in lx, angles in
+degrees at the interface. Formulas:
+
+- intensity from illuminance: I = E·d² / cos θᵢ (photometric distance law, CIE ILV 17-25-104);
+- total flux: Φ = ∫₀^2π ∫ I(C, γ) sin γ dγ dC;
+- horizontal illuminance at height h: E_h = I(C, γ)·cos³γ / h².
+
+Flux quadrature. The industry's zonal-constant method gives each sample the ring between the
+midpoints to its neighbours; on a 5° grid it errs by +0.6 % for cos²⁰ and +2.9 % for cos¹⁰⁰.
+Here each γ row is first integrated over C with a periodic cubic spline, J(γ) = ∫ I dC, then J is
+interpolated in γ with a kink-aware cubic (:mod:`rig.interp`, zero slope at the poles where J is
+even) and J·sin γ is integrated exactly. Two interpolants are tried, of I and of log I; the one whose
+flux changes least when every other γ sample is dropped is used. That change, divided by 2² − 1
+(Richardson's factor for a second-order method: a cautious choice for these fourth-order splines,
+whose measured change-to-error ratio on cosˢ spots ranges from 3 on coarse grids to over 20), is
+the stated discretisation uncertainty, combined in quadrature with the same from halving C.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+from scipy.spatial import SphericalVoronoi
+
+from rig.distribution import Distribution
+from rig.errors import DataError
+from rig.interp import Piecewise, zero_breaks
+
+#: Zones of the zonal lumen summary (deg), then the 10° zones.
+SUMMARY_ZONES = ((0, 30), (0, 40), (0, 60), (0, 90), (90, 120), (90, 130), (90, 150), (90, 180), (0, 180))
+TEN_DEGREE_ZONES = tuple((a, a + 10) for a in range(0, 180, 10))
+
+#: CIE 52 flux-code cone half-angles: arccos 0.75, 0.5, 0.25 (equal solid-angle quarters), deg.
+CIE_CONES_DEG = tuple(math.degrees(math.acos(x)) for x in (0.75, 0.5, 0.25))
+
+_RICHARDSON = 2**2 - 1
+
+
+def intensity_from_illuminance(illuminance_lx, distance_m, cos_incidence=1.0):
+    """Luminous intensity I = E·d² / cos θᵢ (cd) from illuminance E (lx) at distance d (m).
+
+    ``cos_incidence`` is the cosine of the angle between the meter's normal and the direction to
+    the photometric centre. Valid in the far field (d ≥ 5× the luminous dimension).
+    """
+    e = np.asarray(illuminance_lx, dtype=float)
+    d = np.asarray(distance_m, dtype=float)
+    c = np.asarray(cos_incidence, dtype=float)
+    if np.any(d <= 0):
+        raise DataError("distance must be positive")
+    if np.any(c <= 0):
+        raise DataError("cosine of incidence must be positive (the meter must face the source)")
+    return e * d**2 / c
+
+
+def horizontal_illuminance(intensity_cd, gamma_deg, height_m):
+    """Horizontal illuminance E_h = I·cos³γ / h² (lx) on a plane a height h (m) below the source."""
+    if np.any(np.asarray(height_m) <= 0):
+        raise DataError("mounting height must be positive")
+    g = np.radians(np.asarray(gamma_deg, dtype=float))
+    return np.asarray(intensity_cd, dtype=float) * np.cos(g) ** 3 / np.asarray(height_m, dtype=float) ** 2
+
+
+def illuminance_on_plane(dist: Distribution, x_m, y_m, height_m: float):
+    """E_h (lx) at points (x, y) of a horizontal plane h below the luminaire (aimed down, no tilt).
+
+    r = √(x²+y²), γ = atan(r/h), C = atan2(y, x) (counter-clockwise from C0), E_h = I(C, γ) cos³γ / h².
+    """
+    x, y = np.broadcast_arrays(np.asarray(x_m, dtype=float), np.asarray(y_m, dtype=float))
+    gamma = np.degrees(np.arctan2(np.hypot(x, y), height_m))
+    c = np.degrees(np.arctan2(y, x)) % 360.0
+    return horizontal_illuminance(intensity_at(dist, c, gamma), gamma, height_m)
+
+
+# ---------------------------------------------------------------- integration over C
+
+
+def _periodic_c_spline(c_deg: np.ndarray, v: np.ndarray):
+    """Periodic cubic spline over C (radians) of rows v (shape nc × ...), or None if too few planes."""
+    if c_deg.size < 3:
+        return None
+    c = np.radians(np.append(c_deg, c_deg[0] + 360.0))
+    vv = np.concatenate([v, v[:1]], axis=0)
+    return CubicSpline(c, vv, bc_type="periodic", axis=0)
+
+
+def c_integrated(c_full: np.ndarray, cd_full: np.ndarray) -> np.ndarray:
+    """J(γ) = ∫₀^2π I(C, γ) dC (cd·rad) for each γ, from planes on the full circle.
+
+    One plane: 2π·I. Two: the periodic trapezoid. Three or more: the exact integral of the periodic
+    cubic spline through them (non-uniform C allowed).
+    """
+    if c_full.size == 1:
+        return 2 * np.pi * cd_full[0]
+    spl = _periodic_c_spline(c_full, cd_full)
+    if spl is None:
+        widths = np.radians(np.diff(np.append(c_full, c_full[0] + 360.0)))
+        w = 0.5 * (widths + np.roll(widths, 1))
+        return w @ cd_full
+    return spl.integrate(np.radians(c_full[0]), np.radians(c_full[0]) + 2 * np.pi)
+
+
+def intensity_at(dist: Distribution, c_deg, gamma_deg):
+    """I(C, γ) in cd at arbitrary directions: periodic cubic in C, kink-aware cubic in γ."""
+    c_full, cd_full = dist.expanded()
+    c, g = np.broadcast_arrays(np.asarray(c_deg, dtype=float) % 360.0, np.asarray(gamma_deg, dtype=float))
+    shape = c.shape
+    c, g = c.ravel(), g.ravel()
+    # value of every stored plane at each requested γ: (nc, npts)
+    cols = np.array([_gamma_profile(dist.gamma_deg, row, "linear")(g) for row in cd_full])
+    if c_full.size == 1:
+        return cols[0].reshape(shape)
+    cc = np.append(c_full, c_full[0] + 360.0)
+    cr = np.where(c < c_full[0], c + 360.0, c)
+    idx = np.clip(np.searchsorted(cc, cr, side="right") - 1, 0, cc.size - 2)
+    pts = np.arange(c.size)
+    spl = _periodic_c_spline(c_full, cols)
+    if spl is None:  # two planes: linear between them, periodic
+        vv = np.concatenate([cols, cols[:1]], axis=0)
+        frac = (cr - cc[idx]) / (cc[idx + 1] - cc[idx])
+        out = vv[idx, pts] * (1 - frac) + vv[idx + 1, pts] * frac
+    else:
+        dx = np.radians(cr - cc[idx])
+        k = spl.c[:, idx, pts]
+        out = ((k[0] * dx + k[1]) * dx + k[2]) * dx + k[3]
+    return np.maximum(out, 0.0).reshape(shape)
+
+
+def plane(dist: Distribution, c_deg: float) -> np.ndarray:
+    """Intensities (cd) at every stored γ of the half-plane at azimuth C (interpolated in C if needed)."""
+    c_full, cd_full = dist.expanded()
+    c = c_deg % 360.0
+    hit = np.nonzero(np.abs(c_full - c) < 1e-9)[0]
+    if hit.size:
+        return cd_full[hit[0]].copy()
+    if c_full.size == 1:
+        return cd_full[0].copy()
+    spl = _periodic_c_spline(c_full, cd_full)
+    if spl is None:
+        cc = np.append(c_full, c_full[0] + 360.0)
+        vv = np.concatenate([cd_full, cd_full[:1]], axis=0)
+        return np.array([np.interp(c, cc, vv[:, j]) for j in range(vv.shape[1])])
+    cr = np.radians(c if c >= c_full[0] else c + 360.0)
+    return np.maximum(spl(cr), 0.0)
+
+
+# ---------------------------------------------------------------- flux
+
+
+def _gamma_profile(gamma_deg, values, mode: str) -> Piecewise:
+    even = (abs(gamma_deg[0]) < 1e-9, abs(gamma_deg[-1] - 180.0) < 1e-9)
+    return Piecewise(gamma_deg, values, mode=mode, even_ends=even)
+
+
+def _half_indices(values: np.ndarray) -> np.ndarray:
+    """Every other sample, always keeping the ends and the kink (zero-boundary) samples."""
+    n = values.size
+    keep = set(range(0, n, 2)) | set(zero_breaks(values))
+    return np.array(sorted(keep))
+
+
+def _sin(t):
+    return np.sin(t)
+
+
+@dataclass(frozen=True)
+class FluxResult:
+    """Total flux and its parts.
+
+    Attributes:
+        flux_lm: Φ over the sampled γ range (lm).
+        u_lm: discretisation uncertainty (lm), None when the grid is too coarse to halve.
+        down_lm, up_lm: flux below / above γ = 90°.
+        mode: the γ interpolant used ('linear' or 'log').
+        profile: the interpolant of J(γ) = ∫ I dC, for zonal integrals.
+    """
+
+    flux_lm: float
+    u_lm: float | None
+    down_lm: float
+    up_lm: float
+    mode: str
+    profile: Piecewise
+
+    def zone(self, lo_deg: float, hi_deg: float) -> float:
+        """Flux (lm) emitted between cones γ = lo and γ = hi."""
+        return self.profile.integral(lo_deg, hi_deg, _sin)
+
+
+def _flux_of(gamma_deg, j, mode) -> tuple[float, Piecewise]:
+    p = _gamma_profile(gamma_deg, j, mode)
+    return p.integral(0.0, 180.0, _sin), p
+
+
+def flux(dist: Distribution) -> FluxResult:
+    """Total luminous flux Φ = ∫ I dΩ (lm) of a gridded distribution; see the module docstring."""
+    g = dist.gamma_deg
+    c_full, cd_full = dist.expanded()
+    j = c_integrated(c_full, cd_full)
+    if not np.any(j > 0):
+        raise DataError("the distribution has no light: every intensity is zero")
+    half = _half_indices(j)
+    can_halve = half.size >= 3 and half.size < g.size
+    best = None
+    for mode in ("linear", "log"):
+        phi, prof = _flux_of(g, j, mode)
+        if mode == "log" and not prof.log_ok:
+            continue
+        diff = abs(phi - _flux_of(g[half], j[half], mode)[0]) if can_halve else math.inf
+        if best is None or diff < best[0]:
+            best = (diff, mode, phi, prof)
+    diff, mode, phi, prof = best
+    u_g = diff / _RICHARDSON if can_halve else None
+    u = u_g
+    if u_g is not None and c_full.size >= 8:
+        sel = np.arange(0, c_full.size, 2)
+        phi_c = _flux_of(g, c_integrated(c_full[sel], cd_full[sel]), mode)[0]
+        u = math.hypot(u_g, abs(phi - phi_c) / _RICHARDSON)
+    down = prof.integral(0.0, 90.0, _sin)
+    return FluxResult(flux_lm=phi, u_lm=u, down_lm=down, up_lm=phi - down, mode=mode, profile=prof)
+
+
+def flux_scattered(directions, intensity_cd, hemisphere: bool = False) -> float:
+    """Flux (lm) from intensities at scattered unit directions, weighted by spherical Voronoi cells.
+
+    ``directions``: (n, 3) vectors (normalised here). With ``hemisphere=True`` the points are taken to
+    cover one hemisphere (z ≤ 0, or z ≥ 0) and the flux is that hemisphere's: each point is mirrored
+    through the equator so the cells end at it; points on the equator keep half their cell.
+    """
+    p = np.asarray(directions, dtype=float)
+    i = np.asarray(intensity_cd, dtype=float).reshape(-1)
+    if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] != i.size:
+        raise DataError("directions must be (n, 3) with one intensity per direction")
+    if p.shape[0] < 4:
+        raise DataError("need at least 4 directions")
+    p = p / np.linalg.norm(p, axis=1, keepdims=True)
+    weight = np.ones(i.size)
+    pts = p
+    if hemisphere:
+        z = p[:, 2]
+        if np.any(z > 1e-9) and np.any(z < -1e-9):
+            raise DataError("hemisphere=True needs every direction on one side of the equator")
+        on_eq = np.abs(z) <= 1e-9
+        mirror = p[~on_eq] * np.array([1.0, 1.0, -1.0])
+        pts = np.vstack([p, mirror])
+        weight = np.where(on_eq, 0.5, 1.0)
+    _check_distinct(pts)
+    areas = SphericalVoronoi(pts, radius=1.0).calculate_areas()[: i.size]
+    return float(np.sum(weight * areas * i))
+
+
+def _check_distinct(pts: np.ndarray) -> None:
+    key = np.round(pts, 9)
+    if np.unique(key, axis=0).shape[0] != key.shape[0]:
+        raise DataError("directions must be distinct (a repeated direction has no Voronoi cell)")
+
+
+# ---------------------------------------------------------------- zones, beam, flux code
+
+
+def zonal_lumens(fr: FluxResult) -> dict[str, float]:
+    """Zonal lumen summary (0–30 … 0–180) and the 10° zones, keyed "lo-hi", in lm."""
+    zones = {f"{a}-{b}": fr.zone(a, b) for a, b in SUMMARY_ZONES}
+    zones.update({f"{a}-{b}": fr.zone(a, b) for a, b in TEN_DEGREE_ZONES})
+    return zones
+
+
+def cie_flux_code(fr: FluxResult, lamp_lumens: float | None) -> list[int]:
+    """CIE 52 flux code N1…N5 (integers, %).
+
+    N1, N2, N3: downward flux within cones of 41.41°, 60°, 75.52° as % of the downward flux;
+    N4 = DLOR/LOR (% of the luminaire flux that goes down); N5 = LOR (% of lamp flux; 100 for absolute
+    photometry).
+    """
+    if fr.down_lm <= 0:
+        n123 = [0, 0, 0]
+    else:
+        n123 = [_round(100 * fr.zone(0.0, a) / fr.down_lm) for a in CIE_CONES_DEG]
+    n4 = _round(100 * fr.down_lm / fr.flux_lm)
+    n5 = 100 if lamp_lumens is None else _round(100 * fr.flux_lm / lamp_lumens)
+    return [*n123, n4, n5]
+
+
+def _round(x: float) -> int:
+    return int(math.floor(x + 0.5))
+
+
+def efficacy(flux_lm: float, input_watts: float | None) -> float | None:
+    """Luminous efficacy Φ / P (lm/W); None when the input power is unknown or zero."""
+    if input_watts is None or input_watts <= 0:
+        return None
+    return flux_lm / input_watts
+
+
+@dataclass(frozen=True)
+class BeamAngles:
+    """Beam (50 %) and field (10 %) full angles in deg, per plane pair; None where never reached."""
+
+    beam: dict[str, float | None]
+    field: dict[str, float | None]
+
+
+PLANE_PAIRS = {"C0-C180": (0.0, 180.0), "C90-C270": (90.0, 270.0)}
+
+
+def beam_angles(dist: Distribution, definition: str = "IES", mode: str = "linear") -> BeamAngles:
+    """Beam and field angles in the C0–C180 and C90–C270 planes.
+
+    IES: the full angle between the directions where I falls to 50 % (beam) or 10 % (field) of the
+    plane pair's maximum. CIE (S 017, 17-27-077): of the centre-beam intensity (on the axis).
+    The axis is nadir, or zenith for a luminaire that sends most of its flux up. On each side of
+    the axis the edge is the first crossing below the threshold beyond that side's maximum (within
+    90° of the axis), found on a 0.005° grid of the cubic interpolant; a side that never drops below
+    the threshold gives None.
+    """
+    if definition not in ("IES", "CIE"):
+        raise ValueError("definition must be 'IES' or 'CIE'")
+    c_full, cd_full = dist.expanded()
+    j = c_integrated(c_full, cd_full)
+    g = dist.gamma_deg
+    down = _gamma_profile(g, j, "linear").integral(0, 90, _sin)
+    up = _gamma_profile(g, j, "linear").integral(90, 180, _sin)
+    zenith_axis = up > down
+    beam, fld = {}, {}
+    for name, (c1, c2) in PLANE_PAIRS.items():
+        t, prof = _great_circle_profile(g, plane(dist, c1), plane(dist, c2), zenith_axis, mode)
+        fine = np.arange(t[0], t[-1] + 1e-9, 0.005)
+        v = prof(fine)
+        ref = float(v.max()) if definition == "IES" else float(prof(np.array([0.0]))[0])
+        beam[name] = _full_angle(fine, v, 0.5 * ref) if ref > 0 else None
+        fld[name] = _full_angle(fine, v, 0.1 * ref) if ref > 0 else None
+    return BeamAngles(beam=beam, field=fld)
+
+
+def _great_circle_profile(g, side_a, side_b, zenith_axis: bool, mode: str):
+    """Profile along the great circle through the axis: t ≥ 0 on plane a, t < 0 on plane b (deg)."""
+    alpha = 180.0 - g[::-1] if zenith_axis else g
+    a = side_a[::-1] if zenith_axis else side_a
+    b = side_b[::-1] if zenith_axis else side_b
+    if alpha[0] < 1e-9:  # both planes meet on the axis: one sample there
+        t = np.concatenate([-alpha[:0:-1], alpha])
+        y = np.concatenate([b[:0:-1], [0.5 * (a[0] + b[0])], a[1:]])
+    else:
+        t = np.concatenate([-alpha[::-1], alpha])
+        y = np.concatenate([b[::-1], a])
+    prof = Piecewise(t, y, mode="linear")
+    if mode == "log":
+        lp = Piecewise(t, y, mode="log")
+        if lp.log_ok:
+            prof = lp
+    return t, prof
+
+
+def _full_angle(t: np.ndarray, v: np.ndarray, threshold: float) -> float | None:
+    centre = int(np.argmin(np.abs(t)))
+    right = _edge(t[centre:], v[centre:], threshold)
+    left = _edge(-t[centre::-1], v[centre::-1], threshold)
+    if right is None or left is None:
+        return None
+    return right + left
+
+
+def _edge(a: np.ndarray, v: np.ndarray, threshold: float) -> float | None:
+    """First a beyond the side maximum (within 90°) where v drops below threshold (linear crossing)."""
+    within = a <= 90.0 + 1e-9
+    k = int(np.argmax(np.where(within, v, -np.inf)))
+    below = np.nonzero(v[k:] < threshold)[0]
+    if below.size == 0:
+        return None
+    i = k + int(below[0])
+    if i == 0:
+        return 0.0
+    v0, v1 = v[i - 1], v[i]
+    return float(a[i - 1] + (a[i] - a[i - 1]) * (v0 - threshold) / (v0 - v1))
+
+
+# ---------------------------------------------------------------- summary
+
+
+def summary(dist: Distribution) -> dict:
+    """Everything ``rig integrate`` reports, as a JSON-ready dict (see the README for the keys)."""
+    fr = flux(dist)
+    ies = beam_angles(dist, "IES", fr.mode)
+    cie = beam_angles(dist, "CIE", fr.mode)
+    return {
+        "flux_lm": fr.flux_lm,
+        "flux_u_lm": fr.u_lm,
+        "flux_down_lm": fr.down_lm,
+        "flux_up_lm": fr.up_lm,
+        "max_cd": float(np.max(dist.cd)),
+        "beam_angle_deg": ies.beam,
+        "field_angle_deg": ies.field,
+        "beam_angle_cie_deg": cie.beam,
+        "field_angle_cie_deg": cie.field,
+        "zonal_lm": zonal_lumens(fr),
+        "cie_flux_code": cie_flux_code(fr, dist.lamp_lumens),
+        "efficacy_lm_per_w": efficacy(fr.flux_lm, dist.input_watts),
+        "input_watts": dist.input_watts,
+        "lamp_lumens": dist.lamp_lumens,
+        "symmetry": str(dist.symmetry),
+        "interpolation": fr.mode,
+        "n_c": int(dist.c_deg.size),
+        "n_gamma": int(dist.gamma_deg.size),
+    }

@@ -1,0 +1,194 @@
+"""The photometry core against analytic truth."""
+
+import math
+
+import numpy as np
+import pytest
+from analytic import isotropic, spot, spot_beam, spot_field, spot_flux, spot_flux_code, zonal_constant_flux
+from scipy.optimize import brentq
+
+from rig.distribution import Distribution, Symmetry
+from rig.errors import DataError
+from rig.photometry import (
+    beam_angles,
+    cie_flux_code,
+    efficacy,
+    flux,
+    flux_scattered,
+    horizontal_illuminance,
+    illuminance_on_plane,
+    intensity_at,
+    intensity_from_illuminance,
+    summary,
+    zonal_lumens,
+)
+
+S_VALUES = (1, 4, 20, 100)
+
+
+@pytest.mark.parametrize("symmetry", list(Symmetry))
+@pytest.mark.parametrize("s", S_VALUES)
+@pytest.mark.parametrize("a", [0.0, 0.3])
+def test_spot_flux_within_0p05_percent(symmetry, s, a):
+    d = spot(s, symmetry, a=a)
+    fr = flux(d)
+    exact = spot_flux(s)
+    assert fr.flux_lm == pytest.approx(exact, rel=5e-4)
+    # the stated discretisation uncertainty is honest: it covers the actual error
+    assert abs(fr.flux_lm - exact) <= 2 * fr.u_lm
+    # and it beats the zonal-constant method by a wide margin for narrow beams
+    if s >= 20:
+        assert abs(fr.flux_lm - exact) * 20 < abs(zonal_constant_flux(d) - exact)
+
+
+@pytest.mark.parametrize("symmetry", list(Symmetry))
+def test_isotropic_flux(symmetry):
+    fr = flux(isotropic(symmetry))
+    assert fr.flux_lm == pytest.approx(1000.0, rel=1e-9)
+    assert fr.down_lm == pytest.approx(500.0, rel=1e-9)
+
+
+@pytest.mark.parametrize("symmetry", list(Symmetry))
+@pytest.mark.parametrize("s", S_VALUES)
+def test_beam_and_field_angle_within_0p1_degree(symmetry, s):
+    b = beam_angles(spot(s, symmetry), "IES", flux(spot(s, symmetry)).mode)
+    for plane in ("C0-C180", "C90-C270"):
+        assert b.beam[plane] == pytest.approx(spot_beam(s), abs=0.1)
+        assert b.field[plane] == pytest.approx(spot_field(s), abs=0.1)
+
+
+def test_beam_angle_in_an_asymmetric_plane_matches_exact_root():
+    s, a = 4, 0.3
+    d = spot(s, Symmetry.BILATERAL, a=a)  # f = cos C: C0 side widened, C180 side narrowed
+
+    def half(c_sign):
+        return brentq(lambda g: np.cos(g) ** s * (1 + a * np.sin(g) ** 2 * c_sign) - 0.5, 0, np.pi / 2)
+
+    exact = math.degrees(half(1.0) + half(-1.0))
+    # IES threshold is 50 % of the plane's maximum, which here is on the axis (I0)
+    assert beam_angles(d).beam["C0-C180"] == pytest.approx(exact, abs=0.1)
+
+
+@pytest.mark.parametrize("s", S_VALUES)
+def test_cie_flux_code_exact(s):
+    r = summary(spot(s, Symmetry.QUADRANT))
+    assert r["cie_flux_code"] == spot_flux_code(s)
+
+
+def test_lambertian_flux_code_is_44_75_94_100_100():
+    assert summary(spot(1))["cie_flux_code"] == [44, 75, 94, 100, 100]
+
+
+def test_flux_code_n4_n5_relative_photometry():
+    d = isotropic(lamp_lumens=2000.0)  # 1000 lm luminaire flux, 2000 lm lamps: LOR 50 %
+    assert cie_flux_code(flux(d), d.lamp_lumens) == [25, 50, 75, 50, 50]
+
+
+def test_zonal_lumens_lambertian():
+    fr = flux(spot(1))
+    z = zonal_lumens(fr)
+    phi = math.pi * 1000
+    for hi in (30, 40, 60, 90):
+        assert z[f"0-{hi}"] == pytest.approx(phi * math.sin(math.radians(hi)) ** 2, rel=1e-5)
+    for lo in range(0, 90, 10):
+        exact = phi * (math.sin(math.radians(lo + 10)) ** 2 - math.sin(math.radians(lo)) ** 2)
+        assert z[f"{lo}-{lo + 10}"] == pytest.approx(exact, rel=1e-4)
+    assert z["90-180"] == 0.0
+    assert z["0-180"] == pytest.approx(fr.flux_lm)
+    assert sum(z[f"{a}-{a + 10}"] for a in range(0, 180, 10)) == pytest.approx(fr.flux_lm, rel=1e-12)
+
+
+def test_hemisphere_only_and_uplight_only_data():
+    down = spot(8, gamma_max=90.0)
+    assert flux(down).flux_lm == pytest.approx(spot_flux(8), rel=5e-4)
+    g = np.arange(90.0, 180.01, 5.0)
+    up = Distribution([0.0], g, (1000 * np.cos(np.radians(180 - g)) ** 8)[None, :], Symmetry.AXIAL)
+    fr = flux(up)
+    assert fr.flux_lm == pytest.approx(spot_flux(8), rel=5e-4)
+    assert fr.up_lm == pytest.approx(fr.flux_lm)
+    assert beam_angles(up).beam["C0-C180"] == pytest.approx(spot_beam(8), abs=0.1)
+
+
+def test_non_uniform_gamma_and_c_grids():
+    g = np.concatenate([np.arange(0, 20, 1.0), np.arange(20, 90, 5.0), np.arange(90, 181, 15.0)])
+    c = np.array([0, 10, 30, 45, 90, 120, 180, 200, 270, 300, 330.0])
+    gr, cr = np.radians(g)[None, :], np.radians(c)[:, None]
+    i = np.where(
+        g[None, :] < 90, 1000 * np.cos(np.minimum(gr, np.pi / 2)) ** 30 * (1 + 0.2 * np.sin(gr) ** 2 * np.cos(cr)), 0.0
+    )
+    # the periodic spline integrates cos C exactly only on uniform grids; allow for that here
+    assert flux(Distribution(c, g, i, Symmetry.NONE)).flux_lm == pytest.approx(spot_flux(30), rel=1e-3)
+
+
+def test_discretisation_uncertainty_grows_on_coarse_grids():
+    fine, coarse = flux(spot(20, step=2.5)), flux(spot(20, step=10.0))
+    assert coarse.u_lm > 10 * fine.u_lm
+    assert abs(coarse.flux_lm - spot_flux(20)) <= 2 * coarse.u_lm
+
+
+def test_all_zero_distribution_is_refused():
+    g = np.arange(0, 181, 5.0)
+    with pytest.raises(DataError, match="no light"):
+        flux(Distribution([0.0], g, np.zeros((1, g.size)), Symmetry.AXIAL))
+
+
+def _fibonacci_sphere(n):
+    k = np.arange(n) + 0.5
+    z = 1 - 2 * k / n
+    r = np.sqrt(1 - z**2)
+    phi = math.pi * (1 + 5**0.5) * k
+    return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
+
+
+def test_flux_from_scattered_directions():
+    p = _fibonacci_sphere(4000)
+    cos_gamma = -p[:, 2]  # nadir is -z
+    i = np.where(cos_gamma > 0, 1000 * np.clip(cos_gamma, 0, None) ** 4, 0.0)
+    assert flux_scattered(p, i) == pytest.approx(spot_flux(4), rel=2e-3)
+    iso = flux_scattered(p, np.full(len(p), 1.0))
+    assert iso == pytest.approx(4 * math.pi, rel=1e-9)  # Voronoi cells tile the sphere exactly
+
+
+def test_flux_from_scattered_hemisphere():
+    p = _fibonacci_sphere(4000)
+    p = p[p[:, 2] < 0]
+    i = 1000 * (-p[:, 2])  # Lambertian
+    assert flux_scattered(p, i, hemisphere=True) == pytest.approx(math.pi * 1000, rel=3e-3)
+    assert flux_scattered(p, np.ones(len(p)), hemisphere=True) == pytest.approx(2 * math.pi, rel=1e-9)
+
+
+def test_scattered_bad_input():
+    with pytest.raises(DataError):
+        flux_scattered(np.zeros((3, 3)) + 1, np.ones(3))
+    p = _fibonacci_sphere(10)
+    with pytest.raises(DataError, match="distinct"):
+        flux_scattered(np.vstack([p, p[:1]]), np.ones(11))
+
+
+def test_intensity_from_illuminance():
+    assert intensity_from_illuminance(250.0, 2.0) == pytest.approx(1000.0)
+    assert intensity_from_illuminance(125.0, 2.0, 0.5) == pytest.approx(1000.0)
+    with pytest.raises(DataError):
+        intensity_from_illuminance(1.0, 0.0)
+
+
+def test_horizontal_illuminance_check_values():
+    # PHOTOMETRY.md §5: 1000 cd Lambertian at h = 2 m → 250 lx at nadir, 62.5 lx at x = 2 m
+    lam = spot(1, Symmetry.AXIAL)
+    assert float(illuminance_on_plane(lam, 0.0, 0.0, 2.0)) == pytest.approx(250.0, rel=1e-9)
+    assert float(illuminance_on_plane(lam, 2.0, 0.0, 2.0)) == pytest.approx(62.5, rel=1e-4)
+    assert horizontal_illuminance(1000.0, 60.0, 1.0) == pytest.approx(125.0)
+
+
+def test_intensity_at_interpolates_between_planes():
+    d = spot(4, Symmetry.BILATERAL, a=0.3)
+    c, g = np.array([7.5, 200.0, 300.0]), np.array([32.5, 41.0, 12.0])
+    gr, cr = np.radians(g), np.radians(c)
+    exact = 1000 * np.cos(gr) ** 4 * (1 + 0.3 * np.sin(gr) ** 2 * np.cos(cr))
+    np.testing.assert_allclose(intensity_at(d, c, g), exact, rtol=2e-3)
+
+
+def test_efficacy():
+    assert efficacy(1000.0, 10.0) == 100.0
+    assert efficacy(1000.0, None) is None
+    assert efficacy(1000.0, 0.0) is None
