@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from analytic import spot, spot_beam, spot_flux
+from analytic import isotropic, spot, spot_beam, spot_flux, spot_flux_code
 from typer.testing import CliRunner
 
 from rig.cli import app
@@ -19,10 +19,11 @@ EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "downlight.ies"
 
 
 @pytest.mark.parametrize("writer,suffix", [(write_ies, ".ies"), (write_ldt, ".ldt")])
+@pytest.mark.parametrize("symmetry", list(Symmetry))
 @pytest.mark.parametrize("s", [1, 4, 20, 100])
-def test_integrate_json(tmp_path, writer, suffix, s):
+def test_integrate_json(tmp_path, writer, suffix, symmetry, s):
     p = tmp_path / f"spot{suffix}"
-    writer(spot(s, Symmetry.BILATERAL, input_watts=10.0), p)
+    writer(spot(s, symmetry, input_watts=10.0), p)
     r = runner.invoke(app, ["integrate", str(p), "--json"])
     assert r.exit_code == 0, r.output
     out = json.loads(r.stdout)
@@ -34,8 +35,19 @@ def test_integrate_json(tmp_path, writer, suffix, s):
         assert out["field_angle_deg"][plane] > out["beam_angle_deg"][plane]
     assert set(out["zonal_lm"]) >= {"0-30", "0-40", "0-60", "0-90", "90-120", "90-130", "90-150", "90-180", "0-180"}
     assert "170-180" in out["zonal_lm"]
-    assert len(out["cie_flux_code"]) == 5 and all(isinstance(n, int) for n in out["cie_flux_code"])
+    assert out["cie_flux_code"] == spot_flux_code(s)
     assert out["efficacy_lm_per_w"] == pytest.approx(out["flux_lm"] / 10.0)
+
+
+@pytest.mark.parametrize("writer,suffix", [(write_ies, ".ies"), (write_ldt, ".ldt")])
+@pytest.mark.parametrize("symmetry", list(Symmetry))
+def test_integrate_isotropic(tmp_path, writer, suffix, symmetry):
+    p = tmp_path / f"iso{suffix}"
+    writer(isotropic(symmetry), p)
+    out = json.loads(runner.invoke(app, ["integrate", str(p), "--json"]).stdout)
+    assert out["flux_lm"] == pytest.approx(1000.0, rel=5e-4)
+    assert out["cie_flux_code"] == [25, 50, 75, 50, 100]
+    assert out["beam_angle_deg"] == {"C0-C180": None, "C90-C270": None}
 
 
 def test_integrate_json_efficacy_null_without_watts(tmp_path):

@@ -84,6 +84,18 @@ def integer(path: str, tok: Token, what: str) -> int:
     return int(v)
 
 
+def check_angles(path: str, values, toks: list[Token], name: str, top: float, top_included: bool = True) -> None:
+    """Angles must be ≥ 0, ≤ top (or < top), and strictly ascending; else a ParseError naming the line."""
+    for k, x in enumerate(values):
+        t = toks[k]
+        if x < 0:
+            raise ParseError(path, t.line, f"{name} angle {t.text} is negative: Type C angles run 0 to {top:g}")
+        if x > top or (not top_included and x >= top):
+            raise ParseError(path, t.line, f"{name} angle {t.text} is out of range (0 to {top:g})")
+        if k and x <= values[k - 1]:
+            raise ParseError(path, t.line, f"{name} angles must ascend: {t.text} follows {toks[k - 1].text}")
+
+
 def _short(s: str, n: int = 40) -> str:
     s = s.strip()
     return s if len(s) <= n else s[: n - 1] + "…"

@@ -17,7 +17,18 @@ import numpy as np
 
 from rig.distribution import Distribution, Symmetry
 from rig.errors import DataError, ParseError
-from rig.formats._text import Token, angle_decimals, ascii_text, decimals_for, fmt, integer, number, read_lines, tokens
+from rig.formats._text import (
+    Token,
+    angle_decimals,
+    ascii_text,
+    check_angles,
+    decimals_for,
+    fmt,
+    integer,
+    number,
+    read_lines,
+    tokens,
+)
 
 VERSIONS = {
     "IESNA:LM-63-1995": "1995",
@@ -134,7 +145,7 @@ def read_ies(path: str | Path) -> Distribution:
     h_toks = toks.take(n_h, "horizontal angles")
     v = np.array([number(path, t, "vertical angle") for t in v_toks])
     h = np.array([number(path, t, "horizontal angle") for t in h_toks])
-    _check_vertical(path, v, v_toks)
+    check_angles(path, v, v_toks, "vertical", 180.0)
     symmetry = _check_horizontal(path, h, h_toks)
     c_toks = toks.take(n_v * n_h, "candela values")
     cd = np.array([number(path, t, "candela value") for t in c_toks]).reshape(n_h, n_v)
@@ -218,32 +229,8 @@ class _Tokens:
         return self.toks[self.pos :]
 
 
-def _check_vertical(path: str, v: np.ndarray, toks: list[Token]) -> None:
-    for k, a in enumerate(v):
-        if a < 0:
-            raise ParseError(
-                path, toks[k].line, f"vertical angle {toks[k].text} is negative: Type C angles run 0 to 180"
-            )
-        if a > 180:
-            raise ParseError(path, toks[k].line, f"vertical angle {toks[k].text} is above 180")
-        if k and a <= v[k - 1]:
-            raise ParseError(
-                path, toks[k].line, f"vertical angles must ascend: {toks[k].text} follows {toks[k - 1].text}"
-            )
-
-
 def _check_horizontal(path: str, h: np.ndarray, toks: list[Token]) -> Symmetry:
-    for k, a in enumerate(h):
-        if a < 0:
-            raise ParseError(
-                path, toks[k].line, f"horizontal angle {toks[k].text} is negative: Type C angles run 0 to 360"
-            )
-        if a > 360:
-            raise ParseError(path, toks[k].line, f"horizontal angle {toks[k].text} is above 360")
-        if k and a <= h[k - 1]:
-            raise ParseError(
-                path, toks[k].line, f"horizontal angles must ascend: {toks[k].text} follows {toks[k - 1].text}"
-            )
+    check_angles(path, h, toks, "horizontal", 360.0)
     if h.size == 1:
         return Symmetry.AXIAL
     first, last = h[0], h[-1]

@@ -19,7 +19,18 @@ import numpy as np
 
 from rig.distribution import Distribution, Symmetry
 from rig.errors import ParseError
-from rig.formats._text import Token, angle_decimals, ascii_text, decimals_for, fmt, integer, number, read_lines, tokens
+from rig.formats._text import (
+    Token,
+    angle_decimals,
+    ascii_text,
+    check_angles,
+    decimals_for,
+    fmt,
+    integer,
+    number,
+    read_lines,
+    tokens,
+)
 
 _HEADER_NUMBERS = {
     13: "length/diameter of luminaire (mm)",
@@ -131,8 +142,8 @@ def read_ldt(path: str | Path) -> Distribution:
         )
     c_all = np.array([number(path, t, "C angle") for t in toks[:mc]])
     g = np.array([number(path, t, "gamma angle") for t in toks[mc : mc + ng]])
-    _check_angles(path, c_all, toks[:mc], 360.0, "C", closed=False)
-    _check_angles(path, g, toks[mc : mc + ng], 180.0, "gamma", closed=True)
+    check_angles(path, c_all, toks[:mc], "C", 360.0, top_included=False)
+    check_angles(path, g, toks[mc : mc + ng], "gamma", 180.0)
     v_toks = toks[mc + ng :]
     vals = np.array([number(path, t, "luminous intensity") for t in v_toks]).reshape(n_stored, ng)
     bad = np.argwhere(vals < 0)
@@ -174,18 +185,6 @@ def read_ldt(path: str | Path) -> Distribution:
         keywords=keywords,
         extra=extra,
     )
-
-
-def _check_angles(path, a, toks, top, name, closed):
-    for k, x in enumerate(a):
-        if x < 0:
-            raise ParseError(path, toks[k].line, f"{name} angle {toks[k].text} is negative")
-        if x > top or (not closed and x >= top):
-            raise ParseError(path, toks[k].line, f"{name} angle {toks[k].text} is out of range (0 to {top:g})")
-        if k and x <= a[k - 1]:
-            raise ParseError(
-                path, toks[k].line, f"{name} angles must ascend: {toks[k].text} follows {toks[k - 1].text}"
-            )
 
 
 def _planes(path, isym, mc, c_all, vals, toks):
