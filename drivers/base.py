@@ -1,0 +1,124 @@
+"""What every driver shares: the error hierarchy, the rig clock, readings, and device protocols.
+
+Drivers know nothing of ``rig`` or ``sim``. Errors carry ``exit_code`` for the CLI:
+2 for a usage mistake (bad port, bad ID, target outside the soft limits), 1 for a device fault.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
+
+
+class DeviceError(Exception):
+    """A device did not do what was asked (exit 1)."""
+
+    exit_code = 1
+
+
+class PortError(DeviceError):
+    """The port cannot be opened: it does not exist or is not a serial device (exit 2)."""
+
+    exit_code = 2
+
+
+class ConfigError(DeviceError):
+    """A driver setting that cannot work, e.g. an ID outside 0–252 (exit 2)."""
+
+    exit_code = 2
+
+
+class DeviceTimeout(DeviceError, TimeoutError):
+    """No answer within the protocol's window, after the allowed retries."""
+
+
+class ProtocolError(DeviceError):
+    """A corrupt or unexpected reply, or a status error from the device, after the allowed retries."""
+
+
+class SoftLimitError(DeviceError):
+    """A target outside the configured soft limits; refused before any byte is sent (exit 2)."""
+
+    exit_code = 2
+
+
+class SettleTimeout(DeviceError):
+    """The axis did not come to rest within tolerance of its target in time."""
+
+
+class HardwareFault(DeviceError):
+    """The device reports a hardware error (e.g. a servo's overload); it is in a safe, stopped state."""
+
+    def __init__(self, message: str, device: str = "", bits: tuple[str, ...] = ()):
+        super().__init__(message)
+        self.device = device
+        self.bits = bits
+
+
+class Clock:
+    """Rig time: wall time scaled by ``speedup`` (1 for real hardware; e.g. 100 for a fast simulation).
+
+    Durations the engine reports are in rig time, so they do not depend on how busy the machine is.
+    """
+
+    def __init__(self, speedup: float = 1.0):
+        if not speedup > 0:
+            raise ValueError("speedup must be positive")
+        self.speedup = float(speedup)
+        self._wall0 = time.monotonic()
+
+    def now(self) -> float:
+        """Rig seconds since the clock was made."""
+        return (time.monotonic() - self._wall0) * self.speedup
+
+    def sleep(self, rig_seconds: float) -> None:
+        """Sleep for ``rig_seconds`` of rig time."""
+        if rig_seconds > 0:
+            time.sleep(rig_seconds / self.speedup)
+
+
+@dataclass(frozen=True)
+class Reading:
+    """One photometer reading.
+
+    Attributes:
+        value: illuminance (lx); never to be used when ``ok`` is False.
+        ok: False when the value is over range, stale or otherwise not a good measurement.
+        flags: why not ok, or notes (e.g. "over_range", "low_battery").
+        t: rig time of the reading (s).
+        range: the meter's range in use, when it reports one.
+    """
+
+    value: float
+    ok: bool = True
+    flags: tuple[str, ...] = field(default_factory=tuple)
+    t: float = 0.0
+    range: str | None = None
+
+
+@runtime_checkable
+class Gantry(Protocol):
+    """Two axes carrying the meter: azimuth C and elevation γ, in degrees."""
+
+    def move_to(self, c_deg: float, gamma_deg: float) -> tuple[float, float]: ...
+
+    def positions(self) -> tuple[float, float]: ...
+
+    def stop(self) -> None: ...
+
+    def torque(self, on: bool) -> None: ...
+
+
+@runtime_checkable
+class Photometer(Protocol):
+    """An illuminance meter."""
+
+    def read(self) -> Reading: ...
+
+
+@runtime_checkable
+class PowerMeter(Protocol):
+    """An electrical meter on the luminaire's supply."""
+
+    def read_power(self) -> dict[str, float]: ...

@@ -1,0 +1,243 @@
+"""Emission models whose total flux is exactly known (DESIGN §2).
+
+Frames: the world has z up, so nadir is −z. A direction (unit vector) has γ = angle from nadir and
+C = atan2(y, x), counter-clockwise seen from above, with C0 along +x. Each model is defined in its
+own frame, whose optical axis (γ = 0) points along −z; ``tilt_deg`` turns that axis away from nadir
+towards azimuth ``tilt_azimuth_deg``. ``offset_m`` moves the photometric centre away from the rig's
+centre of rotation (the world uses it for distances and angles of incidence).
+
+=================== ======================================== ===========================
+model               I(γ) in cd                                total flux Φ (lm)
+=================== ======================================== ===========================
+Isotropic           Φ / 4π                                    Φ
+Lambertian          (Φ/π) cos γ, γ < 90°                      Φ
+WarnSpot            Φ (s+1)/(2π) cosˢ γ, γ < 90°              Φ
+Disk (radius r)     far field (Φ/π) cos γ; near field exact   Φ = π L · π r²
+Tabulated           bilinear in (C, γ), periodic in C         its exact integral
+=================== ======================================== ===========================
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
+
+
+def direction(c_deg, gamma_deg) -> np.ndarray:
+    """Unit vectors (…, 3) for C-γ angles in the world frame (nadir −z, C0 along +x)."""
+    c, g = np.radians(np.asarray(c_deg, dtype=float)), np.radians(np.asarray(gamma_deg, dtype=float))
+    c, g = np.broadcast_arrays(c, g)
+    return np.stack([np.sin(g) * np.cos(c), np.sin(g) * np.sin(c), -np.cos(g)], axis=-1)
+
+
+def angles(vectors) -> tuple[np.ndarray, np.ndarray]:
+    """(C, γ) in degrees of direction vectors (…, 3); C in [0, 360)."""
+    v = np.asarray(vectors, dtype=float)
+    v = v / np.linalg.norm(v, axis=-1, keepdims=True)
+    gamma = np.degrees(np.arccos(np.clip(-v[..., 2], -1.0, 1.0)))
+    c = np.degrees(np.arctan2(v[..., 1], v[..., 0])) % 360.0
+    return c, gamma
+
+
+def _tilt_matrix(tilt_deg: float, azimuth_deg: float) -> np.ndarray:
+    """Rotation taking the model's axis (−z) to the tilted axis, about the horizontal axis ⟂ to azimuth."""
+    t, a = math.radians(tilt_deg), math.radians(azimuth_deg)
+    axis = np.array([math.sin(a), -math.cos(a), 0.0])  # turns −z towards (cos a, sin a, 0)
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + math.sin(t) * k + (1 - math.cos(t)) * (k @ k)
+
+
+@dataclass
+class Luminaire:
+    """Base: a luminous intensity distribution with a known total flux, a tilt and a centre offset."""
+
+    flux_lm: float
+    tilt_deg: float = 0.0
+    tilt_azimuth_deg: float = 0.0
+    offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    _rot: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if not self.flux_lm > 0:
+            raise ValueError("flux must be positive")
+        self._rot = _tilt_matrix(self.tilt_deg, self.tilt_azimuth_deg)
+
+    @property
+    def centre(self) -> np.ndarray:
+        """Photometric centre in the world frame (m)."""
+        return np.asarray(self.offset_m, dtype=float)
+
+    def local_gamma_c(self, dirs) -> tuple[np.ndarray, np.ndarray]:
+        """(C, γ) in the model's own frame of world directions (…, 3)."""
+        local = np.asarray(dirs, dtype=float) @ self._rot  # R⁻¹ d = Rᵀ d
+        return angles(local)
+
+    def intensity(self, dirs) -> np.ndarray:
+        """I (cd) towards world directions (…, 3)."""
+        c, g = self.local_gamma_c(dirs)
+        return self._intensity_local(c, g)
+
+    def intensity_cg(self, c_deg, gamma_deg) -> np.ndarray:
+        """I (cd) towards world C-γ angles."""
+        return self.intensity(direction(c_deg, gamma_deg))
+
+    def illuminance(self, point, normal) -> np.ndarray:
+        """E (lx) on a small receiver at ``point`` (m) with unit ``normal``: I·cos θᵢ / d² (far field).
+
+        Light arriving from behind the receiver gives 0.
+        """
+        p = np.asarray(point, dtype=float)
+        n = np.asarray(normal, dtype=float)
+        v = p - self.centre
+        d = np.linalg.norm(v, axis=-1)
+        u = v / d[..., None]
+        cos_i = np.clip(-np.sum(u * n, axis=-1), 0.0, None)
+        return self.intensity(u) * cos_i / d**2
+
+    def _intensity_local(self, c_deg, gamma_deg) -> np.ndarray:
+        raise NotImplementedError
+
+
+@dataclass
+class Isotropic(Luminaire):
+    """I = Φ/4π in every direction."""
+
+    def _intensity_local(self, c_deg, gamma_deg):
+        return np.full(np.shape(gamma_deg), self.flux_lm / (4 * math.pi))
+
+
+@dataclass
+class WarnSpot(Luminaire):
+    """Warn spotlight I(γ) = Φ (s+1)/(2π) cosˢ γ for γ < 90°, 0 beyond (s = 1 is Lambertian)."""
+
+    s: float = 1.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not self.s > 0:
+            raise ValueError("s must be positive")
+
+    @property
+    def i0(self) -> float:
+        """On-axis intensity Φ (s+1)/(2π), cd."""
+        return self.flux_lm * (self.s + 1) / (2 * math.pi)
+
+    def _intensity_local(self, c_deg, gamma_deg):
+        cg = np.cos(np.radians(np.asarray(gamma_deg, dtype=float)))
+        return np.where(cg > 0, self.i0 * np.clip(cg, 0.0, None) ** self.s, 0.0)
+
+
+@dataclass
+class Lambertian(WarnSpot):
+    """I(γ) = (Φ/π) cos γ for γ < 90°."""
+
+    s: float = 1.0
+
+    def __post_init__(self) -> None:
+        self.s = 1.0
+        super().__post_init__()
+
+
+@dataclass
+class Disk(Lambertian):
+    """A uniform Lambertian disk of ``radius_m`` facing its axis; radiance L = Φ / (π² r²).
+
+    Far away it is a Lambertian point source. Near it, :meth:`illuminance` integrates the disk exactly
+    (E = ∫ L cos θ_s cos θ_r / ρ² dA, Gauss–Legendre in r and φ), which on the axis equals
+    π L r² / (r² + R²) (DESIGN §2): the point approximation errs by −r²/(r² + R²).
+    """
+
+    radius_m: float = 0.05
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not self.radius_m > 0:
+            raise ValueError("radius must be positive")
+
+    @property
+    def radiance(self) -> float:
+        """L (cd/m²)."""
+        return self.flux_lm / (math.pi**2 * self.radius_m**2)
+
+    def illuminance(self, point, normal):
+        p = np.atleast_2d(np.asarray(point, dtype=float))
+        n = np.atleast_2d(np.asarray(normal, dtype=float))
+        n = np.broadcast_to(n, p.shape)
+        axis = self._rot @ np.array([0.0, 0.0, -1.0])
+        e1 = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(axis, e1)
+        # radial Gauss–Legendre (ρ dρ) and a uniform grid in φ (exact for periodic integrands)
+        nr, nphi = 24, 48
+        xr, wr = np.polynomial.legendre.leggauss(nr)
+        r = 0.5 * self.radius_m * (xr + 1)
+        wr = 0.5 * self.radius_m * wr * r
+        phi = np.linspace(0, 2 * math.pi, nphi, endpoint=False)
+        w = np.repeat(wr * (2 * math.pi / nphi), nphi)
+        pts = self.centre + (r[:, None, None] * (np.cos(phi)[None, :, None] * e1 + np.sin(phi)[None, :, None] * e2))
+        pts = pts.reshape(-1, 3)
+        v = p[:, None, :] - pts[None, :, :]
+        d2 = np.sum(v * v, axis=-1)
+        d = np.sqrt(d2)
+        cos_s = np.clip(np.sum(v * axis, axis=-1) / d, 0.0, None)
+        cos_r = np.clip(-np.sum(v * n[:, None, :], axis=-1) / d, 0.0, None)
+        e = self.radiance * np.sum(w * cos_s * cos_r / d2, axis=-1)
+        return e.reshape(np.shape(point)[:-1]) if np.ndim(point) > 1 else e[0]
+
+
+@dataclass
+class Tabulated(Luminaire):
+    """A distribution from (C, γ, I) arrays on the full circle: bilinear in (C, γ), periodic in C.
+
+    ``c_deg`` must be unique in [0, 360), ``gamma_deg`` ascending within [0, 180], ``cd`` shaped
+    (len(c), len(γ)). ``flux_lm`` is computed: the exact integral of the bilinear interpolant
+    (trapezoid in C, which is exact for a function linear in C, and Gauss–Legendre in γ).
+    """
+
+    flux_lm: float = 0.0
+    c_deg: np.ndarray = field(default_factory=lambda: np.array([0.0]))
+    gamma_deg: np.ndarray = field(default_factory=lambda: np.array([0.0, 180.0]))
+    cd: np.ndarray = field(default_factory=lambda: np.ones((1, 2)))
+
+    def __post_init__(self) -> None:
+        self.c_deg = np.asarray(self.c_deg, dtype=float)
+        self.gamma_deg = np.asarray(self.gamma_deg, dtype=float)
+        self.cd = np.asarray(self.cd, dtype=float)
+        if self.cd.shape != (self.c_deg.size, self.gamma_deg.size):
+            raise ValueError("cd must be shaped (len(c), len(gamma))")
+        self.flux_lm = self._exact_flux()
+        super().__post_init__()
+
+    def _exact_flux(self) -> float:
+        g = np.radians(self.gamma_deg)
+        a, b = g[:-1], g[1:]
+        mid, half = 0.5 * (a + b), 0.5 * (b - a)
+        t = mid[:, None] + half[:, None] * _GL_X[None, :]
+        frac = (t - a[:, None]) / (b - a)[:, None]
+        # ∫ I sin γ dγ per plane, I linear in γ on each cell
+        lo, hi = self.cd[:, :-1, None], self.cd[:, 1:, None]
+        per_plane = np.sum(half[None, :, None] * _GL_W * (lo + (hi - lo) * frac) * np.sin(t), axis=(1, 2))
+        if self.c_deg.size == 1:
+            return float(2 * math.pi * per_plane[0])
+        cc = np.append(self.c_deg, self.c_deg[0] + 360.0)
+        widths = np.radians(np.diff(cc))
+        w = 0.5 * (widths + np.roll(widths, 1))
+        return float(w @ per_plane)
+
+    def _intensity_local(self, c_deg, gamma_deg):
+        c = np.asarray(c_deg, dtype=float) % 360.0
+        g = np.asarray(gamma_deg, dtype=float)
+        rows = np.array([np.interp(g.ravel(), self.gamma_deg, row, left=row[0], right=0.0) for row in self.cd])
+        if self.c_deg.size == 1:
+            return rows[0].reshape(g.shape)
+        cc = np.append(self.c_deg, self.c_deg[0] + 360.0)
+        rows = np.vstack([rows, rows[:1]])
+        cf = np.where(c.ravel() < self.c_deg[0], c.ravel() + 360.0, c.ravel())
+        k = np.clip(np.searchsorted(cc, cf, side="right") - 1, 0, cc.size - 2)
+        frac = (cf - cc[k]) / (cc[k + 1] - cc[k])
+        idx = np.arange(cf.size)
+        return (rows[k, idx] * (1 - frac) + rows[k + 1, idx] * frac).reshape(g.shape)

@@ -1,0 +1,328 @@
+"""The simulated scene and its clock: the arm, the servos' motion, the meter's optics, the luminaire.
+
+Everything is computed on demand from the rig clock (``drivers.base.Clock``, which may run faster
+than real time), so no simulation thread is needed and a seed gives the same readings.
+
+Geometry (DESIGN §2): the world has z up; the luminaire's photometric centre sits at the rig centre
+plus the luminaire's ``offset_m``. The meter rides an arm of radius ``distance_m`` about the rig
+centre: at arm angles (C, γ) it is at ``distance_m · (sinγ cosC, sinγ sinC, −cosγ)`` and faces the
+rig centre. The meter sees E = I(û)·cos θᵢ / |p − centre|² (the luminaire computes it; a disk does
+its near field exactly), plus ambient light, with relative and absolute noise, a first-order
+response time, range and display resolution.
+
+Servos: each has a trapezoidal profile from its Profile Velocity and Acceleration registers, a
+damped settling oscillation after the profile, encoder noise on read-back, and gear backlash
+between the shaft (what the encoder sees) and the arm (where the meter really is).
+
+Axis mechanics map shaft ticks to arm degrees:
+    angle = zero_offset_deg + direction · (ticks − 2048) · 360 / (4096 · gear_ratio).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drivers.base import Clock
+from sim.luminaires import Luminaire, WarnSpot, direction
+
+TICKS_PER_REV = 4096
+CENTRE_TICK = 2048
+RPM_PER_UNIT = 0.229  # Profile Velocity / Velocity Limit unit
+RPM2_PER_UNIT = 214.577  # Profile Acceleration unit (rev/min²)
+
+
+def velocity_ticks_per_s(units: int) -> float:
+    """Profile Velocity register → ticks/s (0.229 rev/min per unit)."""
+    return units * RPM_PER_UNIT / 60.0 * TICKS_PER_REV
+
+
+def acceleration_ticks_per_s2(units: int) -> float:
+    """Profile Acceleration register → ticks/s² (214.577 rev/min² per unit)."""
+    return units * RPM2_PER_UNIT / 3600.0 * TICKS_PER_REV
+
+
+@dataclass
+class AxisMechanics:
+    """The physical link between one servo and one arm axis."""
+
+    servo_id: int
+    zero_offset_deg: float = 0.0
+    gear_ratio: float = 1.0
+    direction: int = 1
+    backlash_deg: float = 0.0
+    start_deg: float | None = None
+
+    def to_deg(self, ticks: float) -> float:
+        return self.zero_offset_deg + self.direction * (ticks - CENTRE_TICK) * 360.0 / (TICKS_PER_REV * self.gear_ratio)
+
+    def to_ticks(self, deg: float) -> float:
+        return CENTRE_TICK + self.direction * (deg - self.zero_offset_deg) * TICKS_PER_REV * self.gear_ratio / 360.0
+
+
+@dataclass
+class ServoDynamics:
+    """How a servo moves and settles (its own physics, not the registers)."""
+
+    max_velocity_units: int = 200  # used when Profile Velocity is 0 ("infinite"), ≈ 46 rpm
+    max_acceleration_ticks_s2: float = 2.0e5  # used when Profile Acceleration is 0
+    settle_amplitude_ticks: float = 3.0  # overshoot at the end of a profile
+    settle_tau_s: float = 0.02
+    settle_freq_hz: float = 25.0
+    encoder_noise_ticks: float = 0.3
+
+
+class ServoMotion:
+    """One servo shaft's position in ticks as a function of rig time."""
+
+    def __init__(self, ticks: float, dyn: ServoDynamics):
+        self.dyn = dyn
+        self.p0 = float(ticks)
+        self.goal = float(ticks)
+        self.t0 = 0.0
+        self.v = 1.0
+        self.a = 1.0
+        self.t_acc = 0.0
+        self.t_total = 0.0
+        self.sign = 1.0
+        self.last_dir = 1.0
+        self.frozen_at: float | None = None
+        self.profile_type = 0x00
+
+    def start(self, goal: float, t: float, v_units: int, a_units: int) -> None:
+        """Begin a trapezoidal profile from the present position to ``goal`` at rig time t."""
+        here = self.position(t)
+        self.frozen_at = None
+        self.p0, self.goal, self.t0 = here, float(goal), t
+        dist = abs(self.goal - here)
+        self.sign = 1.0 if self.goal >= here else -1.0
+        if dist > 0:
+            self.last_dir = self.sign
+        v = velocity_ticks_per_s(v_units or self.dyn.max_velocity_units)
+        a = acceleration_ticks_per_s2(a_units) if a_units else self.dyn.max_acceleration_ticks_s2
+        self.v, self.a = v, a
+        t_acc = v / a
+        if dist <= v * t_acc:  # triangular
+            self.t_acc = math.sqrt(dist / a)
+            self.t_total = 2 * self.t_acc
+            self.profile_type = 0x20
+        else:
+            self.t_acc = t_acc
+            self.t_total = 2 * t_acc + (dist - v * t_acc) / v
+            self.profile_type = 0x30 if a_units else 0x10
+        if v_units == 0:
+            self.profile_type = 0x00
+
+    def freeze(self, t: float) -> None:
+        """Stop where it is (torque off or a shutdown)."""
+        here = self.position(t)
+        self.p0 = self.goal = here
+        self.t0, self.t_total, self.t_acc = t, 0.0, 0.0
+        self.frozen_at = t
+
+    def _profile(self, tau: float) -> tuple[float, float]:
+        """(distance along the move, speed) at time tau into the profile."""
+        a, ta, tt = self.a, self.t_acc, self.t_total
+        vp = a * ta
+        if tau <= 0:
+            return 0.0, 0.0
+        if tau < ta:
+            return 0.5 * a * tau * tau, a * tau
+        if tau < tt - ta:
+            return 0.5 * a * ta * ta + vp * (tau - ta), vp
+        if tau < tt:
+            r = tt - tau
+            total = a * ta * ta + vp * (tt - 2 * ta)
+            return total - 0.5 * a * r * r, a * r
+        total = a * ta * ta + vp * (tt - 2 * ta)
+        return total, 0.0
+
+    def position(self, t: float) -> float:
+        """Shaft position (ticks, unquantised) at rig time t."""
+        return self.state(t)[0]
+
+    def state(self, t: float) -> tuple[float, float, bool]:
+        """(position ticks, velocity ticks/s, profile ongoing) at rig time t."""
+        tau = t - self.t0
+        if self.frozen_at is not None or self.t_total == 0 and tau >= 0 and self.goal == self.p0:
+            return self.goal, 0.0, False
+        if tau < self.t_total:
+            d, v = self._profile(tau)
+            return self.p0 + self.sign * d, self.sign * v, True
+        dt = tau - self.t_total
+        dyn = self.dyn
+        w = 2 * math.pi * dyn.settle_freq_hz
+        env = dyn.settle_amplitude_ticks * math.exp(-dt / dyn.settle_tau_s) if abs(self.goal - self.p0) > 0.5 else 0.0
+        e = env * math.cos(w * dt)
+        de = -env * (math.cos(w * dt) / dyn.settle_tau_s + w * math.sin(w * dt))
+        return self.goal + self.sign * e, self.sign * de, False
+
+
+@dataclass
+class MeterOptics:
+    """The illuminance meter as the world sees it."""
+
+    response_s: float = 0.05  # first-order time constant
+    noise_rel: float = 0.005  # relative standard deviation
+    noise_abs_lx: float = 0.01
+    max_lx: float = 99_990.0  # over range above this
+    significant_digits: int = 4  # display resolution
+    ambient_lx: float = 0.05  # room light reaching the meter
+    stray_fraction: float = 0.0  # uniform reflected light: fraction of Φ/(4π d²)
+
+
+@dataclass
+class Electrical:
+    """The luminaire's supply: stable input power, and how it warms up."""
+
+    power_w: float = 12.0
+    voltage_v: float = 230.0
+    power_factor: float = 0.95
+    frequency_hz: float = 50.0
+    warmup_power_rel: float = 0.02  # power starts 2 % high
+    warmup_flux_rel: float = 0.03  # light starts 3 % high (LEDs dim as they warm)
+    warmup_tau_s: float = 600.0
+
+
+@dataclass
+class WorldConfig:
+    """Everything the simulated scene needs; the defaults are the default simulated rig."""
+
+    distance_m: float = 1.0
+    axes: dict[str, AxisMechanics] = field(
+        default_factory=lambda: {
+            "azimuth": AxisMechanics(servo_id=1, zero_offset_deg=0.0, start_deg=0.0),  # extended mode (4)
+            "elevation": AxisMechanics(servo_id=2, zero_offset_deg=90.0, start_deg=0.0),
+        }
+    )
+    servo: ServoDynamics = field(default_factory=ServoDynamics)
+    meter: MeterOptics = field(default_factory=MeterOptics)
+    electrical: Electrical = field(default_factory=Electrical)
+
+
+@dataclass(frozen=True)
+class MeterSample:
+    """What the meter shows: the displayed value, whether it is over range, and the truth behind it."""
+
+    lux: float
+    over_range: bool
+    true_lux: float
+    t: float
+
+
+class World:
+    """The scene: holds the servos' motion and answers what the meter sees, at the clock's time."""
+
+    def __init__(
+        self,
+        luminaire: Luminaire | None = None,
+        config: WorldConfig | None = None,
+        clock: Clock | None = None,
+        seed: int = 0,
+    ):
+        self.luminaire = luminaire or WarnSpot(flux_lm=1000.0, s=8.0)
+        self.config = config or WorldConfig()
+        self.clock = clock or Clock(1.0)
+        self.rng = np.random.default_rng(seed)
+        self.lock = threading.RLock()
+        self.motion: dict[int, ServoMotion] = {}
+        self.mech_by_id: dict[int, AxisMechanics] = {}
+        for mech in self.config.axes.values():
+            start = mech.to_ticks(mech.start_deg) if mech.start_deg is not None else CENTRE_TICK
+            self.motion[mech.servo_id] = ServoMotion(start, self.config.servo)
+            self.mech_by_id[mech.servo_id] = mech
+        self._meter_value: float | None = None
+        self._meter_t = 0.0
+
+    # ------------------------------------------------------------------ servos
+    def servo_state(self, servo_id: int, t: float | None = None) -> tuple[float, float, bool]:
+        """(position ticks, velocity ticks/s, profile ongoing) of a servo."""
+        with self.lock:
+            return self.motion[servo_id].state(self.clock.now() if t is None else t)
+
+    def encoder_ticks(self, servo_id: int) -> int:
+        """What the servo's encoder reads now: the shaft position with encoder noise, quantised."""
+        with self.lock:
+            pos = self.motion[servo_id].position(self.clock.now())
+            return int(round(pos + self.rng.normal(0.0, self.config.servo.encoder_noise_ticks)))
+
+    def arm_deg(self, servo_id: int, t: float | None = None) -> float:
+        """Where the arm really is on this servo's axis (deg), backlash included."""
+        with self.lock:
+            m = self.motion[servo_id]
+            mech = self.mech_by_id.get(servo_id)
+            ticks = m.position(self.clock.now() if t is None else t)
+            if mech is None:
+                return ticks * 360.0 / TICKS_PER_REV
+            return mech.to_deg(ticks) - mech.direction * m.last_dir * 0.5 * mech.backlash_deg
+
+    # ------------------------------------------------------------------ optics
+    def meter_angles(self, t: float | None = None) -> tuple[float, float]:
+        """The meter's true arm angles (C, γ) in degrees."""
+        ax = self.config.axes
+        return self.arm_deg(ax["azimuth"].servo_id, t), self.arm_deg(ax["elevation"].servo_id, t)
+
+    def flux_factor(self, t: float | None = None) -> float:
+        """Warm-up drift of the light output: 1 + a·exp(−t/τ)."""
+        e = self.config.electrical
+        tt = self.clock.now() if t is None else t
+        return 1.0 + e.warmup_flux_rel * math.exp(-tt / e.warmup_tau_s)
+
+    def illuminance_at(self, c_deg: float, gamma_deg: float, t: float | None = None) -> float:
+        """True illuminance (lx) at a meter placed at arm angles (C, γ), facing the rig centre."""
+        d = self.config.distance_m
+        u = direction(c_deg, gamma_deg)
+        e = float(self.luminaire.illuminance(u * d, -u)) * self.flux_factor(t)
+        mo = self.config.meter
+        stray = mo.stray_fraction * self.luminaire.flux_lm / (4 * math.pi * d * d)
+        return e + mo.ambient_lx + stray
+
+    def true_illuminance(self, t: float | None = None) -> float:
+        """True illuminance (lx) at the meter where the arm really is now."""
+        c, g = self.meter_angles(t)
+        return self.illuminance_at(c, g, t)
+
+    def read_meter(self) -> MeterSample:
+        """A meter reading now: the response-lagged truth, with noise, range and display resolution."""
+        with self.lock:
+            t = self.clock.now()
+            mo = self.config.meter
+            if self._meter_value is None:
+                self._meter_value = self.true_illuminance(t)
+            else:
+                dt = t - self._meter_t
+                n = max(1, min(200, int(math.ceil(dt / (mo.response_s / 4))))) if mo.response_s > 0 else 1
+                v = self._meter_value
+                for k in range(1, n + 1):
+                    tk = self._meter_t + dt * k / n
+                    alpha = 1.0 - math.exp(-(dt / n) / mo.response_s) if mo.response_s > 0 else 1.0
+                    v += alpha * (self.true_illuminance(tk) - v)
+                self._meter_value = v
+            self._meter_t = t
+            truth = self._meter_value
+            noisy = truth * (1 + self.rng.normal(0, mo.noise_rel)) + self.rng.normal(0, mo.noise_abs_lx)
+            shown = _round_sig(noisy, mo.significant_digits)
+            return MeterSample(lux=shown, over_range=noisy > mo.max_lx, true_lux=truth, t=t)
+
+    # ------------------------------------------------------------------ electrical
+    def power_w(self, t: float | None = None) -> float:
+        """Input power (W) with warm-up: P·(1 + a·exp(−t/τ))."""
+        e = self.config.electrical
+        tt = self.clock.now() if t is None else t
+        return e.power_w * (1.0 + e.warmup_power_rel * math.exp(-tt / e.warmup_tau_s))
+
+    def energy_kwh(self, t: float | None = None) -> float:
+        """Energy used since switch-on (kWh): ∫P dt = P·(t + aτ(1 − e^(−t/τ)))."""
+        e = self.config.electrical
+        tt = self.clock.now() if t is None else t
+        joules = e.power_w * (tt + e.warmup_power_rel * e.warmup_tau_s * (1 - math.exp(-tt / e.warmup_tau_s)))
+        return joules / 3.6e6
+
+
+def _round_sig(x: float, digits: int) -> float:
+    if x == 0 or not math.isfinite(x):
+        return x
+    return round(x, digits - 1 - int(math.floor(math.log10(abs(x)))))
