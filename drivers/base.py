@@ -78,6 +78,24 @@ class Clock:
             time.sleep(rig_seconds / self.speedup)
 
 
+class ManualClock(Clock):
+    """A clock that moves only when slept on or advanced: for deterministic simulations and tests."""
+
+    def __init__(self, t: float = 0.0):
+        self.speedup = float("inf")
+        self.t = float(t)
+
+    def now(self) -> float:
+        return self.t
+
+    def sleep(self, rig_seconds: float) -> None:
+        if rig_seconds > 0:
+            self.t += rig_seconds
+
+    def advance(self, rig_seconds: float) -> None:
+        self.sleep(rig_seconds)
+
+
 @dataclass(frozen=True)
 class Reading:
     """One photometer reading.

@@ -420,14 +420,21 @@ class Axis:
         self.cfg = config
 
     def configure(self) -> None:
-        """Torque off, set mode, servo-side position limits and profile, torque on."""
+        """Set mode and servo-side position limits (EEPROM), profile (RAM), and turn torque on.
+
+        The EEPROM items are written only if they differ, because that needs torque off, and an arm
+        without torque may sag; on an already configured servo torque is never dropped.
+        """
         c, sid = self.cfg, self.cfg.servo_id
-        self.bus.write(sid, TORQUE_ENABLE, 1, 0)
-        self.bus.write(sid, OPERATING_MODE, 1, c.mode)
+        eeprom = [(OPERATING_MODE, 1, c.mode)]
         if c.mode == 3:
             lo, hi = sorted((c.to_ticks(c.limits_deg[0]), c.to_ticks(c.limits_deg[1])))
-            self.bus.write(sid, MIN_POSITION_LIMIT, 4, max(0, lo))
-            self.bus.write(sid, MAX_POSITION_LIMIT, 4, min(4095, hi))
+            eeprom += [(MIN_POSITION_LIMIT, 4, max(0, lo)), (MAX_POSITION_LIMIT, 4, min(4095, hi))]
+        changes = [(a, n, v) for a, n, v in eeprom if self.bus.read(sid, a, n) != v]
+        if changes:
+            self.bus.write(sid, TORQUE_ENABLE, 1, 0)
+            for a, n, v in changes:
+                self.bus.write(sid, a, n, v)
         self.bus.write(sid, PROFILE_VELOCITY, 4, int(round(c.profile_velocity_rpm / RPM_PER_UNIT)))
         self.bus.write(sid, PROFILE_ACCELERATION, 4, int(round(c.profile_acceleration_rpm2 / RPM2_PER_UNIT)))
         self.bus.write(sid, TORQUE_ENABLE, 1, 1)
@@ -482,6 +489,7 @@ class Gantry:
         self.axes = {a.cfg.name: a for a in axes}
         self.auto_recover = auto_recover
         self.max_resends = max_resends
+        self._last_ticks: dict[str, int] = {}
 
     @classmethod
     def two_axis(cls, bus: DynamixelBus, azimuth: AxisConfig, elevation: AxisConfig, **kw) -> Gantry:
@@ -499,7 +507,9 @@ class Gantry:
     def read_positions(self) -> dict[str, float]:
         ids = [a.cfg.servo_id for a in self.axes.values()]
         raw = self.bus.sync_read(PRESENT_POSITION, 4, ids)
-        return {n: a.cfg.to_deg(struct.unpack("<i", raw[a.cfg.servo_id])[0]) for n, a in self.axes.items()}
+        ticks = {n: struct.unpack("<i", raw[a.cfg.servo_id])[0] for n, a in self.axes.items()}
+        self._last_ticks.update(ticks)
+        return {n: self.axes[n].cfg.to_deg(t) for n, t in ticks.items()}
 
     def move_to(self, c_deg: float, gamma_deg: float) -> tuple[float, float]:
         got = self.move_axes({"azimuth": c_deg, "elevation": gamma_deg})
@@ -552,6 +562,9 @@ class Gantry:
         clock = self.bus.clock
         t0 = clock.now()
         timeout = max(a.cfg.timeout_s for a in axes.values())
+        dwell = max(a.cfg.dwell_s for a in axes.values())
+        # sleep through most of the profile instead of polling the bus during it
+        clock.sleep(0.9 * max((self._expected_s(a, goals[n]) for n, a in axes.items()), default=0.0))
         resends = 0
         settled_since: float | None = None
         while True:
@@ -564,6 +577,7 @@ class Gantry:
                 if goal != goals[name]:
                     lost[sid] = goals[name]
                 state[name] = (moving, axes[name].cfg.to_deg(pos))
+                self._last_ticks[name] = pos
             if lost:
                 if resends >= self.max_resends:
                     raise ProtocolError(f"servo(s) {sorted(lost)}: Goal Position not taken after {resends} resends")
@@ -575,12 +589,13 @@ class Gantry:
                 continue
             ok = all(m == 0 and abs(p - targets[n]) <= axes[n].cfg.tolerance_deg for n, (m, p) in state.items())
             now = clock.now()
-            if ok:
-                if settled_since is None:
-                    settled_since = now
-                if now - settled_since >= max(a.cfg.dwell_s for a in axes.values()):
-                    return {n: p for n, (_, p) in state.items()}
-            else:
+            if ok and settled_since is not None and now - settled_since >= dwell:
+                return {n: p for n, (_, p) in state.items()}
+            if ok and settled_since is None:
+                settled_since = now
+                clock.sleep(dwell)  # then one more read confirms it is still there
+                continue
+            if not ok:
                 settled_since = None
             if now - t0 > timeout:
                 worst = max(state, key=lambda n: abs(state[n][1] - targets[n]))
@@ -589,6 +604,24 @@ class Gantry:
                     f"at {state[worst][1]:.2f}°, target {targets[worst]:.2f}°"
                 )
             clock.sleep(0.005)
+
+    def _expected_s(self, axis: Axis, goal: int) -> float:
+        """Duration (rig s) of the trapezoidal profile from the last known position to ``goal``; 0 if unknown."""
+        last = self._last_ticks.get(axis.cfg.name)
+        if last is None:
+            return 0.0
+        return profile_time(abs(goal - last), axis.cfg.profile_velocity_rpm, axis.cfg.profile_acceleration_rpm2)
+
+
+def profile_time(ticks: float, velocity_rpm: float, acceleration_rpm2: float) -> float:
+    """Time (s) of a trapezoidal (or triangular) profile over ``ticks`` (e-Manual: Profile Velocity/Acceleration)."""
+    if ticks <= 0 or velocity_rpm <= 0 or acceleration_rpm2 <= 0:
+        return 0.0
+    v = velocity_rpm / 60.0 * TICKS_PER_REV
+    a = acceleration_rpm2 / 3600.0 * TICKS_PER_REV
+    if ticks <= v * v / a:
+        return 2.0 * math.sqrt(ticks / a)
+    return v / a + ticks / v
 
 
 def default_azimuth() -> AxisConfig:

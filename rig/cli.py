@@ -16,6 +16,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from drivers.base import DeviceError
 from rig import __version__
 from rig.errors import RigError, UsageError
 
@@ -36,7 +37,7 @@ def _reports_errors(fn):
     def wrapper(*args, **kwargs):
         try:
             return fn(*args, **kwargs)
-        except RigError as exc:
+        except (RigError, DeviceError) as exc:
             Console(stderr=True, highlight=False, soft_wrap=True).print(f"rig: {exc}", markup=False)
             raise typer.Exit(exc.exit_code) from None
 
@@ -139,6 +140,139 @@ def _print_summary(r: dict) -> None:
     for zone, lm in r["zonal_lm"].items():
         zones.add_row(f"{zone}°", f"{lm:.1f}", f"{100 * lm / r['flux_lm']:.1f}")
     out.print(zones)
+
+
+# ------------------------------------------------------------------------------ hardware: servos
+
+PortOpt = Annotated[str, typer.Option("--port", help="Serial port of the Dynamixel bus, e.g. /dev/ttyUSB0.")]
+BaudOpt = Annotated[int, typer.Option("--baud", help="Bus baud rate.")]
+AzIdOpt = Annotated[int, typer.Option("--az-id", help="Servo ID of the azimuth (C) axis.")]
+ElIdOpt = Annotated[int, typer.Option("--el-id", help="Servo ID of the elevation (γ) axis.")]
+
+
+def _gantry(port: str, baud: int, az_id: int, el_id: int):
+    from dataclasses import replace
+
+    from drivers.dynamixel import DynamixelBus, Gantry, default_azimuth, default_elevation
+
+    bus = DynamixelBus(port, baud=baud).open()
+    try:
+        g = Gantry.two_axis(
+            bus, replace(default_azimuth(), servo_id=az_id), replace(default_elevation(), servo_id=el_id)
+        )
+        for axis in g.axes.values():
+            bus.ping(axis.cfg.servo_id)
+        g.configure()
+    except BaseException:
+        bus.close()
+        raise
+    return bus, g
+
+
+@app.command()
+@_reports_errors
+def ping(
+    port: PortOpt,
+    baud: BaudOpt = 1_000_000,
+    as_json: Annotated[bool, typer.Option("--json", help="Print a JSON list.")] = False,
+):
+    """List the servos on a Dynamixel bus (broadcast ping), with their IDs and models."""
+    from drivers.dynamixel import DynamixelBus, model_name
+
+    with DynamixelBus(port, baud=baud) as bus:
+        found = bus.scan()
+    if not found:
+        raise DeviceError(f"no servo answered on {port} at {baud} baud")
+    rows = [{"id": i, "model": m, "model_name": model_name(m), "firmware": fw} for i, (m, fw) in found.items()]
+    if as_json:
+        typer.echo(json.dumps(rows))
+        return
+    table = Table(title=f"servos on {port} at {baud} baud")
+    for col in ("ID", "model", "number", "firmware"):
+        table.add_column(col, justify="right")
+    for r in rows:
+        table.add_row(str(r["id"]), r["model_name"], str(r["model"]), str(r["firmware"]))
+    Console(highlight=False).print(table)
+
+
+@app.command()
+@_reports_errors
+def home(port: PortOpt, baud: BaudOpt = 1_000_000, az_id: AzIdOpt = 1, el_id: ElIdOpt = 2):
+    """Move both axes to their home position (C = 0°, γ = 0°: nadir) and report where they settled."""
+    bus, g = _gantry(port, baud, az_id, el_id)
+    with bus:
+        got = g.home()
+    typer.echo(f"azimuth {got['azimuth']:.2f}°  elevation {got['elevation']:.2f}°")
+
+
+@app.command()
+@_reports_errors
+def jog(
+    axis: Annotated[str, typer.Option("--axis", help="az (C) or el (γ).")],
+    deg: Annotated[float, typer.Option("--deg", help="Target angle of that axis, degrees.")],
+    port: PortOpt,
+    baud: BaudOpt = 1_000_000,
+    az_id: AzIdOpt = 1,
+    el_id: ElIdOpt = 2,
+):
+    """Move one axis to an angle (checked against its soft limits first) and report the read-back."""
+    names = {"az": "azimuth", "azimuth": "azimuth", "el": "elevation", "elevation": "elevation"}
+    if axis.lower() not in names:
+        raise UsageError(f"--axis must be az or el, got '{axis}'")
+    name = names[axis.lower()]
+    from dataclasses import replace
+
+    from drivers.dynamixel import default_azimuth, default_elevation
+
+    cfg = (
+        replace(default_azimuth(), servo_id=az_id)
+        if name == "azimuth"
+        else replace(default_elevation(), servo_id=el_id)
+    )
+    cfg.check(deg)  # before any byte is sent
+    bus, g = _gantry(port, baud, az_id, el_id)
+    with bus:
+        got = g.move_axes({name: deg})
+    typer.echo(f"{name} {got[name]:.2f}°")
+
+
+# ------------------------------------------------------------------------------ simulator
+
+sim_app = typer.Typer(help="The simulated rig.", no_args_is_help=True)
+app.add_typer(sim_app, name="sim")
+
+
+@sim_app.command("serve")
+@_reports_errors
+def sim_serve(
+    luminaire: Annotated[
+        str, typer.Option("--luminaire", help="Simulated luminaire SPEC, e.g. spot:flux=1000,s=8.")
+    ] = "spot:flux=1000,s=8",
+    speedup: Annotated[float, typer.Option("--speedup", help="Rig time per wall second.", min=0.01)] = 1.0,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the simulation's noise.")] = 0,
+):
+    """Start the emulated devices, print their port map as JSON on the first line, run until Ctrl-C."""
+    import signal
+    import sys
+    import threading
+    from contextlib import ExitStack
+
+    from rig.simrig import parse_luminaire, start_sim
+
+    lum = parse_luminaire(luminaire)
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        with ExitStack() as stack:
+            services = start_sim(lum, stack, speedup=speedup, seed=seed)
+            sys.stdout.write(json.dumps(services.port_map()) + "\n")
+            sys.stdout.flush()
+            Console(stderr=True).print("simulated rig running; Ctrl-C or SIGTERM stops it", markup=False)
+            while not stop.wait(0.2):
+                pass
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def main() -> None:

@@ -205,7 +205,7 @@ class WorldConfig:
 
 @dataclass(frozen=True)
 class MeterSample:
-    """What the meter shows: the displayed value, whether it is over range, and the truth behind it."""
+    """What the meter shows (lagged, noisy, rounded), whether it is over range, and the true E at the meter now."""
 
     lux: float
     over_range: bool
@@ -302,10 +302,10 @@ class World:
                     v += alpha * (self.true_illuminance(tk) - v)
                 self._meter_value = v
             self._meter_t = t
-            truth = self._meter_value
-            noisy = truth * (1 + self.rng.normal(0, mo.noise_rel)) + self.rng.normal(0, mo.noise_abs_lx)
+            seen = self._meter_value
+            noisy = seen * (1 + self.rng.normal(0, mo.noise_rel)) + self.rng.normal(0, mo.noise_abs_lx)
             shown = _round_sig(noisy, mo.significant_digits)
-            return MeterSample(lux=shown, over_range=noisy > mo.max_lx, true_lux=truth, t=t)
+            return MeterSample(lux=shown, over_range=noisy > mo.max_lx, true_lux=self.true_illuminance(t), t=t)
 
     # ------------------------------------------------------------------ electrical
     def power_w(self, t: float | None = None) -> float:

@@ -150,10 +150,19 @@ def test_moves_across_the_whole_range():
 
 def test_gear_ratio_and_direction():
     cfg = WorldConfig()
-    cfg.axes["elevation"] = AxisMechanics(servo_id=2, zero_offset_deg=90.0, gear_ratio=2.0, direction=-1, start_deg=90.0)
+    cfg.axes["elevation"] = AxisMechanics(
+        servo_id=2, zero_offset_deg=90.0, gear_ratio=2.0, direction=-1, start_deg=90.0
+    )
     with rig(world_config=cfg) as (world, emu, bus):
-        el = AxisConfig(name="elevation", servo_id=2, zero_offset_deg=90.0, gear_ratio=2.0, direction=-1,
-                        limits_deg=(1.0, 179.0), tolerance_deg=0.1)  # 2:1 gear: 178° fills a turn
+        el = AxisConfig(
+            name="elevation",
+            servo_id=2,
+            zero_offset_deg=90.0,
+            gear_ratio=2.0,
+            direction=-1,
+            limits_deg=(1.0, 179.0),
+            tolerance_deg=0.1,
+        )  # 2:1 gear: 178° fills a turn
         g = Gantry.two_axis(bus, default_azimuth(), el)
         g.configure()
         g.move_to(10.0, 135.0)
