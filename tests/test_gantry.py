@@ -285,3 +285,19 @@ def test_sync_read_and_write_of_both_axes_in_one_exchange_each():
         g.move_to(5.0, 5.0)
         assert emu.received[0][7] == 0x83
         assert struct.unpack_from("<HH", emu.received[0], 8) == (GOAL_POSITION, 4)
+
+
+def test_torque_off_and_stop():
+    with rig() as (world, emu, bus):
+        g = gantry(bus)
+        g.torque(False)
+        assert emu.servo(1).get(TORQUE_ENABLE) == 0 and emu.servo(2).get(TORQUE_ENABLE) == 0
+        g.torque(True)
+        el = g.axes["elevation"]
+        bus.write(2, GOAL_POSITION, 4, el.cfg.to_ticks(170.0))  # start a long move by hand …
+        world.clock.sleep(0.1)
+        el.stop()  # … and stop it: the goal becomes where it is now
+        world.clock.sleep(0.5)
+        held = world.meter_angles()[1]
+        assert 0.0 < held < 170.0
+        assert el.position() == pytest.approx(held, abs=0.2)
