@@ -57,6 +57,11 @@ def _main(
     ] = False,
 ):
     """goniorig: photometric rig controller, photometry and file formats."""
+    import logging
+
+    # pymodbus logs every failed exchange (with frame dumps) through Python's last-resort handler;
+    # our drivers report those failures themselves, as one line.
+    logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
 
 
 @app.command()
@@ -234,6 +239,96 @@ def jog(
     with bus:
         got = g.move_axes({name: deg})
     typer.echo(f"{name} {got[name]:.2f}°")
+
+
+# ------------------------------------------------------------------------------ meters
+
+
+@app.command()
+@_reports_errors
+def read(
+    port: PortOpt,
+    photometer: Annotated[str | None, typer.Option("--photometer", help="t10a or modbus-lux.")] = None,
+    power: Annotated[str | None, typer.Option("--power", help="sdm120 or sdm230.")] = None,
+    count: Annotated[int, typer.Option("--count", min=1, max=100000, help="Number of readings.")] = 1,
+    as_json: Annotated[bool, typer.Option("--json", help="One JSON object per line per reading.")] = False,
+    baud: Annotated[int | None, typer.Option("--baud", help="Line speed (default: the device's).")] = None,
+    parity: Annotated[str | None, typer.Option("--parity", help="N, E or O (Modbus; default: the device's).")] = None,
+    unit: Annotated[int | None, typer.Option("--unit", help="Modbus unit ID (default: the map's, or 1).")] = None,
+    lux_map: Annotated[
+        str, typer.Option("--map", help="Lux register map: s-light-01, sen0644, rs-gz-n01.")
+    ] = "s-light-01",
+    head: Annotated[int, typer.Option("--head", help="T-10A receptor head 0–29.")] = 0,
+):
+    """Read a photometer (illuminance, lx) or a power meter (V, A, W, PF, Hz, kWh) once or --count times.
+
+    A Modbus --port may be a serial device or HOST:PORT for Modbus TCP.
+    """
+    if (photometer is None) == (power is None):
+        raise UsageError("give exactly one of --photometer t10a|modbus-lux and --power sdm120|sdm230")
+    if photometer is not None and photometer not in ("t10a", "modbus-lux"):
+        raise UsageError(f"--photometer must be t10a or modbus-lux, got '{photometer}'")
+    if power is not None and power not in ("sdm120", "sdm230"):
+        raise UsageError(f"--power must be sdm120 or sdm230, got '{power}'")
+    out = Console(highlight=False)
+    with _meter(photometer, power, port, baud, parity, unit, lux_map, head) as take:
+        for _ in range(count):
+            row = take()
+            if as_json:
+                typer.echo(json.dumps(_jsonable(row)))
+            else:
+                out.print(_reading_line(row), markup=False)
+
+
+def _reading_line(row: dict) -> str:
+    if "lux" in row:
+        flags = f" ({', '.join(row['flags'])})" if row["flags"] else ""
+        return f"{row['lux']:.4g} lx{flags}" if row["ok"] else f"no valid reading{flags}"
+    return (
+        f"{row['voltage_v']:.1f} V  {row['current_a']:.4f} A  {row['power_w']:.2f} W  PF {row['power_factor']:.3f}  "
+        f"{row['frequency_hz']:.2f} Hz  {row['energy_kwh']:.4f} kWh"
+    )
+
+
+def _meter(photometer, power, port, baud, parity, unit, lux_map, head):
+    from contextlib import contextmanager
+
+    from drivers.modbus_link import ModbusLink, SerialSettings
+
+    @contextmanager
+    def opened():
+        if photometer == "t10a":
+            from drivers.t10a import BAUD, T10A, T10AConfig
+
+            if baud not in (None, BAUD):
+                raise UsageError(f"the T-10A talks at {BAUD} baud only")
+            with T10A(T10AConfig(port, heads=(head,))) as meter:
+                yield lambda: _reading_row(meter.read())
+            return
+        if photometer == "modbus-lux":
+            from drivers.modbus_lux import PRESETS, ModbusLux
+
+            if lux_map not in PRESETS:
+                raise UsageError(f"unknown lux register map '{lux_map}'; use one of {', '.join(PRESETS)}")
+            regmap = PRESETS[lux_map]
+            settings = SerialSettings(baud or regmap.baud, parity or regmap.parity)
+            with ModbusLink(port, settings) as link:
+                meter = ModbusLux(link, regmap, unit=unit)
+                yield lambda: _reading_row(meter.read())
+            return
+        from drivers.sdm import MODELS, SDM
+
+        base = MODELS[power]
+        settings = SerialSettings(baud or base.baud, parity or base.parity)
+        with ModbusLink(port, settings) as link:
+            meter = SDM(link, power, unit=1 if unit is None else unit)
+            yield meter.read_power
+
+    return opened()
+
+
+def _reading_row(r) -> dict:
+    return {"lux": r.value if r.ok else None, "ok": r.ok, "flags": list(r.flags), "range": r.range}
 
 
 # ------------------------------------------------------------------------------ simulator

@@ -16,6 +16,8 @@ from drivers.base import Clock
 from rig.errors import UsageError
 from sim.dynamixel import DynamixelBusEmulator
 from sim.luminaires import Disk, Isotropic, Lambertian, Luminaire, Tabulated, WarnSpot
+from sim.modbus import ModbusFaults, ModbusSim
+from sim.t10a import T10AEmulator, T10AFaults
 from sim.world import World, WorldConfig
 
 _KINDS = {
@@ -96,9 +98,12 @@ class SimServices:
 
     world: World
     dynamixel: DynamixelBusEmulator
+    t10a: T10AEmulator
+    modbus: ModbusSim
 
     def port_map(self) -> dict[str, str]:
-        return {"dynamixel": self.dynamixel.port}
+        """{"dynamixel", "t10a", "lux_rtu", "sdm_rtu": pty paths; "modbus_tcp": "127.0.0.1:PORT"}."""
+        return {"dynamixel": self.dynamixel.port, "t10a": self.t10a.port, **self.modbus.ports}
 
 
 def start_sim(
@@ -107,9 +112,14 @@ def start_sim(
     speedup: float = 1.0,
     seed: int = 0,
     config: WorldConfig | None = None,
-    faults=None,
+    bus_faults=None,
+    t10a_faults: T10AFaults | None = None,
+    modbus_faults: ModbusFaults | None = None,
+    wire_time: bool = False,
 ) -> SimServices:
     """Start the world and every emulator; ``stack`` closes them all."""
     world = World(luminaire=luminaire, config=config, clock=Clock(speedup), seed=seed)
-    dxl = stack.enter_context(DynamixelBusEmulator(world, ids=(1, 2), faults=faults))
-    return SimServices(world=world, dynamixel=dxl)
+    dxl = stack.enter_context(DynamixelBusEmulator(world, ids=(1, 2), faults=bus_faults))
+    t10a = stack.enter_context(T10AEmulator(world, faults=t10a_faults, wire_time=wire_time))
+    modbus = stack.enter_context(ModbusSim(world, faults=modbus_faults, wire_time=wire_time))
+    return SimServices(world=world, dynamixel=dxl, t10a=t10a, modbus=modbus)

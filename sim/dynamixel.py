@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 from drivers.dxl_codec import BROADCAST_ID, crc16, status, take_packet
 from sim.faults import BusFaults
-from sim.pty import PtyServer
+from sim.pty import PtyServer, Service
 from sim.world import CENTRE_TICK, RPM_PER_UNIT, TICKS_PER_REV, ServoMotion, World
 
 BAUD_CODES = {0: 9600, 1: 57600, 2: 115200, 3: 1_000_000, 4: 2_000_000, 5: 3_000_000, 6: 4_000_000, 7: 4_500_000}
@@ -289,7 +289,7 @@ class EmulatedServo:
         self._defaults(1 if 7 not in keep else self.id, 1 if 8 not in keep else self.table[8], keep)
 
 
-class DynamixelBusEmulator:
+class DynamixelBusEmulator(Service):
     """Several emulated servos on one pty; start() it, give ``port`` to the driver, stop() it.
 
     Use as a context manager so its thread and descriptors are always closed.
@@ -333,12 +333,6 @@ class DynamixelBusEmulator:
 
     def stop(self) -> None:
         self._server.stop()
-
-    def __enter__(self) -> DynamixelBusEmulator:
-        return self.start()
-
-    def __exit__(self, *exc) -> None:
-        self.stop()
 
     # -------------------------------------------------------------- wire
     def _on_bytes(self, data: bytes) -> None:

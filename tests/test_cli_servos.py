@@ -38,8 +38,11 @@ def served():
 
 def test_serve_prints_a_port_map_first(served):
     _, ports = served
-    assert set(ports) >= {"dynamixel"}
-    assert Path(ports["dynamixel"]).exists()
+    assert set(ports) == {"dynamixel", "t10a", "lux_rtu", "sdm_rtu", "modbus_tcp"}
+    for key in ("dynamixel", "t10a", "lux_rtu", "sdm_rtu"):
+        assert Path(ports[key]).exists()
+    host, port = ports["modbus_tcp"].split(":")
+    assert host == "127.0.0.1" and int(port) > 0
 
 
 def test_ping_lists_both_servos(served):
@@ -95,3 +98,57 @@ def test_serve_stops_on_sigterm_and_sigint():
                 proc.kill()
                 proc.wait()
             proc.stdout.close()
+
+
+def _lux_truth_band():
+    # the served world: spot 1000 lm, s = 8, meter at nadir 1 m away: I0 = 1000·9/(2π) cd, +3 % warm-up
+    i0 = 1000 * 9 / (2 * 3.141592653589793)
+    return i0 * 0.97, i0 * 1.04
+
+
+@pytest.mark.parametrize(
+    ("args", "key"),
+    [
+        (["--photometer", "t10a", "--count", "3"], "t10a"),
+        (["--photometer", "modbus-lux", "--count", "2"], "lux_rtu"),
+        (["--photometer", "modbus-lux", "--unit", "1"], "modbus_tcp"),
+    ],
+)
+def test_read_photometers_match_the_world(served, args, key):
+    _, ports = served
+    r = runner.invoke(app, ["read", *args, "--port", ports[key], "--json"])
+    assert r.exit_code == 0, r.output
+    rows = [json.loads(line) for line in r.stdout.splitlines()]
+    lo, hi = _lux_truth_band()
+    assert rows and all(row["ok"] and lo < row["lux"] < hi for row in rows)
+
+
+@pytest.mark.parametrize(("key", "unit"), [("sdm_rtu", "1"), ("modbus_tcp", "2")])
+def test_read_power_matches_the_world(served, key, unit):
+    _, ports = served
+    r = runner.invoke(app, ["read", "--power", "sdm120", "--unit", unit, "--port", ports[key], "--json"])
+    assert r.exit_code == 0, r.output
+    row = json.loads(r.stdout)
+    assert 12.0 <= row["power_w"] <= 12.0 * 1.021  # 12 W stable, 2 % high at switch-on
+    assert row["voltage_v"] == pytest.approx(230.0) and row["power_factor"] == pytest.approx(0.95)
+
+
+@pytest.mark.parametrize(
+    ("args", "code", "message"),
+    [
+        (["--photometer", "x"], 2, "--photometer must be t10a or modbus-lux"),
+        ([], 2, "give exactly one of"),
+        (["--photometer", "modbus-lux", "--map", "nope"], 2, "unknown lux register map 'nope'"),
+        (["--power", "sdm120", "--unit", "9"], 1, "Modbus unit 9 on 127.0.0.1"),
+    ],
+)
+def test_read_bad_usage(served, args, code, message):
+    _, ports = served
+    r = runner.invoke(app, ["read", *args, "--port", ports["modbus_tcp"]])
+    assert r.exit_code == code, r.output
+    assert message in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_read_absent_port():
+    r = runner.invoke(app, ["read", "--photometer", "t10a", "--port", "/dev/nothing-here"])
+    assert r.exit_code == 2 and "cannot open T-10A port /dev/nothing-here" in r.stderr

@@ -1,0 +1,204 @@
+"""Konica Minolta T-10A illuminance meter over RS-232/USB (pyserial): 9600 baud, 7E1 (PROTOCOLS.md §3).
+
+Sequence: open the port, send command 54 ``"1   "`` (PC connection mode) and wait 500 ms; then
+command 10 reads illuminance from one receptor head (00–29) or several in turn. Command 10's
+parameters are HOLD (0 run / 1 hold), CCF (2 off), RANGE (0 auto, 1–5 fixed) and '0'.
+
+Status digits of a reply: [0] hold (odd = HOLD), [1] error (' ' normal, '1' receptor head power
+off, '2'/'3' EEPROM errors, '5' over range), [2] range in use, [3] battery ('1' low).
+
+What is returned:
+- a good value: ``Reading(value, ok=True)``; with a low battery, ``flags=("low_battery",)`` too
+  (or :class:`MeterError`, by ``low_battery`` policy);
+- over range: ``Reading(ok=False, flags=("over_range",))`` or :class:`OverRange`, by ``over_range``
+  policy: never a plain number;
+- after a fixed-range change the meter can repeat its previous value; a reply whose range digit is
+  not the one asked for is re-asked, and after ``retries`` it is returned ``ok=False, flags=("stale",)``;
+- head power off and EEPROM errors raise :class:`MeterError`; no reply raises DeviceTimeout; a bad
+  BCC or garbage is resynchronised on the next STX and retried.
+
+UNVERIFIED (the primary specification was not available): the meter's response delay, flow
+control (none is used), battery digits 2 and 3, mantissa normalisation.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import serial
+
+from drivers.base import Clock, ConfigError, DeviceTimeout, HardwareFault, PortError, ProtocolError, Reading
+from drivers.t10a_codec import FrameError, decode_value, frame, take_frame
+
+BAUD, BYTESIZE, PARITY, STOPBITS = 9600, serial.SEVENBITS, serial.PARITY_EVEN, serial.STOPBITS_ONE
+ERRORS = {
+    "1": "receptor head power off (switch the meter off and on again)",
+    "2": "EEPROM error 1",
+    "3": "EEPROM error 2",
+}
+
+
+class MeterError(HardwareFault):
+    """The meter reports a fault it cannot measure through."""
+
+
+class OverRange(MeterError):
+    """The value is beyond the range in use (only raised with ``over_range="error"``)."""
+
+
+@dataclass
+class T10AConfig:
+    """Settings of the meter and of how its answers are treated."""
+
+    port: str
+    heads: tuple[int, ...] = (0,)
+    range: int = 0  # 0 auto, 1–5 fixed
+    over_range: str = "flag"  # or "error"
+    low_battery: str = "flag"  # or "error"
+    timeout_s: float = 1.0  # wall seconds per reply
+    retries: int = 3
+    settle_after_mode_s: float = 0.5  # rig seconds after command 54 / 55
+
+    def __post_init__(self) -> None:
+        if not self.heads or any(not 0 <= h <= 29 for h in self.heads):
+            raise ConfigError("T-10A heads must be 0–29")
+        if self.range not in range(6):
+            raise ConfigError("T-10A range must be 0 (auto) or 1–5")
+        if self.over_range not in ("flag", "error") or self.low_battery not in ("flag", "error"):
+            raise ConfigError("policies are 'flag' or 'error'")
+
+
+class T10A:
+    """One T-10A with one or more receptor heads."""
+
+    def __init__(self, config: T10AConfig, clock: Clock | None = None):
+        self.cfg = config
+        self.clock = clock or Clock(1.0)
+        self.ser: serial.Serial | None = None
+        self._buf = bytearray()
+        self.hold = False
+        self.retry_count = 0
+
+    def open(self) -> T10A:
+        try:
+            self.ser = serial.Serial(
+                self.cfg.port,
+                baudrate=BAUD,
+                bytesize=BYTESIZE,
+                parity=PARITY,
+                stopbits=STOPBITS,
+                timeout=0.01,
+                xonxoff=False,
+                rtscts=False,
+            )
+        except (serial.SerialException, OSError) as exc:
+            raise PortError(f"cannot open T-10A port {self.cfg.port}: {exc}") from None
+        self._connect()
+        return self
+
+    def close(self) -> None:
+        if self.ser is not None:
+            self.ser.close()
+            self.ser = None
+
+    def __enter__(self) -> T10A:
+        return self.open()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # ---------------------------------------------------------------- exchanges
+    def _exchange(self, request: bytes, what: str, expect_long: bool) -> object:
+        last = "no reply"
+        for attempt in range(self.cfg.retries + 1):
+            self.ser.reset_input_buffer()
+            self._buf.clear()
+            self.ser.write(request)
+            try:
+                f = self._read_frame()
+            except FrameError as exc:
+                f, last = None, str(exc)
+            else:
+                last = "no reply" if f is None else last
+            if f is not None and (len(f.payload) == 22) == expect_long and f.cmd == request[3:5].decode():
+                return f
+            if f is not None:
+                last = f"unexpected reply to command {f.cmd}"
+            if attempt < self.cfg.retries:
+                self.retry_count += 1
+        if last == "no reply":
+            raise DeviceTimeout(f"T-10A {what}: no reply after {self.cfg.retries + 1} tries")
+        raise ProtocolError(f"T-10A {what}: {last} after {self.cfg.retries + 1} tries")
+
+    def _read_frame(self):
+        deadline = time.monotonic() + self.cfg.timeout_s
+        while time.monotonic() < deadline:
+            chunk = self.ser.read(1)  # waits up to the port timeout (10 ms) for a first byte
+            if chunk:
+                chunk += self.ser.read(self.ser.in_waiting)
+                self._buf += chunk
+                f = take_frame(self._buf)
+                if f is not None:
+                    return f
+        return None
+
+    def _connect(self) -> None:
+        f = self._exchange(frame(0, "54", "1   "), "PC connection mode (command 54)", expect_long=False)
+        if f.payload.strip():
+            raise ProtocolError(f"T-10A refused PC connection mode: status '{f.payload}'")
+        self.clock.sleep(self.cfg.settle_after_mode_s)
+
+    def set_hold(self, hold: bool) -> None:
+        """Hold or run every head (command 55 to head 99; no reply), then wait 500 ms."""
+        self.ser.write(frame(99, "55", "1  0" if hold else "0  0"))
+        self.hold = hold
+        self.clock.sleep(self.cfg.settle_after_mode_s)
+
+    def read(self) -> Reading:
+        """One illuminance reading from the first head."""
+        return self.read_heads()[0]
+
+    def read_heads(self) -> list[Reading]:
+        """A reading from every configured head, in turn."""
+        return [self._read_head(h) for h in self.cfg.heads]
+
+    def _read_head(self, head: int) -> Reading:
+        params = f"{1 if self.hold else 0}2{self.cfg.range}0"
+        for attempt in range(self.cfg.retries + 1):
+            f = self._exchange(frame(head, "10", params), f"head {head:02d}: read (command 10)", expect_long=True)
+            status, data = f.payload[:4], f.payload[4:]
+            err, rng, battery = status[1], status[2], status[3]
+            if err in ERRORS:
+                raise MeterError(
+                    f"T-10A head {head:02d}: {ERRORS[err]}", device=f"T-10A head {head:02d}", bits=(ERRORS[err],)
+                )
+            if err not in (" ", "5"):
+                raise ProtocolError(f"T-10A head {head:02d}: unknown error digit '{err}'")
+            if self.cfg.range and rng != str(self.cfg.range):
+                if attempt < self.cfg.retries:
+                    self.retry_count += 1
+                    self.clock.sleep(0.5)  # the meter measures every 500 ms
+                    continue
+                return Reading(float("nan"), ok=False, flags=("stale",), t=self.clock.now(), range=rng)
+            flags = ("low_battery",) if battery == "1" else ()
+            if flags and self.cfg.low_battery == "error":
+                raise MeterError(
+                    f"T-10A head {head:02d}: battery low", device=f"T-10A head {head:02d}", bits=("low battery",)
+                )
+            if err == "5":
+                if self.cfg.over_range == "error":
+                    raise OverRange(
+                        f"T-10A head {head:02d}: over range (range {rng})",
+                        device=f"T-10A head {head:02d}",
+                        bits=("over range",),
+                    )
+                return Reading(float("nan"), ok=False, flags=("over_range", *flags), t=self.clock.now(), range=rng)
+            try:
+                value = decode_value(data[:6])
+            except FrameError as exc:
+                raise ProtocolError(f"T-10A head {head:02d}: {exc}") from None
+            if value is None:
+                return Reading(float("nan"), ok=False, flags=("no_value", *flags), t=self.clock.now(), range=rng)
+            return Reading(float(value), ok=True, flags=flags, t=self.clock.now(), range=rng)
+        raise AssertionError("unreachable")
