@@ -62,15 +62,16 @@ class Clock:
     Durations the engine reports are in rig time, so they do not depend on how busy the machine is.
     """
 
-    def __init__(self, speedup: float = 1.0):
+    def __init__(self, speedup: float = 1.0, start: float = 0.0):
         if not speedup > 0:
             raise ValueError("speedup must be positive")
         self.speedup = float(speedup)
+        self.start = float(start)
         self._wall0 = time.monotonic()
 
     def now(self) -> float:
-        """Rig seconds since the clock was made."""
-        return (time.monotonic() - self._wall0) * self.speedup
+        """Rig seconds: ``start`` plus the scaled wall time since the clock was made."""
+        return self.start + (time.monotonic() - self._wall0) * self.speedup
 
     def sleep(self, rig_seconds: float) -> None:
         """Sleep for ``rig_seconds`` of rig time."""

@@ -65,6 +65,7 @@ class ModbusLink:
         self.timeout_s = timeout_s
         self.retries = retries
         self.retry_count = 0
+        self.on_retry = None  # called with a message for every retry
         endpoint = parse_endpoint(port)
         if endpoint is None:
             s = self.serial
@@ -136,6 +137,8 @@ class ModbusLink:
                         last = str(rr)
             if attempt < self.retries:
                 self.retry_count += 1
+                if self.on_retry:
+                    self.on_retry(f"{who}: {what}: {last}; retry {attempt + 1}/{self.retries}")
                 if not self.is_tcp and self.client.socket is not None:
                     self.client.socket.reset_input_buffer()
         if last == "no reply":

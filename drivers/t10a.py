@@ -79,6 +79,7 @@ class T10A:
         self._buf = bytearray()
         self.hold = False
         self.retry_count = 0
+        self.on_retry = None  # called with a message for every retry
 
     def open(self) -> T10A:
         try:
@@ -126,10 +127,15 @@ class T10A:
             if f is not None:
                 last = f"unexpected reply to command {f.cmd}"
             if attempt < self.cfg.retries:
-                self.retry_count += 1
+                self._retried(f"T-10A {what}: {last}; retry {attempt + 1}/{self.cfg.retries}")
         if last == "no reply":
             raise DeviceTimeout(f"T-10A {what}: no reply after {self.cfg.retries + 1} tries")
         raise ProtocolError(f"T-10A {what}: {last} after {self.cfg.retries + 1} tries")
+
+    def _retried(self, message: str) -> None:
+        self.retry_count += 1
+        if self.on_retry:
+            self.on_retry(message)
 
     def _read_frame(self):
         deadline = time.monotonic() + self.cfg.timeout_s
@@ -177,7 +183,7 @@ class T10A:
                 raise ProtocolError(f"T-10A head {head:02d}: unknown error digit '{err}'")
             if self.cfg.range and rng != str(self.cfg.range):
                 if attempt < self.cfg.retries:
-                    self.retry_count += 1
+                    self._retried(f"T-10A head {head:02d}: range {rng} in the reply, {self.cfg.range} asked; re-asking")
                     self.clock.sleep(0.5)  # the meter measures every 500 ms
                     continue
                 return Reading(float("nan"), ok=False, flags=("stale",), t=self.clock.now(), range=rng)

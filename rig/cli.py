@@ -80,23 +80,70 @@ def units(
     typer.echo(f"{convert(value, src, dst):.{digits}g}")
 
 
+DbOpt = Annotated[str | None, typer.Option("--db", help="Run database (default: $RIG_DB or ./rig-runs.sqlite).")]
+
+
+def _db(path: str | None) -> str:
+    from rig.store import default_db
+
+    return path or default_db()
+
+
+def _store(path: str | None, create: bool = True):
+    """The run store. GONIORIG_DEBUG_COMMIT_DELAY_S (tests only) sleeps inside each point's transaction."""
+    import os
+
+    from rig.store import Store
+
+    return Store(_db(path), create=create, commit_delay_s=float(os.environ.get("GONIORIG_DEBUG_COMMIT_DELAY_S", "0")))
+
+
 @app.command()
 @_reports_errors
 def integrate(
-    source: Annotated[str, typer.Argument(help="An .ies or .ldt file.")],
+    source: Annotated[str, typer.Argument(help="An .ies or .ldt file, or a run id.")],
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object to stdout.")] = False,
+    db: DbOpt = None,
 ):
-    """Total flux, zonal lumens, beam/field angles, CIE flux code and efficacy of a distribution."""
+    """Total flux, zonal lumens, beam/field angles, CIE flux code and efficacy of a file or a run."""
     from rig.formats import read_distribution
     from rig.photometry import summary
 
     path = Path(source)
-    dist = read_distribution(path)
-    result = {"source": str(path), **summary(dist)}
+    if path.suffix.lower() in (".ies", ".ldt", ".eul") or path.exists():
+        dist = read_distribution(path)
+        result = {"source": str(path), **summary(dist)}
+    else:
+        result = _run_summary(source, db)
     if as_json:
         typer.echo(json.dumps(_jsonable(result)))
     else:
         _print_summary(result)
+
+
+def _run_summary(run_id: str, db: str | None) -> dict:
+    from rig.analysis import run_flux
+    from rig.errors import DataError
+    from rig.photometry import summary
+    from rig.store import Store
+
+    with Store(_db(db), create=False) as store:
+        run = store.run(run_id)
+        rf = run_flux(run, store.points(run_id))
+    if rf.distribution is None:
+        raise DataError(
+            f"run {run_id}: not every grid point is good, so only the total flux is known "
+            f"({rf.flux_lm:.1f} lm from scattered directions)"
+        )
+    dist = rf.distribution
+    if rf.power_w:
+        from dataclasses import replace
+
+        dist = replace(dist, input_watts=rf.power_w)
+    out = {"source": f"run {run_id}", **summary(dist)}
+    out["flux_u_lm"] = rf.flux_u_lm
+    out["flux_u_total_lm"] = rf.flux_u_total_lm
+    return out
 
 
 def _jsonable(obj):
@@ -329,6 +376,278 @@ def _meter(photometer, power, port, baud, parity, unit, lux_map, head):
 
 def _reading_row(r) -> dict:
     return {"lux": r.value if r.ok else None, "ok": r.ok, "flags": list(r.flags), "range": r.range}
+
+
+# ------------------------------------------------------------------------------ scans
+
+
+@app.command()
+@_reports_errors
+def scan(
+    sim: Annotated[bool, typer.Option("--sim", help="Run against the simulated rig (emulators in-process).")] = False,
+    config: Annotated[str | None, typer.Option("--config", help="rig.toml (default: built-in defaults).")] = None,
+    luminaire: Annotated[str | None, typer.Option("--luminaire", help="Simulated luminaire SPEC.")] = None,
+    grid: Annotated[str | None, typer.Option("--grid", help="ΔC x Δγ in degrees, e.g. 15x5.")] = None,
+    seed: Annotated[int | None, typer.Option("--seed", help="Seed of the simulation.")] = None,
+    out: Annotated[str | None, typer.Option("--out", help="Write the IES and LDT files of the run here.")] = None,
+    dry_run: Annotated[bool, typer.Option("--dry-run", help="Print the plan and its estimate; move nothing.")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON on stdout.")] = False,
+    db: DbOpt = None,
+):
+    """Scan the luminaire: move, settle, read and store every planned point, then report the flux."""
+    from rig import config as rc
+    from rig.scan import new_run, plan_or_refuse
+
+    raw: dict = {}
+    if config:
+        _, raw = rc.load(config)
+    overrides = {}
+    if luminaire is not None:
+        from rig.simrig import parse_luminaire
+
+        parse_luminaire(luminaire)  # refuse a bad spec before anything else
+        overrides["sim.luminaire"] = luminaire
+    if grid is not None:
+        overrides["scan.grid"] = grid
+    if seed is not None:
+        overrides["sim.seed"] = seed
+    cfg = rc.from_dict(rc.merge(raw, overrides), config or "--grid/--luminaire/--seed")
+    if sim:
+        from rig.simrig import parse_luminaire
+
+        parse_luminaire(cfg.sim.luminaire)
+    plan = plan_or_refuse(cfg) if not dry_run else None
+    if dry_run:
+        _print_dry_run(cfg, as_json)
+        return
+    with _store(db) as store:
+        run_id = new_run(store, cfg, {"file": config, "overrides": overrides, "sim": sim}, plan)
+        _execute(store, run_id, cfg, sim, as_json, out)
+
+
+def _execute(store, run_id, cfg, sim, as_json, out):
+    from rig.engine import ScanFailed
+    from rig.scan import display_for_stderr, execute
+
+    try:
+        result = execute(store, run_id, cfg, sim, display=display_for_stderr())
+    except ScanFailed:
+        _print_result(store, run_id, as_json, out=None)
+        raise
+    _print_result(store, run_id, as_json, out)
+    if result.outcome.status == "interrupted":
+        raise typer.Exit(130)
+
+
+def _print_result(store, run_id: str, as_json: bool, out: str | None) -> None:
+    from rig.scan import flux_or_none
+
+    run = store.run(run_id)
+    rf = flux_or_none(store, run_id)
+    row = {
+        **run.summary(),
+        "flux_lm": rf.flux_lm if rf else None,
+        "flux_u_lm": rf.flux_u_lm if rf else None,
+        "flux_u_total_lm": rf.flux_u_total_lm if rf else None,
+        "rig_time_s": run.rig_time_s,
+    }
+    if out and rf is not None and rf.distribution is not None and run.status == "complete":
+        row["files"] = _write_run_files(run, rf, out)
+    if as_json:
+        typer.echo(json.dumps(_jsonable(row)))
+        return
+    flux_text = f"{rf.flux_lm:.1f} ± {rf.flux_u_lm:.1f} lm" if rf else "—"
+    typer.echo(f"run {run_id}: {run.status}, {run.points_done}/{run.points_planned} points, flux {flux_text}")
+    if run.status == "interrupted":
+        typer.echo(f"resume with: rig resume {run_id}")
+
+
+def _write_run_files(run, rf, out: str) -> list[str]:
+    from dataclasses import replace
+
+    from rig.formats import write_ies, write_ldt
+
+    d = Path(out)
+    d.mkdir(parents=True, exist_ok=True)
+    dist = replace(
+        rf.distribution,
+        input_watts=rf.power_w,
+        keywords={
+            "TEST": run.run_id,
+            "TESTLAB": run.config.get("run", {}).get("test_lab") or "goniorig",
+            "ISSUEDATE": run.created[:10],
+            "MANUFAC": "unknown",
+            "LUMINAIRE": run.luminaire,
+            "_C0_REFERENCE": run.config["arm"]["c0_reference"],
+        },
+    )
+    files = []
+    for name, writer in ((f"{run.run_id}.ies", write_ies), (f"{run.run_id}.ldt", write_ldt)):
+        tmp = d / (name + ".tmp")
+        writer(dist, tmp)
+        tmp.replace(d / name)
+        files.append(str(d / name))
+    return files
+
+
+def _print_dry_run(cfg, as_json: bool) -> None:
+    from rig.plan import build, summarize
+
+    plan = build(cfg)
+    s = summarize(plan, cfg)
+    row = {
+        "points": s.points,
+        "measure": s.measure,
+        "reference": s.reference,
+        "dark": s.dark,
+        "travel_deg": s.travel_deg,
+        "duration_s": s.duration_s,
+        "lower_bound_s": s.lower_bound_s,
+        "violations": s.violations,
+        "grid": cfg.scan.grid,
+        "coverage": cfg.scan.coverage,
+    }
+    if as_json:
+        typer.echo(json.dumps(row))
+    else:
+        typer.echo(
+            f"{s.points} points ({s.measure} measurement, {s.reference} reference, {s.dark} dark) on a "
+            f"{cfg.scan.grid} grid over the {cfg.scan.coverage}"
+        )
+        typer.echo(
+            f"estimated duration {s.duration_s / 60:.1f} min (lower bound {s.lower_bound_s / 60:.1f} min); "
+            f"travel azimuth {s.travel_deg['azimuth']:.0f}°, elevation {s.travel_deg['elevation']:.0f}°"
+        )
+        if s.violations:
+            typer.echo(f"{len(s.violations)} soft-limit violations; nothing would move:")
+            for v in s.violations[:20]:
+                typer.echo(f"  {v}")
+        else:
+            typer.echo("every point is within the soft limits")
+    if s.violations:
+        raise typer.Exit(2)
+
+
+@app.command()
+@_reports_errors
+def resume(
+    run_id: Annotated[str, typer.Argument(help="The run to continue.")],
+    config: Annotated[str | None, typer.Option("--config", help="The run's config file, if it moved.")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON on stdout.")] = False,
+    db: DbOpt = None,
+):
+    """Measure the points an interrupted or failed run is missing (its config must not have changed)."""
+    from rig.scan import resume_config
+
+    with _store(db, create=False) as store:
+        cfg, sim = resume_config(store, run_id, config)
+        _execute(store, run_id, cfg, sim, as_json, None)
+
+
+@app.command()
+@_reports_errors
+def runs(
+    as_json: Annotated[bool, typer.Option("--json", help="Print a JSON list.")] = False,
+    db: DbOpt = None,
+):
+    """List the runs in the database."""
+    from rig.store import Store
+
+    with Store(_db(db), create=False) as store:
+        rows = [r.summary() for r in store.runs()]
+    if as_json:
+        typer.echo(json.dumps(rows))
+        return
+    table = Table(title="runs")
+    for col in ("run", "status", "points", "created", "luminaire"):
+        table.add_column(col)
+    for r in rows:
+        table.add_row(
+            r["run_id"], r["status"], f"{r['points_done']}/{r['points_planned']}", r["created"][:19], r["luminaire"]
+        )
+    Console(highlight=False).print(table)
+
+
+@app.command()
+@_reports_errors
+def show(
+    run_id: Annotated[str, typer.Argument(help="The run.")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    db: DbOpt = None,
+):
+    """Status, counts, duration, flux and the event log of one run."""
+    from collections import Counter
+
+    from rig.scan import flux_or_none
+    from rig.store import Store
+
+    with Store(_db(db), create=False) as store:
+        run = store.run(run_id)
+        events = store.events(run_id)
+        points = store.points(run_id)
+        rf = flux_or_none(store, run_id)
+    flagged = sum(1 for p in points if p.flags)
+    row = {
+        **run.summary(),
+        "updated": run.updated,
+        "rig_time_s": run.rig_time_s,
+        "config_hash": run.config_hash,
+        "software": run.software,
+        "points_flagged": flagged,
+        "flux_lm": rf.flux_lm if rf else None,
+        "flux_u_lm": rf.flux_u_lm if rf else None,
+        "flux_u_total_lm": rf.flux_u_total_lm if rf else None,
+        "budget_lm": rf.budget_lm if rf else None,
+        "event_counts": dict(Counter(e["kind"] for e in events)),
+        "events": events,
+    }
+    if as_json:
+        typer.echo(json.dumps(_jsonable(row)))
+        return
+    out = Console(highlight=False)
+    out.print(
+        f"run {run.run_id}: {run.status}, {run.points_done}/{run.points_planned} points "
+        f"({flagged} flagged), {run.rig_time_s / 60:.1f} min of rig time",
+        markup=False,
+    )
+    if rf:
+        out.print(
+            f"flux {rf.flux_lm:.1f} ± {rf.flux_u_lm:.2f} lm (measurement), ± {rf.flux_u_total_lm:.1f} lm "
+            "with distance and meter class",
+            markup=False,
+        )
+    table = Table(title="events")
+    for col in ("rig time", "kind", "message"):
+        table.add_column(col)
+    for e in events[-200:]:
+        table.add_row(f"{e['t']:.1f} s" if e["t"] is not None else "", e["kind"], e["message"])
+    out.print(table)
+
+
+config_app = typer.Typer(help="The rig configuration file.", no_args_is_help=True)
+app.add_typer(config_app, name="config")
+
+
+@config_app.command("check")
+@_reports_errors
+def config_check(file: Annotated[str, typer.Argument(help="rig.toml")]):
+    """Validate a config file; print its hash and the plan it gives."""
+    from rig import config as rc
+    from rig.plan import build, summarize
+
+    cfg, _ = rc.load(file)
+    s = summarize(build(cfg), cfg)
+    typer.echo(f"{file}: valid (hash {cfg.hash()}); {s.points} points, {len(s.violations)} soft-limit violations")
+    if s.violations:
+        raise UsageError(f"{file}: {s.violations[0]}")
+
+
+@config_app.command("example")
+def config_example():
+    """Print a commented template with every key and its default."""
+    from rig.config import EXAMPLE
+
+    typer.echo(EXAMPLE, nl=False)
 
 
 # ------------------------------------------------------------------------------ simulator

@@ -249,8 +249,15 @@ def flux_scattered(directions, intensity_cd, hemisphere: bool = False) -> float:
         pts = np.vstack([p, mirror])
         weight = np.where(on_eq, 0.5, 1.0)
     _check_distinct(pts)
-    areas = SphericalVoronoi(pts, radius=1.0).calculate_areas()[: i.size]
-    return float(np.sum(weight * areas * i))
+    return float(np.sum(weight * voronoi_areas(pts)[: i.size] * i))
+
+
+def voronoi_areas(points: np.ndarray) -> np.ndarray:
+    """Solid angle (sr) of each unit vector's spherical Voronoi cell; DataError if degenerate."""
+    try:
+        return SphericalVoronoi(points, radius=1.0).calculate_areas()
+    except ValueError as exc:  # e.g. all directions in one plane
+        raise DataError(f"the directions cannot be weighted: {exc}") from None
 
 
 def _check_distinct(pts: np.ndarray) -> None:

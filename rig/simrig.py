@@ -116,9 +116,10 @@ def start_sim(
     t10a_faults: T10AFaults | None = None,
     modbus_faults: ModbusFaults | None = None,
     wire_time: bool = False,
+    start: float = 0.0,
 ) -> SimServices:
-    """Start the world and every emulator; ``stack`` closes them all."""
-    world = World(luminaire=luminaire, config=config, clock=Clock(speedup), seed=seed)
+    """Start the world and every emulator; ``stack`` closes them all. ``start``: the clock's first rig time."""
+    world = World(luminaire=luminaire, config=config, clock=Clock(speedup, start=start), seed=seed)
     dxl = stack.enter_context(DynamixelBusEmulator(world, ids=(1, 2), faults=bus_faults))
     t10a = stack.enter_context(T10AEmulator(world, faults=t10a_faults, wire_time=wire_time))
     modbus = stack.enter_context(ModbusSim(world, faults=modbus_faults, wire_time=wire_time))

@@ -236,6 +236,7 @@ class World:
             self.mech_by_id[mech.servo_id] = mech
         self._meter_value: float | None = None
         self._meter_t = 0.0
+        self.light_on = True  # the luminaire's switch (dark readings)
 
     # ------------------------------------------------------------------ servos
     def servo_state(self, servo_id: int, t: float | None = None) -> tuple[float, float, bool]:
@@ -275,7 +276,7 @@ class World:
         """True illuminance (lx) at a meter placed at arm angles (C, γ), facing the rig centre."""
         d = self.config.distance_m
         u = direction(c_deg, gamma_deg)
-        e = float(self.luminaire.illuminance(u * d, -u)) * self.flux_factor(t)
+        e = float(self.luminaire.illuminance(u * d, -u)) * self.flux_factor(t) if self.light_on else 0.0
         mo = self.config.meter
         stray = mo.stray_fraction * self.luminaire.flux_lm / (4 * math.pi * d * d)
         return e + mo.ambient_lx + stray
@@ -286,26 +287,49 @@ class World:
         return self.illuminance_at(c, g, t)
 
     def read_meter(self) -> MeterSample:
-        """A meter reading now: the response-lagged truth, with noise, range and display resolution."""
+        """A meter reading now: the response-lagged truth, with noise, range and display resolution.
+
+        The first-order response is integrated over the last 15 time constants only (older history
+        has decayed below 1e-6), in steps of τ/4, with the truth evaluated for all steps at once.
+        """
         with self.lock:
             t = self.clock.now()
             mo = self.config.meter
-            if self._meter_value is None:
+            tau = mo.response_s
+            if self._meter_value is None or tau <= 0:
                 self._meter_value = self.true_illuminance(t)
             else:
-                dt = t - self._meter_t
-                n = max(1, min(200, int(math.ceil(dt / (mo.response_s / 4))))) if mo.response_s > 0 else 1
-                v = self._meter_value
-                for k in range(1, n + 1):
-                    tk = self._meter_t + dt * k / n
-                    alpha = 1.0 - math.exp(-(dt / n) / mo.response_s) if mo.response_s > 0 else 1.0
-                    v += alpha * (self.true_illuminance(tk) - v)
+                t0, v = self._meter_t, self._meter_value
+                if t - t0 > 15 * tau:  # forgotten: start from the truth 15 τ ago
+                    t0 = t - 15 * tau
+                    v = self.true_illuminance(t0)
+                n = max(1, int(math.ceil((t - t0) / (tau / 4))))
+                times = t0 + (t - t0) * np.arange(1, n + 1) / n
+                truth = self.illuminance_series(times)
+                alpha = 1.0 - math.exp(-((t - t0) / n) / tau)
+                for e in truth:
+                    v += alpha * (e - v)
                 self._meter_value = v
             self._meter_t = t
             seen = self._meter_value
             noisy = seen * (1 + self.rng.normal(0, mo.noise_rel)) + self.rng.normal(0, mo.noise_abs_lx)
             shown = _round_sig(noisy, mo.significant_digits)
             return MeterSample(lux=shown, over_range=noisy > mo.max_lx, true_lux=self.true_illuminance(t), t=t)
+
+    def illuminance_series(self, times) -> np.ndarray:
+        """True illuminance (lx) at the meter at each of ``times`` (vectorised over the arm's path)."""
+        ax = self.config.axes
+        c = np.array([self.arm_deg(ax["azimuth"].servo_id, tk) for tk in times])
+        g = np.array([self.arm_deg(ax["elevation"].servo_id, tk) for tk in times])
+        d = self.config.distance_m
+        u = direction(c, g)
+        mo = self.config.meter
+        stray = mo.stray_fraction * self.luminaire.flux_lm / (4 * math.pi * d * d)
+        if not self.light_on:
+            return np.full(len(times), mo.ambient_lx + stray)
+        e = np.asarray(self.luminaire.illuminance(u * d, -u), dtype=float)
+        factor = np.array([self.flux_factor(tk) for tk in times])
+        return e * factor + mo.ambient_lx + stray
 
     # ------------------------------------------------------------------ electrical
     def power_w(self, t: float | None = None) -> float:

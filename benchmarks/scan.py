@@ -1,0 +1,106 @@
+"""Scan timing on the simulated rig.
+
+1. The rig-time duration of the default scan (15° × 5° hemisphere, 3 samples a point) against its
+   physical lower bound: pure travel at the axes' profile velocity plus N × the meter's time per
+   reading. Target: at most 1.3×. Run at a modest speed-up (default 10×), because every bus
+   exchange's wall latency is multiplied by the speed-up when counted in rig time (on this VM a
+   pty round trip after an idle spell takes ~3 ms of wall time).
+2. The wall-time overhead per point of engine plus store, with the emulators at maximum speed-up
+   (physics takes no time): wall time per point minus the time inside device calls and sleeps.
+   Target: under 5 ms per point.
+
+Run: python benchmarks/scan.py [--speedup 10] [--grid 15x5] [--fast-grid 30x10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import tempfile
+import time
+from pathlib import Path
+
+from drivers.base import Clock
+from drivers.dynamixel import Gantry
+from drivers.t10a import T10A
+from rig.config import from_dict
+from rig.plan import build, summarize
+from rig.scan import execute, new_run, plan_or_refuse
+from rig.store import Store
+
+
+def run(grid: str, speedup: float, db: Path):
+    cfg = from_dict({"scan": {"grid": grid}, "sim": {"speedup": speedup}})
+    with Store(db) as st:
+        run_id = new_run(st, cfg, {"file": None, "overrides": {}, "sim": True}, plan_or_refuse(cfg))
+        t = time.perf_counter()
+        result = execute(st, run_id, cfg, sim=True)
+        wall = time.perf_counter() - t
+        rig = st.run(run_id).rig_time_s
+    return cfg, result, wall, rig
+
+
+def part1(grid: str, speedup: float, tmp: Path) -> None:
+    cfg, result, wall, rig = run(grid, speedup, tmp / "p1.sqlite")
+    s = summarize(build(cfg), cfg)
+    print(
+        f"default scan ({grid}, {s.points} points) at {speedup:g}×: rig time {rig:.0f} s, physical lower bound "
+        f"{s.lower_bound_s:.0f} s, ratio {rig / s.lower_bound_s:.3f} (target ≤ 1.3); plan estimate "
+        f"{s.duration_s:.0f} s; wall {wall:.1f} s; flux {result.flux.flux_lm:.1f} ± {result.flux.flux_u_lm:.1f} lm"
+    )
+
+
+class _Timer:
+    def __init__(self):
+        self.io = 0.0
+
+    def wrap(self, cls, name):
+        inner = getattr(cls, name)
+        timer = self
+
+        @functools.wraps(inner)
+        def timed(*a, **k):
+            t = time.perf_counter()
+            try:
+                return inner(*a, **k)
+            finally:
+                timer.io += time.perf_counter() - t
+
+        setattr(cls, name, timed)
+        return inner
+
+
+def part2(grid: str, tmp: Path) -> None:
+    timer = _Timer()
+    saved = [
+        (cls, name, timer.wrap(cls, name))
+        for cls, name in ((Gantry, "move_axes"), (Gantry, "positions"), (T10A, "read"), (Clock, "sleep"))
+    ]
+    try:
+        cfg, result, wall, rig = run(grid, 10_000.0, tmp / "p2.sqlite")
+    finally:
+        for cls, name, inner in saved:
+            setattr(cls, name, inner)
+    n = result.outcome.points_done
+    per_point = (wall - timer.io) / n
+    print(
+        f"engine + store overhead at 10000× ({grid}, {n} points): {per_point * 1e3:.2f} ms per point "
+        f"(device calls and sleeps excluded; total wall {wall:.2f} s); target < 5 ms: "
+        f"{per_point / 0.005:.2f}× of the limit"
+    )
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--speedup", type=float, default=10.0)
+    ap.add_argument("--grid", default="15x5")
+    ap.add_argument("--fast-grid", default="15x5")
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as d:
+        part2(args.fast_grid, Path(d))
+        part1(args.grid, args.speedup, Path(d))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

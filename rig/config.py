@@ -1,0 +1,432 @@
+"""The rig's configuration: one TOML file (``rig.toml``), validated into typed sections.
+
+Every key is optional (the defaults are the default simulated rig), unknown keys are errors, and a
+bad value is reported as ``KEY.PATH: what is wrong`` naming the allowed values. ``rig config
+example`` prints a commented template with every key; ``rig config check FILE`` validates one.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+import tomllib
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from rig.errors import UsageError
+
+_GRID = re.compile(r"^\s*(\d+(?:\.\d+)?)\s*[xX×]\s*(\d+(?:\.\d+)?)\s*$")
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class ArmConfig(_Section):
+    distance_m: Annotated[float, Field(gt=0, le=100)] = 1.0
+    c0_reference: str = "C0 along the luminaire's length, towards its mains lead"
+    centre_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+class AxisSection(_Section):
+    driver: Literal["dynamixel"] = "dynamixel"
+    port: str = "/dev/ttyUSB0"
+    baud: int = 1_000_000
+    id: Annotated[int, Field(ge=0, le=252)] = 1
+    gear_ratio: Annotated[float, Field(gt=0)] = 1.0
+    zero_offset_deg: float = 0.0
+    direction: Literal[1, -1] = 1
+    mode: Literal[3, 4] = 3
+    limits_deg: tuple[float, float] = (0.0, 180.0)
+    velocity_rpm: Annotated[float, Field(gt=0, le=100)] = 30.0
+    acceleration_rpm2: Annotated[float, Field(ge=0)] = 30_000.0
+    tolerance_deg: Annotated[float, Field(gt=0, le=5)] = 0.2
+    dwell_s: Annotated[float, Field(ge=0, le=60)] = 0.05
+    timeout_s: Annotated[float, Field(gt=0)] = 15.0
+    home_deg: float = 0.0
+    retries: Annotated[int, Field(ge=0, le=20)] = 3
+
+    @field_validator("baud")
+    @classmethod
+    def _baud(cls, v: int) -> int:
+        from drivers.dynamixel import SDK_BAUDS
+
+        if v not in SDK_BAUDS:
+            raise ValueError(f"baud must be one of {', '.join(map(str, SDK_BAUDS))}")
+        return v
+
+
+def _azimuth() -> AxisSection:
+    return AxisSection(id=1, mode=4, zero_offset_deg=0.0, limits_deg=(0.0, 360.0))
+
+
+def _elevation() -> AxisSection:
+    return AxisSection(id=2, mode=3, zero_offset_deg=90.0, limits_deg=(0.0, 180.0))
+
+
+_AXIS_DEFAULTS = {
+    "azimuth": {"id": 1, "mode": 4, "zero_offset_deg": 0.0, "limits_deg": (0.0, 360.0)},
+    "elevation": {"id": 2, "mode": 3, "zero_offset_deg": 90.0, "limits_deg": (0.0, 180.0)},
+}
+
+
+class AxesConfig(_Section):
+    azimuth: AxisSection = Field(default_factory=_azimuth)
+    elevation: AxisSection = Field(default_factory=_elevation)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _axis_defaults(cls, data):
+        """A partly given axis keeps that axis's own defaults for the keys it leaves out."""
+        if isinstance(data, dict):
+            data = dict(data)
+            for name, defaults in _AXIS_DEFAULTS.items():
+                given = data.get(name)
+                if isinstance(given, dict):
+                    data[name] = {**defaults, **given}
+        return data
+
+    @model_validator(mode="after")
+    def _reach(self) -> AxesConfig:
+        span = {"azimuth": (0.0, 360.0, "C runs 0 to 360"), "elevation": (0.0, 180.0, "γ runs 0 to 180")}
+        for name in ("azimuth", "elevation"):
+            ax: AxisSection = getattr(self, name)
+            lo, hi = ax.limits_deg
+            top_lo, top_hi, why = span[name]
+            path = f"axes.{name}.limits_deg"
+            if not lo < hi:
+                raise _KeyError(path, f"lower limit {lo:g} must be below the upper {hi:g}")
+            if hi > top_hi:
+                raise _KeyError(path, f"upper limit {hi:g} exceeds {top_hi:g} ({why})")
+            if lo < top_lo:
+                raise _KeyError(path, f"lower limit {lo:g} is below {top_lo:g} ({why})")
+            reach = _servo_reach(ax)
+            for edge, label in ((lo, "lower"), (hi, "upper")):
+                if not reach[0] - 1e-9 <= edge <= reach[1] + 1e-9:
+                    raise _KeyError(
+                        path,
+                        f"{label} limit {edge:g} is beyond the servo's reach "
+                        f"{reach[0]:g}° to {reach[1]:g}° (mode {ax.mode}, zero offset "
+                        f"{ax.zero_offset_deg:g}°, gear {ax.gear_ratio:g})",
+                    )
+        a, e = self.azimuth, self.elevation
+        if (a.port, a.baud) != (e.port, e.baud):
+            raise _KeyError("axes.elevation.port", "both axes must share one Dynamixel bus (same port and baud)")
+        if a.id == e.id:
+            raise _KeyError("axes.elevation.id", f"both axes use servo ID {a.id}; give them different IDs")
+        return self
+
+
+def _servo_reach(ax: AxisSection) -> tuple[float, float]:
+    """The axis angles (deg) the servo's tick range covers."""
+    lo_t, hi_t = (0, 4095) if ax.mode == 3 else (-1_048_575, 1_048_575)
+    ends = [ax.zero_offset_deg + ax.direction * (t - 2048) * 360.0 / (4096 * ax.gear_ratio) for t in (lo_t, hi_t)]
+    return min(ends), max(ends)
+
+
+class PhotometerConfig(_Section):
+    driver: Literal["t10a", "modbus-lux"] = "t10a"
+    port: str = "/dev/ttyUSB1"
+    baud: int | None = None
+    parity: Literal["N", "E", "O"] | None = None
+    unit: Annotated[int, Field(ge=0, le=247)] | None = None
+    map: Literal["s-light-01", "sen0644", "rs-gz-n01"] = "s-light-01"
+    head: Annotated[int, Field(ge=0, le=29)] = 0
+    range: Literal["auto", 1, 2, 3, 4, 5] = "auto"
+    samples: Annotated[int, Field(ge=1, le=100)] = 3
+    settle_s: Annotated[float, Field(ge=0, le=60)] = 0.1
+    sample_interval_s: Annotated[float, Field(ge=0, le=60)] = 0.5
+    range_policy: Literal["flag", "error"] = "flag"
+    low_battery: Literal["flag", "error"] = "flag"
+    meter_class: Literal["L", "A", "B", "C"] = "B"
+    timeout_s: Annotated[float, Field(gt=0, le=30)] = 1.0
+    retries: Annotated[int, Field(ge=0, le=20)] = 3
+
+
+class PowerConfig(_Section):
+    driver: Literal["sdm120", "sdm230"] = "sdm120"
+    port: str = "/dev/ttyUSB2"
+    baud: int | None = None
+    parity: Literal["N", "E", "O"] | None = None
+    unit: Annotated[int, Field(ge=0, le=247)] = 1
+    every_points: Annotated[int, Field(ge=1)] = 1
+    timeout_s: Annotated[float, Field(gt=0, le=30)] = 1.0
+    retries: Annotated[int, Field(ge=0, le=20)] = 2
+
+
+class StabilisationConfig(_Section):
+    enabled: bool = False
+    readings: Annotated[int, Field(ge=2, le=100)] = 3
+    spacing_s: Annotated[float, Field(gt=0)] = 900.0
+    max_spread_pct: Annotated[float, Field(gt=0, le=100)] = 0.5
+    timeout_s: Annotated[float, Field(gt=0)] = 7200.0
+    on_timeout: Literal["fail", "continue"] = "fail"
+
+
+class ScanConfig(_Section):
+    grid: str = "15x5"
+    coverage: Literal["hemisphere", "sphere"] = "hemisphere"
+    order: Literal["serpentine", "raster"] = "serpentine"
+    dark_points: Annotated[int, Field(ge=0, le=100)] = 0
+    reference_every: Annotated[int, Field(ge=0)] = 25
+    reference_deg: tuple[float, float] = (0.0, 0.0)
+    park_deg: tuple[float, float] = (0.0, 0.0)
+    point_retries: Annotated[int, Field(ge=0, le=10)] = 2
+    reconnect_attempts: Annotated[int, Field(ge=0, le=20)] = 4
+    reconnect_backoff_s: Annotated[float, Field(ge=0)] = 1.0
+    stabilisation: StabilisationConfig = Field(default_factory=StabilisationConfig)
+
+    @field_validator("grid")
+    @classmethod
+    def _grid(cls, v: str) -> str:
+        dc, dg = parse_grid(v)
+        return f"{dc:g}x{dg:g}"
+
+    @model_validator(mode="after")
+    def _grid_fits(self) -> ScanConfig:
+        dc, dg = parse_grid(self.grid)
+        top = 90.0 if self.coverage == "hemisphere" else 180.0
+        if abs(360.0 / dc - round(360.0 / dc)) > 1e-9:
+            raise _KeyError("scan.grid", f"ΔC = {dc:g}° must divide 360° (e.g. 5, 7.5, 10, 15, 22.5, 30, 45, 90)")
+        if abs(top / dg - round(top / dg)) > 1e-9:
+            raise _KeyError("scan.grid", f"Δγ = {dg:g}° must divide {top:g}° (the {self.coverage})")
+        return self
+
+    def steps(self) -> tuple[float, float]:
+        return parse_grid(self.grid)
+
+
+def parse_grid(text: str) -> tuple[float, float]:
+    """(ΔC, Δγ) in degrees from "CxG", e.g. "15x5"."""
+    m = _GRID.match(str(text))
+    if not m:
+        raise ValueError(f"grid '{text}' must read CxG, e.g. 15x5 (ΔC × Δγ in degrees)")
+    dc, dg = float(m.group(1)), float(m.group(2))
+    if not (0 < dc <= 180 and 0 < dg <= 90):
+        raise ValueError(f"grid '{text}': ΔC must be in (0, 180] and Δγ in (0, 90] degrees")
+    return dc, dg
+
+
+class SimFaultsConfig(_Section):
+    dynamixel: Annotated[float, Field(ge=0, le=0.5)] = 0.0
+    t10a: Annotated[float, Field(ge=0, le=0.5)] = 0.0
+    modbus: Annotated[float, Field(ge=0, le=0.5)] = 0.0
+
+
+class SimConfig(_Section):
+    luminaire: str = "spot:flux=1000,s=8"
+    speedup: Annotated[float, Field(gt=0, le=10_000)] = 100.0
+    seed: int = 0
+    noise_rel: Annotated[float, Field(ge=0, le=0.5)] = 0.005
+    noise_abs_lx: Annotated[float, Field(ge=0)] = 0.01
+    ambient_lx: Annotated[float, Field(ge=0)] = 0.05
+    warmup_flux_rel: Annotated[float, Field(ge=-0.5, le=0.5)] = 0.03
+    warmup_tau_s: Annotated[float, Field(gt=0)] = 600.0
+    power_w: Annotated[float, Field(gt=0)] = 12.0
+    backlash_deg: Annotated[float, Field(ge=0, le=5)] = 0.0
+    faults: SimFaultsConfig = Field(default_factory=SimFaultsConfig)
+
+
+class RunMetaConfig(_Section):
+    operator: str = ""
+    luminaire: str = ""
+    test_lab: str = ""
+    notes: str = ""
+
+
+class RigConfig(_Section):
+    arm: ArmConfig = Field(default_factory=ArmConfig)
+    axes: AxesConfig = Field(default_factory=AxesConfig)
+    photometer: PhotometerConfig = Field(default_factory=PhotometerConfig)
+    power: PowerConfig | None = None
+    scan: ScanConfig = Field(default_factory=ScanConfig)
+    sim: SimConfig = Field(default_factory=SimConfig)
+    run: RunMetaConfig = Field(default_factory=RunMetaConfig)
+
+    def as_dict(self) -> dict:
+        return self.model_dump(mode="json")
+
+    def hash(self) -> str:
+        """SHA-256 of the canonical JSON of the whole effective configuration (first 16 hex digits)."""
+        text = json.dumps(self.as_dict(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+class _KeyError(ValueError):
+    """A cross-field error that names its own key path."""
+
+    def __init__(self, path: str, message: str):
+        super().__init__(f"{path}: {message}")
+        self.path = path
+        self.message = message
+
+
+def _format(exc: ValidationError, source: str) -> str:
+    errors = exc.errors()
+    first = errors[0]
+    loc = ".".join(str(p) for p in first["loc"])
+    msg = first["msg"]
+    ctx_err = first.get("ctx", {}).get("error")
+    if isinstance(ctx_err, _KeyError):
+        text = str(ctx_err)
+    elif first["type"] == "extra_forbidden":
+        text = f"{loc}: unknown key"
+    elif first["type"] == "literal_error":
+        text = f"{loc}: {msg.replace('Input should be', 'must be')}, got {first['input']!r}"
+    else:
+        msg = msg.removeprefix("Value error, ").replace("Input should be", "must be")
+        text = f"{loc}: {msg}" if loc else msg
+    more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
+    return f"{source}: {text}{more}"
+
+
+def from_dict(data: dict, source: str = "config") -> RigConfig:
+    """Validate a mapping; UsageError with ``SOURCE: KEY.PATH: message`` on the first problem."""
+    try:
+        return RigConfig.model_validate(data)
+    except ValidationError as exc:
+        raise UsageError(_format(exc, source)) from None
+
+
+def load(path: str | Path) -> tuple[RigConfig, dict]:
+    """Read and validate a TOML file; returns (config, the raw mapping)."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise UsageError(f"{p}: config file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UsageError(f"{p}: cannot read the config: {exc}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise UsageError(f"{p}: TOML syntax error: {exc}") from None
+    return from_dict(data, str(p)), data
+
+
+def merge(data: dict, overrides: dict) -> dict:
+    """A deep copy of ``data`` with ``overrides`` (dotted keys → values) applied."""
+    out = json.loads(json.dumps(data))
+    for dotted, value in overrides.items():
+        node = out
+        keys = dotted.split(".")
+        for k in keys[:-1]:
+            node = node.setdefault(k, {})
+        node[keys[-1]] = value
+    return out
+
+
+EXAMPLE = """# goniorig rig configuration (rig.toml). Every key is optional; these are the defaults,
+# which describe the default simulated rig. Unknown keys are errors.
+
+[arm]
+distance_m = 1.0                    # photometric distance: rig centre to the meter's diffuser (m)
+c0_reference = "C0 along the luminaire's length, towards its mains lead"
+centre_offset_m = [0.0, 0.0, 0.0]   # photometric centre relative to the rig centre (x, y, z; m, z up)
+
+[axes.azimuth]                      # C axis; both axes share one Dynamixel bus
+driver = "dynamixel"
+port = "/dev/ttyUSB0"
+baud = 1000000
+id = 1
+gear_ratio = 1.0                    # servo revolutions per axis revolution
+zero_offset_deg = 0.0               # axis angle at servo tick 2048
+direction = 1                       # 1 or -1
+mode = 4                            # 3 position (one turn), 4 extended position
+limits_deg = [0.0, 360.0]           # soft limits, checked before any byte is sent
+velocity_rpm = 30.0                 # profile velocity of the servo shaft
+acceleration_rpm2 = 30000.0         # profile acceleration (0 = as fast as it can)
+tolerance_deg = 0.2                 # settled when within this of the target …
+dwell_s = 0.05                      # … for this long
+timeout_s = 15.0
+home_deg = 0.0
+retries = 3                         # per bus exchange
+
+[axes.elevation]                    # γ axis: 0 nadir, 180 zenith
+driver = "dynamixel"
+port = "/dev/ttyUSB0"
+baud = 1000000
+id = 2
+gear_ratio = 1.0
+zero_offset_deg = 90.0
+direction = 1
+mode = 3
+limits_deg = [0.0, 180.0]
+velocity_rpm = 30.0
+acceleration_rpm2 = 30000.0
+tolerance_deg = 0.2
+dwell_s = 0.05
+timeout_s = 15.0
+home_deg = 0.0
+retries = 3
+
+[photometer]
+driver = "t10a"                     # t10a or modbus-lux
+port = "/dev/ttyUSB1"               # a Modbus lux transmitter may also be HOST:PORT (Modbus TCP)
+# baud = 9600                       # default: the device's
+# parity = "N"                      # Modbus only
+# unit = 1                          # Modbus only; default: the register map's
+map = "s-light-01"                  # Modbus register map: s-light-01, sen0644, rs-gz-n01
+head = 0                            # T-10A receptor head
+range = "auto"                      # T-10A: auto, or 1 to 5
+samples = 3                         # readings averaged per point
+settle_s = 0.1                      # wait after the arm has settled (meter response)
+sample_interval_s = 0.5             # the meter's measurement interval
+range_policy = "flag"               # over range: flag the reading, or stop with an error
+low_battery = "flag"
+meter_class = "B"                   # DIN 5032-7 class, for the uncertainty budget: L, A, B, C
+timeout_s = 1.0
+retries = 3
+
+# [power]                           # optional: input power for efficacy
+# driver = "sdm120"                 # sdm120 or sdm230
+# port = "/dev/ttyUSB2"
+# unit = 1
+# every_points = 1
+
+[scan]
+grid = "15x5"                       # ΔC x Δγ in degrees
+coverage = "hemisphere"             # hemisphere (γ 0–90) or sphere (γ 0–180)
+order = "serpentine"                # serpentine (least travel) or raster
+dark_points = 0                     # readings with the luminaire off, before and after (simulator only)
+reference_every = 25                # re-measure the reference direction every N points (0 = never)
+reference_deg = [0.0, 0.0]          # (C, γ) of the reference direction
+park_deg = [0.0, 0.0]               # where the arm goes when a scan stops
+point_retries = 2                   # re-measure a point whose reading or position failed
+reconnect_attempts = 4              # on a lost device: pause and reconnect, with back-off
+reconnect_backoff_s = 1.0
+
+[scan.stabilisation]                # wait for the luminaire to stabilise before the scan
+enabled = false
+readings = 3
+spacing_s = 900.0
+max_spread_pct = 0.5                # (max − min) / mean of the last readings
+timeout_s = 7200.0
+on_timeout = "fail"                 # fail, or continue (logged)
+
+[sim]                               # used by rig scan --sim
+luminaire = "spot:flux=1000,s=8"
+speedup = 100.0
+seed = 0
+noise_rel = 0.005
+noise_abs_lx = 0.01
+ambient_lx = 0.05
+warmup_flux_rel = 0.03
+warmup_tau_s = 600.0
+power_w = 12.0
+backlash_deg = 0.0
+
+[sim.faults]                        # probability per exchange
+dynamixel = 0.0
+t10a = 0.0
+modbus = 0.0
+
+[run]                               # metadata stored with every run
+operator = ""
+luminaire = ""
+test_lab = ""
+notes = ""
+"""

@@ -1,0 +1,411 @@
+"""The run engine: executes a plan point by point — move, settle, verify, read, record — with one
+committed transaction per point, drift references, a stabilisation gate, an explicit fault policy,
+and safe interruption (DESIGN §4).
+
+Fault policy:
+- transient protocol errors are retried inside the drivers (bounded) and every retry is logged;
+- a point whose read-back angle is off target, or whose arm moved while reading, is re-measured up
+  to ``scan.point_retries`` times; if it is still off it is stored flagged ``off_position`` with no
+  good samples: a reading taken off-position is never stored as good;
+- a device that stops answering (timeout or protocol error after the driver's retries) pauses the
+  scan, and it is reconnected with exponential back-off up to ``scan.reconnect_attempts`` times;
+- a hardware fault (servo overload, overheating, meter head off …) stops the scan safely: the
+  faulted servo has cut its torque, the other axis holds; the run is marked ``failed``.
+
+Interruption: the first Ctrl-C (or any SIGTERM) lets the point in progress finish and commit, then
+parks the arm and marks the run ``interrupted`` (exit 130). A second Ctrl-C stops the motion at
+once; the point in progress is not stored. ``rig resume`` measures only the missing indices.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import statistics
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from drivers.base import DeviceError, HardwareFault, ProtocolError, SettleTimeout
+from rig.config import RigConfig
+from rig.devices import Devices
+from rig.plan import DARK, REFERENCE, Plan, Point
+from rig.store import PointRecord, Sample, Store
+
+
+class Interrupted(Exception):
+    """The run stopped on request (first Ctrl-C / SIGTERM after the point, or a second Ctrl-C at once)."""
+
+
+class ScanFailed(DeviceError):
+    """A fault ended the scan (exit 1); the run is marked failed and can be resumed."""
+
+
+class Interrupts:
+    """SIGINT/SIGTERM handling: the first asks to stop after the point; a second SIGINT stops now."""
+
+    def __init__(self) -> None:
+        self.stop_requested = False
+        self.presses = 0
+        self._old: dict = {}
+
+    def install(self) -> Interrupts:
+        if threading.current_thread() is threading.main_thread():
+            self._old = {s: signal.signal(s, self._handler) for s in (signal.SIGINT, signal.SIGTERM)}
+        return self
+
+    def uninstall(self) -> None:
+        for s, h in self._old.items():
+            signal.signal(s, h)
+        self._old = {}
+
+    def _handler(self, signum, frame) -> None:
+        self.presses += 1
+        first = not self.stop_requested
+        self.stop_requested = True
+        if signum == signal.SIGINT and not first:
+            raise KeyboardInterrupt
+
+
+class Display:
+    """What the engine tells a person; every method may fail without harming the run."""
+
+    def start(self, total: int, done: int) -> None: ...
+
+    def point(self, rec: PointRecord, done: int, total: int, faults: int) -> None: ...
+
+    def message(self, text: str) -> None: ...
+
+    def stop(self) -> None: ...
+
+
+@dataclass
+class Outcome:
+    status: str
+    points_done: int
+    points_planned: int
+    rig_time_s: float
+
+
+class Engine:
+    """Runs (or resumes) one run of a plan against open devices, recording into the store.
+
+    Times are rig seconds on the devices' clock, which a resumed run starts at the run's stored
+    rig time, so the times of all sessions of a run line up (and drift references interpolate).
+    """
+
+    def __init__(
+        self,
+        cfg: RigConfig,
+        plan: Plan,
+        store: Store,
+        run_id: str,
+        devices: Devices,
+        interrupts: Interrupts | None = None,
+        display: Display | None = None,
+        light_switch: Callable[[bool], None] | None = None,
+    ):
+        self.cfg = cfg
+        self.plan = plan
+        self.store = store
+        self.run_id = run_id
+        self.dev = devices
+        self.clock = devices.clock
+        self.interrupts = interrupts or Interrupts()
+        self.display = display or Display()
+        self.light_switch = light_switch
+        self.faults = 0
+        self.first_reference: float | None = None
+        self.drift = 1.0
+        self.last_lux: float | None = None
+        self._power_count = 0
+
+    # ---------------------------------------------------------------- helpers
+    def event(self, kind: str, message: str, **data) -> None:
+        self.store.event(self.run_id, kind, message, t=self.clock.now(), data=data or None)
+        if kind in ("fault", "pause", "reconnect", "stabilisation", "interrupt"):
+            self._show(f"{kind}: {message}")
+
+    def retry_logged(self, message: str) -> None:
+        """Drivers call this for every retry: it is logged as an event."""
+        self.faults += 1
+        try:
+            self.event("retry", message)
+        except Exception:  # noqa: BLE001 - never let logging break a transaction in progress
+            pass
+
+    def _show(self, text: str) -> None:
+        try:
+            self.display.message(text)
+        except Exception:  # noqa: BLE001 - a failing display never kills a run
+            pass
+
+    # ---------------------------------------------------------------- run
+    def run(self) -> Outcome:
+        done = self.store.done_indices(self.run_id)
+        todo = [p for p in self.plan.points if p.index not in done]
+        self._restore_drift(done)
+        self.store.set_status(self.run_id, "running")
+        self.event("start" if not done else "resume", f"{len(todo)} of {len(self.plan.points)} points to measure")
+        try:
+            self.display.start(len(self.plan.points), len(done))
+        except Exception:  # noqa: BLE001
+            pass
+        self.interrupts.install()
+        status = "interrupted"
+        try:
+            self._prepare()
+            for p in todo:
+                if self.interrupts.stop_requested:
+                    break
+                rec = self._measure_with_recovery(p)
+                self.store.record_point(self.run_id, rec)
+                done.add(p.index)
+                try:
+                    self.display.point(rec, len(done), len(self.plan.points), self.faults)
+                except Exception:  # noqa: BLE001
+                    pass
+            if len(done) == len(self.plan.points):
+                status = "complete"
+            self._park()
+        except KeyboardInterrupt:
+            self._stop_now()
+            self.event("interrupt", "second Ctrl-C: motion stopped at once; the point in progress was not stored")
+            status = "interrupted"
+        except HardwareFault as exc:
+            self.event("fault", f"hardware fault, scan stopped: {exc}")
+            status = "failed"
+            self._finish(status, self.clock.now())
+            raise ScanFailed(str(exc)) from None
+        except ScanFailed as exc:
+            self.event("fault", str(exc))
+            status = "failed"
+            self._finish(status, self.clock.now())
+            raise
+        finally:
+            self.interrupts.uninstall()
+            try:
+                self.display.stop()
+            except Exception:  # noqa: BLE001
+                pass
+        if status == "interrupted":
+            self.event("interrupt", f"stopped on request after {len(done)} of {len(self.plan.points)} points")
+        self._finish(status, self.clock.now())
+        return Outcome(status, len(done), len(self.plan.points), self.clock.now())
+
+    def _finish(self, status: str, rig_time: float) -> None:
+        self.store.set_status(self.run_id, status, rig_time_s=rig_time)
+        self.event("end", f"run {status}")
+
+    def _prepare(self) -> None:
+        g = self.dev.gantry
+        g.home()
+        r = self.dev.read_light()
+        self.event(
+            "check", f"photometer answers: {'ok' if r.ok else ', '.join(r.flags)}", lux=r.value if r.ok else None
+        )
+        st = self.cfg.scan.stabilisation
+        if st.enabled:
+            self._stabilise(st)
+
+    def _stabilise(self, st) -> None:
+        c, g = self.cfg.scan.reference_deg
+        self.dev.gantry.move_to(c, g)
+        t0 = self.clock.now()
+        values: list[float] = []
+        while True:
+            self.clock.sleep(self.cfg.photometer.settle_s + self.cfg.photometer.sample_interval_s)
+            r = self.dev.read_light()
+            if r.ok:
+                values.append(r.value)
+            last = values[-st.readings :]
+            if len(last) == st.readings:
+                spread = 100.0 * (max(last) - min(last)) / statistics.fmean(last)
+                if spread <= st.max_spread_pct:
+                    self.event(
+                        "stabilisation",
+                        f"stable: {st.readings} readings {st.spacing_s:g} s apart within "
+                        f"{spread:.3f} % (limit {st.max_spread_pct:g} %)",
+                        spread_pct=spread,
+                        readings=last,
+                    )
+                    return
+            if self.clock.now() - t0 > st.timeout_s:
+                msg = f"not stable within {st.timeout_s:g} s (last readings {', '.join(f'{v:.4g}' for v in last)})"
+                if st.on_timeout == "fail":
+                    raise ScanFailed(f"stabilisation gate: {msg}")
+                self.event("stabilisation", f"{msg}; continuing as configured")
+                return
+            if self.interrupts.stop_requested:
+                raise Interrupted
+            self.clock.sleep(st.spacing_s)
+
+    def _park(self) -> None:
+        try:
+            c, g = self.cfg.scan.park_deg
+            self.dev.gantry.move_to(c, g)
+        except DeviceError as exc:
+            self.event("fault", f"could not park: {exc}")
+
+    def _stop_now(self) -> None:
+        bus = self.dev.bus
+        if bus is not None and bus.port is not None:
+            bus.port.is_using = False  # a transaction may have been cut short by the interrupt
+        try:
+            self.dev.gantry.stop()
+        except Exception as exc:  # noqa: BLE001 - best effort while stopping
+            self.event("fault", f"could not stop the axes: {exc}")
+
+    def _restore_drift(self, done: set[int]) -> None:
+        refs = [r for r in self.store.points(self.run_id) if r.kind == REFERENCE and r.lux_mean]
+        if refs:
+            self.first_reference = refs[0].lux_mean
+            self.drift = refs[-1].lux_mean / refs[0].lux_mean
+
+    # ---------------------------------------------------------------- one point
+    def _measure_with_recovery(self, p: Point) -> PointRecord:
+        sc = self.cfg.scan
+        for attempt in range(sc.reconnect_attempts + 1):
+            try:
+                return self._measure(p)
+            except HardwareFault:
+                raise
+            except (ProtocolError, TimeoutError) as exc:
+                if attempt >= sc.reconnect_attempts:
+                    raise ScanFailed(f"point {p.index}: device lost and not recovered: {exc}") from None
+                wait = sc.reconnect_backoff_s * 2**attempt
+                self.event(
+                    "pause",
+                    f"point {p.index}: {exc}; reconnecting in {wait:g} s "
+                    f"(attempt {attempt + 1}/{sc.reconnect_attempts})",
+                )
+                self.clock.sleep(wait)
+                try:
+                    for name in self._suspects(exc):
+                        self.dev.reopen(name)
+                    self.event("reconnect", f"reconnected; re-measuring point {p.index}")
+                except DeviceError as again:
+                    self.event("fault", f"reconnect failed: {again}")
+        raise AssertionError("unreachable")
+
+    def _suspects(self, exc: Exception) -> list[str]:
+        text = str(exc)
+        if "T-10A" in text or "lux transmitter" in text:
+            return ["photometer"]
+        if "Modbus unit" in text:
+            names = []
+            if self.cfg.photometer.driver == "modbus-lux":
+                names.append("photometer")
+            if self.cfg.power is not None:
+                names.append("power")
+            return names
+        return ["gantry"]
+
+    def _measure(self, p: Point) -> PointRecord:
+        ph, sc = self.cfg.photometer, self.cfg.scan
+        g = self.dev.gantry
+        az_tol = self.cfg.axes.azimuth.tolerance_deg
+        el_tol = self.cfg.axes.elevation.tolerance_deg
+        t_start = self.clock.now()
+        flags: list[str] = []
+        samples: list[Sample] = []
+        ranges: list[str] = []
+        rb = (None, None)
+        if self.light_switch is not None:
+            self.light_switch(p.kind != DARK)
+        for attempt in range(sc.point_retries + 1):
+            try:
+                rb = g.move_to(p.c, p.gamma)
+            except SettleTimeout as exc:
+                if attempt >= sc.point_retries:
+                    raise ScanFailed(f"point {p.index}: {exc}") from None
+                self.event("retry", f"point {p.index}: {exc}; moving again")
+                continue
+            if not _near(rb, (p.c, p.gamma), az_tol, el_tol):
+                self.event(
+                    "retry",
+                    f"point {p.index}: read back C{rb[0]:.2f} γ{rb[1]:.2f}, target C{p.c:g} γ{p.gamma:g}; moving again",
+                )
+                continue
+            # the first reading must come from a measurement that started after the arm settled
+            self.clock.sleep(ph.settle_s + ph.sample_interval_s)
+            samples, ranges = [], []
+            for k in range(ph.samples):
+                if k:
+                    self.clock.sleep(ph.sample_interval_s)
+                r = self.dev.read_light()
+                samples.append(Sample(r.value if r.ok else None, r.ok, tuple(r.flags), r.t))
+                if r.range is not None and r.range not in ranges:
+                    ranges.append(r.range)
+            after = g.positions()
+            if _near(after, (p.c, p.gamma), az_tol, el_tol):
+                break
+            self.event(
+                "retry",
+                f"point {p.index}: the arm moved while reading (C{after[0]:.2f} γ{after[1]:.2f}); measuring again",
+            )
+        else:
+            flags.append("off_position")
+            samples = [Sample(None, False, ("off_position", *s.flags), s.t) for s in samples]
+            self.event(
+                "fault",
+                f"point {p.index}: still off position after {sc.point_retries + 1} tries; "
+                "stored flagged, without good samples",
+            )
+        if self.light_switch is not None and p.kind == DARK:
+            self.light_switch(True)
+        good = [s.lux for s in samples if s.ok and s.lux is not None]
+        for s in samples:
+            for f in s.flags:
+                if f not in flags:
+                    flags.append(f)
+        if not good and "off_position" not in flags:
+            flags.append("no_valid_sample")
+        mean = statistics.fmean(good) if good else None
+        std = statistics.stdev(good) if len(good) > 1 else (0.0 if good else None)
+        if p.kind == REFERENCE and mean:
+            if self.first_reference is None:
+                self.first_reference = mean
+            self.drift = mean / self.first_reference
+            self.event(
+                "reference",
+                f"reference at point {p.index}: {mean:.5g} lx, drift {100 * (self.drift - 1):+.3f} %",
+                lux=mean,
+                drift=self.drift,
+            )
+        power = self._power()
+        self.last_lux = mean
+        return PointRecord(
+            index=p.index,
+            kind=p.kind,
+            target_c=p.c,
+            target_gamma=p.gamma,
+            c=rb[0],
+            gamma=rb[1],
+            t_start=t_start,
+            t_end=self.clock.now(),
+            lux_mean=mean,
+            lux_std=std,
+            n_ok=len(good),
+            samples=samples,
+            range=",".join(ranges) or None,
+            flags=tuple(flags),
+            power_w=power,
+            drift=self.drift,
+        )
+
+    def _power(self) -> float | None:
+        if self.dev.power is None:
+            return None
+        self._power_count += 1
+        if (self._power_count - 1) % self.cfg.power.every_points:
+            return None
+        return self.dev.power.read_power()["power_w"]
+
+
+def _near(got, want, az_tol: float, el_tol: float) -> bool:
+    if got[0] is None or got[1] is None:
+        return False
+    d_c = abs((got[0] - want[0] + 180.0) % 360.0 - 180.0)
+    at_pole = want[1] in (0.0, 180.0)
+    return (at_pole or d_c <= az_tol) and abs(got[1] - want[1]) <= el_tol and math.isfinite(got[1])

@@ -1,0 +1,156 @@
+"""Scan plans as pure data: ordered points with stable indices, fixed before any motion.
+
+A C-γ grid of ΔC × Δγ covers the hemisphere (γ 0–90°) or the sphere (γ 0–180°). The poles are one
+direction each, measured once; at a pole the azimuth stays where it was, since every C is the same
+direction there. The serpentine order sweeps γ up one C plane and down the
+next, which keeps travel small; raster sweeps γ up every plane. Reference points (the reference
+direction, for drift correction) are inserted every N measurement points and at the end; dark points
+(luminaire off) come first and last. Indices are 0…n−1 in order and never change.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+from drivers.dynamixel import profile_time
+from rig.config import RigConfig
+
+MEASURE, REFERENCE, DARK = "measure", "reference", "dark"
+
+
+@dataclass(frozen=True)
+class Point:
+    """One planned stop of the arm: stable index, kind, and target angles (deg)."""
+
+    index: int
+    kind: str
+    c: float
+    gamma: float
+
+
+@dataclass(frozen=True)
+class Plan:
+    points: tuple[Point, ...]
+    grid: tuple[float, float]
+    coverage: str
+
+    @property
+    def measure_points(self) -> list[Point]:
+        return [p for p in self.points if p.kind == MEASURE]
+
+    def to_json(self) -> list[dict]:
+        return [asdict(p) for p in self.points]
+
+    @classmethod
+    def from_json(cls, rows: list[dict], grid: tuple[float, float], coverage: str) -> Plan:
+        return cls(tuple(Point(**r) for r in rows), grid, coverage)
+
+
+def grid_directions(dc: float, dg: float, coverage: str, order: str = "serpentine") -> list[tuple[float, float]]:
+    """The (C, γ) directions of a grid in scan order; each pole once."""
+    top = 90.0 if coverage == "hemisphere" else 180.0
+    n_c = int(round(360.0 / dc))
+    n_g = int(round(top / dg))
+    gammas = [k * dg for k in range(n_g + 1)]
+    inner = [g for g in gammas if 0 < g < 180]
+    out: list[tuple[float, float]] = [(0.0, 0.0)]
+    for i in range(n_c):
+        c = i * dc
+        ring = inner if (order == "raster" or i % 2 == 0) else inner[::-1]
+        out.extend((c, g) for g in ring)
+    if top >= 180:
+        out.append((0.0, 180.0) if n_c % 2 == 0 or order == "raster" else ((n_c - 1) * dc, 180.0))
+    return out
+
+
+def build(cfg: RigConfig) -> Plan:
+    """The plan the config describes."""
+    dc, dg = cfg.scan.steps()
+    dirs = grid_directions(dc, dg, cfg.scan.coverage, cfg.scan.order)
+    ref = tuple(cfg.scan.reference_deg)
+    every = cfg.scan.reference_every
+    rows: list[tuple[str, float, float]] = []
+    park = tuple(cfg.scan.park_deg)
+    rows += [(DARK, *park)] * cfg.scan.dark_points
+    if every:
+        rows.append((REFERENCE, *ref))
+    for k, (c, g) in enumerate(dirs):
+        rows.append((MEASURE, c, g))
+        if every and (k + 1) % every == 0:
+            rows.append((REFERENCE, *ref))
+    if every and rows[-1][0] != REFERENCE:
+        rows.append((REFERENCE, *ref))
+    rows += [(DARK, *park)] * cfg.scan.dark_points
+    # at a pole every C is the same direction: leave the azimuth where the previous point had it
+    points, c_prev = [], rows[0][1]
+    for i, (kind, c, g) in enumerate(rows):
+        if g in (0.0, 180.0):
+            c = c_prev
+        points.append(Point(i, kind, c, g))
+        c_prev = c
+    return Plan(tuple(points), (dc, dg), cfg.scan.coverage)
+
+
+@dataclass(frozen=True)
+class PlanSummary:
+    points: int
+    measure: int
+    reference: int
+    dark: int
+    travel_deg: dict[str, float]
+    duration_s: float
+    lower_bound_s: float
+    violations: list[str]
+
+
+def summarize(plan: Plan, cfg: RigConfig) -> PlanSummary:
+    """Point counts, travel per axis, the estimated duration (rig s) and every soft-limit violation.
+
+    Duration per point: the slower axis's trapezoidal profile for its move, its dwell, the meter's
+    settle time, and ``samples`` measurement intervals (the first reading must come from a
+    measurement that started after the arm arrived). The lower bound counts only
+    pure travel at the profile velocity plus the readings.
+    """
+    az, el = cfg.axes.azimuth, cfg.axes.elevation
+    here = (az.home_deg, el.home_deg)
+    travel = {"azimuth": 0.0, "elevation": 0.0}
+    total = bound = 0.0
+    violations = []
+    ph = cfg.photometer
+    read_time = ph.settle_s + ph.samples * ph.sample_interval_s
+    for p in plan.points:
+        for name, ax, target in (("azimuth", az, p.c), ("elevation", el, p.gamma)):
+            lo, hi = ax.limits_deg
+            if not lo <= target <= hi:
+                violations.append(
+                    f"point {p.index} ({p.kind} C{p.c:g} γ{p.gamma:g}): {name} {target:g}° "
+                    f"outside the soft limits {lo:g}° to {hi:g}°"
+                )
+        d_az, d_el = abs(p.c - here[0]), abs(p.gamma - here[1])
+        travel["azimuth"] += d_az
+        travel["elevation"] += d_el
+        t_az = _move_time(d_az, az)
+        t_el = _move_time(d_el, el)
+        total += max(t_az, t_el) + read_time
+        bound += max(_travel_time(d_az, az), _travel_time(d_el, el)) + ph.samples * ph.sample_interval_s
+        here = (p.c, p.gamma)
+    counts = {k: sum(1 for p in plan.points if p.kind == k) for k in (MEASURE, REFERENCE, DARK)}
+    return PlanSummary(
+        len(plan.points), counts[MEASURE], counts[REFERENCE], counts[DARK], travel, total, bound, violations
+    )
+
+
+def _ticks(deg: float, ax) -> float:
+    return deg * 4096 * ax.gear_ratio / 360.0
+
+
+def _move_time(deg: float, ax) -> float:
+    if deg <= 0:
+        return 0.0
+    return profile_time(_ticks(deg, ax), ax.velocity_rpm, ax.acceleration_rpm2 or math.inf) + ax.dwell_s
+
+
+def _travel_time(deg: float, ax) -> float:
+    """Pure travel at the profile velocity (no acceleration, no settling)."""
+    return _ticks(deg, ax) / (ax.velocity_rpm / 60.0 * 4096)
