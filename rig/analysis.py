@@ -141,17 +141,18 @@ def run_flux(run: RunRow, points: list[PointRecord]) -> RunFlux:
     flagged = len(measured) - len(good)
     if len(good) < 4:
         raise DataError(f"run {run.run_id}: only {len(good)} good measurement points; need at least 4")
-    coverage = cfg.scan.coverage
+    lo, hi = cfg.scan.gamma_span()
+    coverage = "hemisphere" if hi <= 90.0 else ("upper" if lo >= 90.0 else "sphere")
     dc, dg = cfg.scan.steps()
     planned = [p for p in run.plan if p["kind"] == MEASURE]
     dist = grid = None
     offset = any(abs(x) > 0 for x in cfg.arm.centre_offset_m)
     if not offset and len(good) == len(planned):
-        dist = _grid_distribution(good, i_cd, dc, dg, coverage)
+        dist = _grid_distribution(good, i_cd, dc, dg, (lo, hi))
         grid = flux(dist)
         phi, u_disc, method = grid.flux_lm, grid.u_lm or 0.0, "grid"
     else:
-        phi = flux_scattered(dirs, i_cd, hemisphere=coverage == "hemisphere")
+        phi = flux_scattered(dirs, i_cd, hemisphere=coverage != "sphere")
         u_disc, method = _half_set_uncertainty(dirs, i_cd, coverage), "voronoi"
     weights = _solid_angles(dirs, coverage)
     u_noise = float(np.sqrt(np.sum((weights * u_cd) ** 2)))
@@ -179,13 +180,15 @@ def run_flux(run: RunRow, points: list[PointRecord]) -> RunFlux:
     )
 
 
-def _grid_distribution(good: list[PointRecord], i_cd: np.ndarray, dc: float, dg: float, coverage: str) -> Distribution:
-    top = 90.0 if coverage == "hemisphere" else 180.0
+def _grid_distribution(
+    good: list[PointRecord], i_cd: np.ndarray, dc: float, dg: float, span: tuple[float, float]
+) -> Distribution:
+    lo, hi = span
     c_vals = np.arange(0.0, 360.0 - 1e-9, dc)
-    g_vals = np.arange(0.0, top + 1e-9, dg)
+    g_vals = np.arange(lo, hi + 1e-9, dg)
     grid = np.full((c_vals.size, g_vals.size), np.nan)
     for p, v in zip(good, i_cd, strict=True):
-        j = int(round(p.target_gamma / dg))
+        j = int(round((p.target_gamma - lo) / dg))
         if p.target_gamma in (0.0, 180.0):
             grid[:, j] = v  # the pole is one direction
         else:
@@ -197,7 +200,7 @@ def _grid_distribution(good: list[PointRecord], i_cd: np.ndarray, dc: float, dg:
 
 def _solid_angles(dirs: np.ndarray, coverage: str) -> np.ndarray:
     pts = dirs / np.linalg.norm(dirs, axis=1, keepdims=True)
-    if coverage == "hemisphere":
+    if coverage in ("hemisphere", "upper"):
         on_eq = np.abs(pts[:, 2]) <= 1e-9
         mirror = pts[~on_eq] * np.array([1.0, 1.0, -1.0])
         areas = voronoi_areas(np.vstack([pts, mirror]))[: len(pts)]
@@ -209,6 +212,6 @@ def _half_set_uncertainty(dirs, i_cd, coverage) -> float:
     """For scattered points: |Φ(all) − Φ(every other point)|, a rough discretisation estimate."""
     if len(dirs) < 12:
         return 0.0
-    full = flux_scattered(dirs, i_cd, hemisphere=coverage == "hemisphere")
-    half = flux_scattered(dirs[::2], i_cd[::2], hemisphere=coverage == "hemisphere")
+    full = flux_scattered(dirs, i_cd, hemisphere=coverage != "sphere")
+    half = flux_scattered(dirs[::2], i_cd[::2], hemisphere=coverage != "sphere")
     return abs(full - half)

@@ -169,6 +169,7 @@ class StabilisationConfig(_Section):
 class ScanConfig(_Section):
     grid: str = "15x5"
     coverage: Literal["hemisphere", "sphere"] = "hemisphere"
+    gamma_range_deg: tuple[float, float] | None = None
     order: Literal["serpentine", "raster"] = "serpentine"
     dark_points: Annotated[int, Field(ge=0, le=100)] = 0
     reference_every: Annotated[int, Field(ge=0)] = 25
@@ -188,15 +189,29 @@ class ScanConfig(_Section):
     @model_validator(mode="after")
     def _grid_fits(self) -> ScanConfig:
         dc, dg = parse_grid(self.grid)
-        top = 90.0 if self.coverage == "hemisphere" else 180.0
         if abs(360.0 / dc - round(360.0 / dc)) > 1e-9:
             raise _KeyError("scan.grid", f"ΔC = {dc:g}° must divide 360° (e.g. 5, 7.5, 10, 15, 22.5, 30, 45, 90)")
-        if abs(top / dg - round(top / dg)) > 1e-9:
-            raise _KeyError("scan.grid", f"Δγ = {dg:g}° must divide {top:g}° (the {self.coverage})")
+        lo, hi = self.gamma_span()
+        if self.gamma_range_deg is not None and not 0.0 <= lo < hi <= 180.0:
+            raise _KeyError("scan.gamma_range_deg", f"must be [lo, hi] with 0 ≤ lo < hi ≤ 180, got [{lo:g}, {hi:g}]")
+        for edge in (lo, hi):
+            if abs(edge / dg - round(edge / dg)) > 1e-9:
+                what = (
+                    f"the γ range {lo:g}–{hi:g}°"
+                    if self.gamma_range_deg is not None
+                    else f"{hi:g}° (the {self.coverage})"
+                )
+                raise _KeyError("scan.grid", f"Δγ = {dg:g}° must divide {what}")
         return self
 
     def steps(self) -> tuple[float, float]:
         return parse_grid(self.grid)
+
+    def gamma_span(self) -> tuple[float, float]:
+        """(lowest, highest) γ scanned: ``gamma_range_deg``, or the hemisphere / sphere."""
+        if self.gamma_range_deg is not None:
+            return float(self.gamma_range_deg[0]), float(self.gamma_range_deg[1])
+        return 0.0, 90.0 if self.coverage == "hemisphere" else 180.0
 
 
 def parse_grid(text: str) -> tuple[float, float]:
@@ -390,6 +405,7 @@ retries = 3
 [scan]
 grid = "15x5"                       # ΔC x Δγ in degrees
 coverage = "hemisphere"             # hemisphere (γ 0–90) or sphere (γ 0–180)
+# gamma_range_deg = [90.0, 180.0]   # instead of coverage: any γ range on the grid (e.g. an uplight)
 order = "serpentine"                # serpentine (least travel) or raster
 dark_points = 0                     # readings with the luminaire off, before and after (simulator only)
 reference_every = 25                # re-measure the reference direction every N points (0 = never)

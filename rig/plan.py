@@ -47,19 +47,23 @@ class Plan:
         return cls(tuple(Point(**r) for r in rows), grid, coverage)
 
 
-def grid_directions(dc: float, dg: float, coverage: str, order: str = "serpentine") -> list[tuple[float, float]]:
-    """The (C, γ) directions of a grid in scan order; each pole once."""
-    top = 90.0 if coverage == "hemisphere" else 180.0
+def grid_directions(
+    dc: float, dg: float, coverage: str | tuple[float, float], order: str = "serpentine"
+) -> list[tuple[float, float]]:
+    """The (C, γ) directions of a grid in scan order; each pole once.
+
+    ``coverage``: "hemisphere" (γ 0–90), "sphere" (γ 0–180), or a (lo, hi) γ range.
+    """
+    lo, hi = (0.0, 90.0 if coverage == "hemisphere" else 180.0) if isinstance(coverage, str) else coverage
     n_c = int(round(360.0 / dc))
-    n_g = int(round(top / dg))
-    gammas = [k * dg for k in range(n_g + 1)]
+    gammas = [lo + k * dg for k in range(int(round((hi - lo) / dg)) + 1)]
     inner = [g for g in gammas if 0 < g < 180]
-    out: list[tuple[float, float]] = [(0.0, 0.0)]
+    out: list[tuple[float, float]] = [(0.0, 0.0)] if lo == 0 else []
     for i in range(n_c):
         c = i * dc
         ring = inner if (order == "raster" or i % 2 == 0) else inner[::-1]
         out.extend((c, g) for g in ring)
-    if top >= 180:
+    if hi >= 180:
         out.append((0.0, 180.0) if n_c % 2 == 0 or order == "raster" else ((n_c - 1) * dc, 180.0))
     return out
 
@@ -67,7 +71,7 @@ def grid_directions(dc: float, dg: float, coverage: str, order: str = "serpentin
 def build(cfg: RigConfig) -> Plan:
     """The plan the config describes."""
     dc, dg = cfg.scan.steps()
-    dirs = grid_directions(dc, dg, cfg.scan.coverage, cfg.scan.order)
+    dirs = grid_directions(dc, dg, cfg.scan.gamma_span(), cfg.scan.order)
     ref = tuple(cfg.scan.reference_deg)
     every = cfg.scan.reference_every
     rows: list[tuple[str, float, float]] = []

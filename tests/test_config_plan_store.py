@@ -181,3 +181,14 @@ def test_signals_are_held_during_a_commit():
         assert got == ["int"]  # delivered right after
     finally:
         signal.signal(signal.SIGINT, old)
+
+
+def test_gamma_range_for_an_uplight():
+    cfg = from_dict({"scan": {"grid": "30x10", "gamma_range_deg": [90, 180]}})
+    dirs = grid_directions(30, 10, cfg.scan.gamma_span())
+    assert min(g for _, g in dirs) == 90 and dirs.count((0.0, 180.0)) + sum(1 for _, g in dirs if g == 180) >= 1
+    assert sum(1 for _, g in dirs if g == 180) == 1
+    with pytest.raises(UsageError, match="scan.gamma_range_deg"):
+        from_dict({"scan": {"gamma_range_deg": [100, 90]}})
+    with pytest.raises(UsageError, match="Δγ = 5° must divide the γ range 92–180°"):
+        from_dict({"scan": {"gamma_range_deg": [92, 180]}})

@@ -159,8 +159,17 @@ def _wait_for_points(db, n, proc, timeout=60):
     raise AssertionError("no progress")
 
 
-@pytest.mark.parametrize("signals", [[signal.SIGINT], [signal.SIGTERM], [signal.SIGINT, signal.SIGINT]])
-def test_interrupt_parks_marks_interrupted_and_resumes(tmp_path, signals):
+@pytest.mark.parametrize(
+    ("signals", "after"),
+    [
+        ([signal.SIGINT], 3),
+        ([signal.SIGINT], 30),
+        ([signal.SIGTERM], 10),
+        ([signal.SIGINT, signal.SIGINT], 5),
+        ([signal.SIGINT, signal.SIGINT], 25),
+    ],
+)
+def test_interrupt_parks_marks_interrupted_and_resumes(tmp_path, signals, after):
     cfg = fast_config(tmp_path)
     db = tmp_path / "runs.sqlite"
     proc = subprocess.Popen(
@@ -170,7 +179,7 @@ def test_interrupt_parks_marks_interrupted_and_resumes(tmp_path, signals):
         text=True,
     )
     try:
-        _wait_for_points(db, 5, proc)
+        _wait_for_points(db, after, proc)
         for s in signals:
             proc.send_signal(s)
             time.sleep(0.01)
@@ -183,7 +192,7 @@ def test_interrupt_parks_marks_interrupted_and_resumes(tmp_path, signals):
     assert "Traceback" not in err
     run_id = _only_run(db)
     idx, (status, planned), _ = _db_state(db, run_id)
-    assert status == "interrupted" and 5 <= len(idx) < planned
+    assert status == "interrupted" and after <= len(idx) < planned
     assert f"rig resume {run_id}" in out
     with Store(db, create=False) as st:
         kinds = [e["message"] for e in st.events(run_id) if e["kind"] == "interrupt"]
@@ -314,3 +323,17 @@ def test_runs_show_and_integrate_a_run(tmp_path):
     assert summary["beam_angle_deg"]["C0-C180"] == pytest.approx(2 * math.degrees(math.acos(0.5 ** (1 / 8))), abs=2.0)
     r = runner.invoke(app, ["show", run_id, "--db", str(db)])
     assert r.exit_code == 0 and "events" in r.stdout
+
+
+def test_uplight_scan_over_a_gamma_range(tmp_path):
+    db = tmp_path / "runs.sqlite"
+    cfg = tmp_path / "rig.toml"
+    cfg.write_text(
+        FAST.replace('grid = "45x15"', 'grid = "45x15"\ngamma_range_deg = [90.0, 180.0]\nreference_deg = [0.0, 180.0]')
+        + 'luminaire = "spot:flux=800,s=4,tilt=180"\n'
+    )
+    r = runner.invoke(app, ["scan", "--sim", "--config", str(cfg), "--db", str(db), "--json"])
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    assert out["status"] == "complete"
+    assert out["flux_lm"] == pytest.approx(800.0, rel=0.03)  # 15° steps on a cos⁴ beam
