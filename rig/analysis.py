@@ -60,26 +60,43 @@ def run_config(run: RunRow) -> RigConfig:
     return from_dict(run.config, f"run {run.run_id}")
 
 
-def intensities(run: RunRow, points: list[PointRecord]):
-    """(directions (n, 3), I (n,), u_I (n,), records) of the good measurement points, corrected."""
-    cfg = run_config(run)
-    good = [
+def good_points(points: list[PointRecord]) -> list[PointRecord]:
+    """Measurement points with at least one good sample, not read off position."""
+    return [
         p
         for p in points
         if p.kind == MEASURE and p.n_ok > 0 and p.lux_mean is not None and "off_position" not in p.flags
     ]
+
+
+def corrections(points: list[PointRecord]):
+    """(dark lx, drift r(t)): the mean dark reading, and the reference reading relative to the first."""
     darks = [p.lux_mean for p in points if p.kind == DARK and p.lux_mean is not None]
     dark = float(np.mean(darks)) if darks else 0.0
-    refs = [(0.5 * (p.t_start + p.t_end), p.lux_mean) for p in points if p.kind == REFERENCE and p.lux_mean]
-    refs.sort()
+    refs = sorted((0.5 * (p.t_start + p.t_end), p.lux_mean) for p in points if p.kind == REFERENCE and p.lux_mean)
+    ts = np.array([r[0] for r in refs])
+    vs = np.array([r[1] for r in refs]) - dark
 
     def drift_at(t: float) -> float:
-        if len(refs) < 1:
-            return 1.0
-        ts = np.array([r[0] for r in refs])
-        vs = np.array([r[1] for r in refs]) - dark
-        return float(np.interp(t, ts, vs) / vs[0])
+        return float(np.interp(t, ts, vs) / vs[0]) if len(refs) else 1.0
 
+    return dark, drift_at, (refs[0][0] if refs else None)
+
+
+def drift_corrected(run: RunRow, points: list[PointRecord]) -> list[tuple[float, float, float]]:
+    """(C, γ, E) of the good points: dark subtracted and drift corrected, in lx (not below 0)."""
+    dark, drift_at, _ = corrections(points)
+    return [
+        (p.target_c, p.target_gamma, max((p.lux_mean - dark) / drift_at(0.5 * (p.t_start + p.t_end)), 0.0))
+        for p in good_points(points)
+    ]
+
+
+def intensities(run: RunRow, points: list[PointRecord]):
+    """(directions (n, 3), I (n,), u_I (n,), records) of the good measurement points, corrected."""
+    cfg = run_config(run)
+    good = good_points(points)
+    dark, drift_at, epoch = corrections(points)
     d = cfg.arm.distance_m
     centre = np.asarray(cfg.arm.centre_offset_m, dtype=float)
     dirs, values, unc = [], [], []
@@ -104,7 +121,7 @@ def intensities(run: RunRow, points: list[PointRecord]):
         good,
         dark,
         _drift_u(points, dark),
-        (refs[0][0] if refs else None),
+        epoch,
     )
 
 

@@ -624,6 +624,129 @@ def show(
     out.print(table)
 
 
+@app.command("fit")
+@_reports_errors
+def fit_cmd(
+    source: Annotated[str, typer.Argument(help="A run id, or an .ies/.ldt file.")],
+    model: Annotated[str, typer.Option("--model", help="spot, lambert, iso, or auto (the preferred one).")] = "auto",
+    tilt: Annotated[bool, typer.Option("--tilt", help="Fit a tilt of the optical axis (2 angles).")] = False,
+    offset: Annotated[bool, typer.Option("--offset", help="Fit a stray-light/ambient offset.")] = False,
+    gain: Annotated[bool, typer.Option("--gain", help="Fit a meter gain (prior 1 ± 3 %).")] = False,
+    fixed_noise: Annotated[
+        bool, typer.Option("--fixed-noise", help="One σ for every point, not (f·E)² + σ₀².")
+    ] = False,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the sampler.")] = 0,
+    max_steps: Annotated[int, typer.Option("--max-steps", min=200, help="Step budget per model.")] = 20_000,
+    save: Annotated[
+        bool, typer.Option("--save", help="Keep the chain with the run; a saved chain is extended.")
+    ] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    db: DbOpt = None,
+):
+    """Fit Warn-spot, Lambertian and isotropic models with emcee; flux, s and beam angle with intervals."""
+    from rig.fit import MODELS, PRIORS_TEXT, FitData, ModelSpec, compare, fit, result_dict
+
+    if model not in (*MODELS, "auto"):
+        raise UsageError(f"--model must be spot, lambert, iso or auto, got '{model}'")
+    path = Path(source)
+    store = None
+    if path.suffix.lower() in (".ies", ".ldt", ".eul") or path.exists():
+        from rig.formats import read_distribution
+        from rig.photometry import flux
+
+        if save:
+            raise UsageError("--save keeps a chain with a run; it does not apply to a file")
+        dist = read_distribution(path)
+        data = FitData.from_distribution(dist, str(path))
+        q = flux(dist)
+        quad = {"flux_lm": q.flux_lm, "flux_u_lm": q.u_lm or 0.0, "down_lm": q.down_lm}
+    else:
+        from rig.analysis import run_flux
+
+        store = _store(db, create=False)
+        run = store.run(source)
+        points = store.points(source)
+        data = FitData.from_run(run, points)
+        rf = run_flux(run, points)
+        quad = {"flux_lm": rf.flux_lm, "flux_u_lm": rf.flux_u_lm, "down_lm": rf.flux_lm}
+    try:
+        results = {}
+        for m in MODELS:
+            spec = ModelSpec(m, tilt=tilt and m != "iso", offset=offset, gain=gain, noise=not fixed_noise)
+            key = {"model": m, "tilt": spec.tilt, "offset": offset, "gain": gain, "noise": spec.noise, "seed": seed}
+            previous = None
+            if store is not None and save:
+                from rig.store import load_chain
+
+                previous = load_chain(store, source, key)
+            results[m] = fit(data, spec, seed=seed, max_steps=max_steps, previous=previous)
+            if store is not None and save:
+                from rig.store import save_chain
+
+                save_chain(store, source, key, results[m].chain.full, results[m].chain.full_log_prob)
+    finally:
+        if store is not None:
+            store.close()
+    preferred, table = compare(results)
+    chosen = preferred if model == "auto" else model
+    out = {
+        "source": str(source),
+        **result_dict(results[chosen]),
+        "preferred": preferred,
+        "comparison": table,
+        "quadrature": quad,
+        "priors": PRIORS_TEXT,
+    }
+    fitted = results[chosen].params["flux_hemisphere_lm"]
+    half = 0.5 * (fitted["hi68"] - fitted["lo68"])
+    diff = fitted["median"] - quad["down_lm"]
+    out["model_adequate"] = bool(abs(diff) <= 2 * math.hypot(half, quad["flux_u_lm"]))
+    out["adequacy"] = (
+        f"fitted flux in the measured range {fitted['median']:.1f} lm vs quadrature {quad['down_lm']:.1f}"
+        f" lm: difference {diff:+.1f} lm against a combined 1σ of {math.hypot(half, quad['flux_u_lm']):.1f}"
+        " lm" + ("" if out["model_adequate"] else "; the model does not describe these data")
+    )
+    if not results[chosen].converged:
+        Console(stderr=True).print(
+            f"rig: warning: the {chosen} chain did not converge within {max_steps} steps; "
+            "its intervals are not to be trusted",
+            markup=False,
+        )
+    if as_json:
+        typer.echo(json.dumps(_jsonable(out)))
+        return
+    _print_fit(out)
+
+
+def _print_fit(out: dict) -> None:
+    c = Console(highlight=False)
+    c.print(
+        f"{out['source']}: {out['model']} model (preferred: {out['preferred']}), "
+        f"{'converged' if out['converged'] else 'NOT converged'} after {out['n_steps']} steps, "
+        f"acceptance {out['acceptance']:.2f}",
+        markup=False,
+    )
+    t = Table(title="posterior")
+    for col in ("parameter", "median", "68 %", "95 %"):
+        t.add_column(col, justify="right")
+    for name, v in out["params"].items():
+        t.add_row(
+            name, f"{v['median']:.4g}", f"{v['lo68']:.4g} – {v['hi68']:.4g}", f"{v['lo95']:.4g} – {v['hi95']:.4g}"
+        )
+    c.print(t)
+    m = Table(title="model comparison (WAIC)")
+    for col in ("model", "elpd", "Δ", "± SE", "params"):
+        m.add_column(col, justify="right")
+    for name, v in out["comparison"].items():
+        m.add_row(name, f"{v['elpd_waic']:.1f}", f"{v['delta']:.1f}", f"{v['delta_se']:.1f}", str(v["n_params"]))
+    c.print(m)
+    c.print(out["adequacy"], markup=False)
+    r = out["residuals"]
+    c.print(
+        f"{r['n_beyond_3sigma']} of {r['n_points']} points beyond 3σ of the posterior-predictive median", markup=False
+    )
+
+
 config_app = typer.Typer(help="The rig configuration file.", no_args_is_help=True)
 app.add_typer(config_app, name="config")
 

@@ -25,7 +25,7 @@ from pathlib import Path
 
 from rig.errors import RigError, UsageError
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 STATUSES = ("running", "interrupted", "complete", "failed")
 
 _SCHEMA = """
@@ -70,10 +70,27 @@ CREATE TABLE IF NOT EXISTS events (
     wall TEXT NOT NULL, t REAL, kind TEXT NOT NULL, message TEXT NOT NULL, data TEXT
 );
 CREATE INDEX IF NOT EXISTS events_run ON events(run_id, id);
+CREATE TABLE IF NOT EXISTS fits (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    run_id TEXT NOT NULL REFERENCES runs(run_id),
+    spec TEXT NOT NULL,
+    created TEXT NOT NULL,
+    n_steps INTEGER NOT NULL,
+    chain BLOB NOT NULL
+);
 """
 
 #: migrations[n] brings a version-n file to version n+1
-_MIGRATIONS: dict[int, str] = {}
+_MIGRATIONS: dict[int, str] = {
+    1: """CREATE TABLE fits (
+        id INTEGER PRIMARY KEY AUTOINCREMENT,
+        run_id TEXT NOT NULL REFERENCES runs(run_id),
+        spec TEXT NOT NULL,
+        created TEXT NOT NULL,
+        n_steps INTEGER NOT NULL,
+        chain BLOB NOT NULL
+    )""",
+}
 
 
 @dataclass
@@ -214,7 +231,7 @@ class Store:
         if version is not None and version < SCHEMA_VERSION:
             with self.transaction():
                 for v in range(version, SCHEMA_VERSION):
-                    self.db.executescript(_MIGRATIONS[v])
+                    self.db.execute(_MIGRATIONS[v])
                 self.db.execute("UPDATE meta SET value=? WHERE key='schema_version'", (str(SCHEMA_VERSION),))
             return
         if version is None:
@@ -411,6 +428,39 @@ class Store:
         return [
             {"wall": w, "t": t, "kind": k, "message": m, "data": json.loads(d) if d else None} for w, t, k, m, d in rows
         ]
+
+
+def save_chain(store: Store, run_id: str, spec: dict, chain, log_prob) -> None:
+    """Keep an MCMC chain (steps × walkers × parameters) with the run, replacing one of the same spec."""
+    import io
+
+    import numpy as np
+
+    buf = io.BytesIO()
+    np.savez_compressed(buf, chain=chain, log_prob=log_prob)
+    key = json.dumps(spec, sort_keys=True)
+    with store.transaction() as db:
+        db.execute("DELETE FROM fits WHERE run_id=? AND spec=?", (run_id, key))
+        db.execute(
+            "INSERT INTO fits (run_id, spec, created, n_steps, chain) VALUES (?,?,?,?,?)",
+            (run_id, key, _now(), int(chain.shape[0]), buf.getvalue()),
+        )
+
+
+def load_chain(store: Store, run_id: str, spec: dict):
+    """(chain, log_prob) saved for this run and spec, or None."""
+    import io
+
+    import numpy as np
+
+    row = store.db.execute(
+        "SELECT chain FROM fits WHERE run_id=? AND spec=? ORDER BY id DESC LIMIT 1",
+        (run_id, json.dumps(spec, sort_keys=True)),
+    ).fetchone()
+    if row is None:
+        return None
+    z = np.load(io.BytesIO(row[0]))
+    return z["chain"], z["log_prob"]
 
 
 def default_db() -> str:

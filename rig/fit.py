@@ -1,0 +1,632 @@
+"""Bayesian fits of luminous intensity models to measured illuminance, with emcee.
+
+Models (DESIGN §2), I(γ) in the luminaire's frame:
+
+- ``spot``: Warn spotlight I = Φ (s+1)/(2π) cosˢ γ for γ < 90°, 0 beyond;
+- ``lambert``: I = (Φ/π) cos γ (s = 1);
+- ``iso``: I = Φ / 4π.
+
+Optional nuisance parameters (flags): ``tilt`` (the optical axis tilted by a small 2-vector t, |t| the
+tilt angle, its direction the azimuth), ``offset`` (stray light / ambient b, lx), ``gain`` (meter gain
+g). The noise model σᵢ² = (f·Eᵢ)² + σ₀² has f and σ₀ fitted (``noise``, on by default).
+
+Likelihood: Gaussian on the measured illuminance with the rig's geometry. The meter at pᵢ facing
+the rig centre, the photometric centre at c: uᵢ = (pᵢ − c)/|pᵢ − c|, dᵢ = |pᵢ − c|,
+cos θᵢ = −uᵢ·nᵢ, and Eᵢ = g · I(uᵢ) · cos θᵢ / dᵢ² + b. A photometric file is fitted as
+illuminance at 1 m, head on (E = I).
+
+Priors (proper, weakly informative; printed in the report):
+- Φ log-uniform on [1e-3, 1e7] lm; s log-uniform on [0.1, 2000] (the spot is sampled in log I₀ and
+  log s, which leaves this prior unchanged: the Jacobian is 1);
+- tilt uniform on the disk |t| ≤ 30°;
+- offset uniform on [−0.05, 0.2]·max E; gain normal(1, 0.03) truncated to [0.7, 1.3];
+- f log-uniform on [1e-4, 0.5]; σ₀ log-uniform on [1e-5, 0.1]·max E.
+
+Sampler: start at the posterior mode (scipy L-BFGS-B), walkers in a small ball around it; run
+in chunks until the chain is longer than 50 × the largest autocorrelation time τ and τ changed by
+less than 1 %, or the step budget runs out (then ``converged`` is false). Burn-in 2τ, thin τ/2.
+Model comparison by WAIC from the pointwise log-likelihood.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import emcee
+import numpy as np
+from scipy.optimize import minimize
+
+from rig.errors import DataError
+
+MODELS = ("spot", "lambert", "iso")
+LOG_PHI = (math.log(1e-3), math.log(1e7))
+LOG_S = (math.log(0.1), math.log(2000.0))
+TILT_MAX = math.radians(30.0)
+GAIN_SIGMA = 0.03
+LOG_F = (math.log(1e-4), math.log(0.5))
+PRIORS_TEXT = {
+    "flux_lm": "log-uniform on [1e-3, 1e7] lm",
+    "s": "log-uniform on [0.1, 2000] (spot)",
+    "tilt": "uniform on the disk |t| ≤ 30°",
+    "offset_lx": "uniform on [−0.05, 0.2] × max E",
+    "gain": "normal(1, 0.03) truncated to [0.7, 1.3]",
+    "noise_f": "log-uniform on [1e-4, 0.5]",
+    "noise_sigma0_lx": "log-uniform on [1e-5, 0.1] × max E",
+}
+
+
+@dataclass
+class FitData:
+    """What is fitted: meter positions p (n, 3) in m, normals n (n, 3), illuminance E (n,) in lx."""
+
+    positions: np.ndarray
+    normals: np.ndarray
+    lux: np.ndarray
+    centre: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    source: str = ""
+    c_deg: np.ndarray | None = None
+    gamma_deg: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        self.positions = np.asarray(self.positions, dtype=float)
+        self.normals = np.asarray(self.normals, dtype=float)
+        self.lux = np.asarray(self.lux, dtype=float)
+        n = self.lux.size
+        if self.positions.shape != (n, 3) or self.normals.shape != (n, 3):
+            raise DataError("positions and normals must be (n, 3) with one illuminance per point")
+        bad = np.nonzero(~np.isfinite(self.lux))[0]
+        if bad.size:
+            raise DataError(f"{self.source}: reading {bad[0]} is not a number")
+        neg = np.nonzero(self.lux < 0)[0]
+        if neg.size:
+            raise DataError(f"{self.source}: reading {neg[0]} is negative ({self.lux[neg[0]]:g} lx)")
+        if n < 10:
+            raise DataError(f"{self.source}: only {n} usable points; a fit needs at least 10")
+        if not np.any(self.lux > 0):
+            raise DataError(f"{self.source}: every reading is zero; there is nothing to fit")
+        v = self.positions - self.centre
+        self.d2 = np.sum(v * v, axis=1)
+        self.u = v / np.sqrt(self.d2)[:, None]
+        self.cos_i = np.clip(-np.sum(self.u * self.normals, axis=1), 0.0, 1.0)
+        if np.all(self.cos_i <= 0):
+            raise DataError(f"{self.source}: no meter faces the luminaire")
+        self.geom = self.cos_i / self.d2  # E = I · geom
+        self.e_max = float(np.max(self.lux))
+
+    @classmethod
+    def from_distribution(cls, dist, source: str = "file") -> FitData:
+        """A photometric file as illuminance at 1 m, head on (each direction once)."""
+        from sim.luminaires import direction  # geometry helper; no device code
+
+        c_full, cd_full = dist.expanded()
+        cs, gs, vals = [], [], []
+        for j, g in enumerate(dist.gamma_deg):
+            if g in (0.0, 180.0):
+                cs.append(0.0)
+                gs.append(g)
+                vals.append(float(np.mean(cd_full[:, j])))
+                continue
+            for i, c in enumerate(c_full):
+                cs.append(c)
+                gs.append(g)
+                vals.append(cd_full[i, j])
+        if not cs:
+            raise DataError(f"{source}: no usable angles")
+        u = direction(np.array(cs), np.array(gs))
+        return cls(u, -u, np.array(vals), source=source, c_deg=np.array(cs), gamma_deg=np.array(gs))
+
+    @classmethod
+    def from_run(cls, run, points) -> FitData:
+        """Good measurement points of a stored run, drift-corrected, with the configured geometry."""
+        from rig.analysis import drift_corrected
+
+        rows = drift_corrected(run, points)
+        if not rows:
+            raise DataError(f"run {run.run_id} has no good measurement points")
+        d = run.config["arm"]["distance_m"]
+        c = np.radians([r[0] for r in rows])
+        g = np.radians([r[1] for r in rows])
+        u = np.column_stack([np.sin(g) * np.cos(c), np.sin(g) * np.sin(c), -np.cos(g)])
+        return cls(
+            d * u,
+            -u,
+            np.array([r[2] for r in rows]),
+            centre=np.asarray(run.config["arm"]["centre_offset_m"]),
+            source=f"run {run.run_id}",
+            c_deg=np.degrees(c),
+            gamma_deg=np.degrees(g),
+        )
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """A base model and the nuisance parameters switched on."""
+
+    model: str = "spot"
+    tilt: bool = False
+    offset: bool = False
+    gain: bool = False
+    noise: bool = True
+
+    def names(self) -> list[str]:
+        base = {"spot": ["log_i0", "log_s"], "lambert": ["log_phi"], "iso": ["log_phi"]}[self.model]
+        if self.tilt and self.model != "iso":
+            base += ["tilt_x", "tilt_y"]
+        if self.offset:
+            base.append("offset")
+        if self.gain:
+            base.append("gain")
+        base += ["log_f", "log_sigma0"] if self.noise else ["log_sigma"]
+        return base
+
+
+class Posterior:
+    """Vectorised log-prior, log-likelihood and model illuminance for one model and data set."""
+
+    def __init__(self, spec: ModelSpec, data: FitData):
+        if spec.model not in MODELS:
+            raise ValueError(f"model must be one of {MODELS}")
+        self.spec = spec
+        self.data = data
+        self.names = spec.names()
+        self.ix = {n: i for i, n in enumerate(self.names)}
+        e = data.e_max
+        self.offset_range = (-0.05 * e, 0.2 * e)
+        self.log_sigma0 = (math.log(1e-5 * e), math.log(0.1 * e))
+
+    # ---------------------------------------------------------------- model
+    def _col(self, x: np.ndarray, name: str, default: float) -> np.ndarray:
+        i = self.ix.get(name)
+        return x[:, i] if i is not None else np.full(x.shape[0], default)
+
+    def phi_s_i0(self, x: np.ndarray):
+        """(Φ, s, I₀) for each row of parameters."""
+        m = self.spec.model
+        if m == "spot":
+            i0 = np.exp(x[:, self.ix["log_i0"]])
+            s = np.exp(x[:, self.ix["log_s"]])
+            return 2 * np.pi * i0 / (s + 1), s, i0
+        phi = np.exp(x[:, self.ix["log_phi"]])
+        if m == "lambert":
+            return phi, np.ones_like(phi), phi / np.pi
+        return phi, np.zeros_like(phi), phi / (4 * np.pi)
+
+    def cos_gamma(self, x: np.ndarray) -> np.ndarray:
+        """cos γ in the luminaire frame, (rows, points)."""
+        tx, ty = self._col(x, "tilt_x", 0.0), self._col(x, "tilt_y", 0.0)
+        th = np.hypot(tx, ty)
+        ph = np.arctan2(ty, tx)
+        axis = np.stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), -np.cos(th)], axis=1)
+        return axis @ self.data.u.T
+
+    def intensity(self, x: np.ndarray, dirs_cos: np.ndarray | None = None) -> np.ndarray:
+        phi, s, i0 = self.phi_s_i0(x)
+        if self.spec.model == "iso":
+            n = self.data.u.shape[0] if dirs_cos is None else dirs_cos.shape[1]
+            return np.repeat(i0[:, None], n, axis=1)
+        cg = self.cos_gamma(x) if dirs_cos is None else dirs_cos
+        cg = np.clip(cg, 0.0, None)
+        if self.spec.model == "lambert":
+            return i0[:, None] * cg
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return i0[:, None] * np.where(cg > 0, np.exp(s[:, None] * np.log(np.where(cg > 0, cg, 1.0))), 0.0)
+
+    def model_lux(self, x: np.ndarray) -> np.ndarray:
+        g = self._col(x, "gain", 1.0)
+        b = self._col(x, "offset", 0.0)
+        return g[:, None] * self.intensity(x) * self.data.geom[None, :] + b[:, None]
+
+    def sigma(self, x: np.ndarray, model: np.ndarray) -> np.ndarray:
+        if self.spec.noise:
+            f = np.exp(x[:, self.ix["log_f"]])
+            s0 = np.exp(x[:, self.ix["log_sigma0"]])
+            return np.sqrt((f[:, None] * model) ** 2 + s0[:, None] ** 2)
+        return np.repeat(np.exp(x[:, self.ix["log_sigma"]])[:, None], model.shape[1], axis=1)
+
+    # ---------------------------------------------------------------- densities
+    def log_prior(self, x: np.ndarray) -> np.ndarray:
+        lp = np.zeros(x.shape[0])
+        phi, s, _ = self.phi_s_i0(x)
+        ok = (np.log(phi) >= LOG_PHI[0]) & (np.log(phi) <= LOG_PHI[1])
+        if self.spec.model == "spot":
+            ls = x[:, self.ix["log_s"]]
+            ok &= (ls >= LOG_S[0]) & (ls <= LOG_S[1])
+        if "tilt_x" in self.ix:
+            ok &= np.hypot(x[:, self.ix["tilt_x"]], x[:, self.ix["tilt_y"]]) <= TILT_MAX
+        if "offset" in self.ix:
+            b = x[:, self.ix["offset"]]
+            ok &= (b >= self.offset_range[0]) & (b <= self.offset_range[1])
+        if "gain" in self.ix:
+            g = x[:, self.ix["gain"]]
+            ok &= (g >= 0.7) & (g <= 1.3)
+            lp += -0.5 * ((g - 1.0) / GAIN_SIGMA) ** 2
+        if self.spec.noise:
+            lf, ls0 = x[:, self.ix["log_f"]], x[:, self.ix["log_sigma0"]]
+            ok &= (lf >= LOG_F[0]) & (lf <= LOG_F[1]) & (ls0 >= self.log_sigma0[0]) & (ls0 <= self.log_sigma0[1])
+        else:
+            lsg = x[:, self.ix["log_sigma"]]
+            ok &= (lsg >= self.log_sigma0[0]) & (lsg <= math.log(self.data.e_max))
+        return np.where(ok, lp, -np.inf)
+
+    def pointwise_loglike(self, x: np.ndarray) -> np.ndarray:
+        model = self.model_lux(x)
+        sig = self.sigma(x, model)
+        r = (self.data.lux[None, :] - model) / sig
+        return -0.5 * r * r - np.log(sig) - 0.5 * math.log(2 * math.pi)
+
+    def loglike(self, x: np.ndarray) -> np.ndarray:
+        """Σᵢ log N(Eᵢ | modelᵢ, σᵢ²), summed over points, for each row of parameters."""
+        model = self.model_lux(x)
+        if self.spec.noise:
+            f = np.exp(x[:, self.ix["log_f"]])[:, None]
+            var = (f * model) ** 2 + np.exp(2 * x[:, self.ix["log_sigma0"]])[:, None]
+        else:
+            var = np.exp(2 * x[:, self.ix["log_sigma"]])[:, None]
+        r2 = (self.data.lux[None, :] - model) ** 2
+        n = model.shape[1]
+        return -0.5 * (
+            np.sum(r2 / var + np.log(var), axis=1)
+            if self.spec.noise
+            else np.sum(r2, axis=1) / var[:, 0] + n * np.log(var[:, 0])
+        ) - 0.5 * n * math.log(2 * math.pi)
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        x = np.atleast_2d(x)
+        lp = self.log_prior(x)
+        out = np.full(x.shape[0], -np.inf)
+        good = np.isfinite(lp)
+        if np.any(good):
+            ll = self.loglike(x[good])
+            out[good] = lp[good] + np.where(np.isfinite(ll), ll, -np.inf)
+        return out
+
+
+# -------------------------------------------------------------------------------------------- fitting
+
+
+def _initial(post: Posterior) -> np.ndarray:
+    d = post.data
+    i_obs = d.lux / np.where(d.geom > 0, d.geom, np.inf)
+    i_max = float(np.max(i_obs))
+    x = np.zeros(len(post.names))
+    ix = post.ix
+    if post.spec.model == "spot":
+        # beam half-width from the points above half maximum
+        cos_g = -d.u[:, 2]
+        half = cos_g[i_obs >= 0.5 * i_max]
+        cmin = float(np.clip(np.min(half) if half.size else 0.5, 0.05, 0.9999))
+        s0 = float(np.clip(math.log(0.5) / math.log(cmin), 0.2, 1500))
+        x[ix["log_i0"]] = math.log(i_max)
+        x[ix["log_s"]] = math.log(s0)
+    elif post.spec.model == "lambert":
+        x[ix["log_phi"]] = math.log(max(i_max * math.pi, 1e-2))
+    else:
+        x[ix["log_phi"]] = math.log(max(float(np.median(i_obs[i_obs > 0])) * 4 * math.pi, 1e-2))
+    if "offset" in ix:
+        x[ix["offset"]] = max(0.0, float(np.min(d.lux)))
+    if "gain" in ix:
+        x[ix["gain"]] = 1.0
+    if post.spec.noise:
+        x[ix["log_f"]] = math.log(0.01)
+        x[ix["log_sigma0"]] = math.log(max(1e-3 * d.e_max, math.exp(post.log_sigma0[0]) * 10))
+    else:
+        x[ix["log_sigma"]] = math.log(0.01 * d.e_max)
+    return x
+
+
+def least_squares_fit(post: Posterior, x0: np.ndarray | None = None) -> np.ndarray:
+    """Plain weighted least squares of the shape and nuisance parameters (noise fixed at 1 % + 1e-3·max E).
+
+    Also the first stage of finding the posterior mode, and the benchmark's scale reference.
+    """
+    from scipy.optimize import least_squares
+
+    x0 = _initial(post) if x0 is None else x0
+    noise = [n for n in ("log_f", "log_sigma0", "log_sigma") if n in post.ix]
+    free = [i for i, n in enumerate(post.names) if n not in noise]
+    d = post.data
+    sigma = 0.01 * d.lux + 1e-3 * d.e_max
+
+    def resid(p):
+        x = x0.copy()
+        x[free] = p
+        return (d.lux - post.model_lux(x[None, :])[0]) / sigma
+
+    lo = np.full(len(free), -np.inf)
+    hi = np.full(len(free), np.inf)
+    for k, i in enumerate(free):
+        n = post.names[i]
+        if n.startswith("tilt"):
+            lo[k], hi[k] = -TILT_MAX / math.sqrt(2), TILT_MAX / math.sqrt(2)
+        elif n == "log_s":
+            lo[k], hi[k] = LOG_S
+        elif n == "gain":
+            lo[k], hi[k] = 0.7, 1.3
+        elif n == "offset":
+            lo[k], hi[k] = post.offset_range
+    start = np.clip(x0[free], lo + 1e-9, hi - 1e-9)
+    r = least_squares(resid, start, bounds=(lo, hi), x_scale="jac")
+    x = x0.copy()
+    x[free] = r.x
+    return x
+
+
+def find_mode(post: Posterior) -> np.ndarray:
+    """The posterior mode: least squares for the shape, then the noise, then L-BFGS-B and Nelder–Mead."""
+    x0 = least_squares_fit(post)
+    if post.spec.noise:
+        model = post.model_lux(x0[None, :])[0]
+        rel = np.abs(post.data.lux - model) / np.maximum(model, 1e-12)
+        bright = model > 0.1 * post.data.e_max
+        f = float(np.clip(np.median(rel[bright]) * 1.48 if bright.any() else 0.01, 2e-4, 0.4))
+        dim = model < 1e-3 * post.data.e_max
+        s0 = float(np.median(np.abs(post.data.lux - model)[dim]) * 1.48) if dim.sum() > 3 else 1e-3 * post.data.e_max
+        x0[post.ix["log_f"]] = math.log(f)
+        x0[post.ix["log_sigma0"]] = float(np.clip(math.log(max(s0, 1e-300)), *post.log_sigma0))
+    elif "log_sigma" in post.ix:
+        model = post.model_lux(x0[None, :])[0]
+        x0[post.ix["log_sigma"]] = math.log(max(float(np.std(post.data.lux - model)), 1e-3 * post.data.e_max))
+    if not np.isfinite(post(x0)[0]):
+        raise DataError(
+            f"{post.data.source}: no starting point has a finite posterior; the data do not fit "
+            f"the {post.spec.model} model's priors"
+        )
+
+    def f(x):
+        v = post(x)[0]
+        return 1e300 if not np.isfinite(v) else -v
+
+    best = x0
+    for method in ("L-BFGS-B", "Nelder-Mead"):
+        r = minimize(f, best, method=method, options={"maxiter": 4000})
+        if np.isfinite(post(r.x)[0]) and post(r.x)[0] >= post(best)[0]:
+            best = r.x
+    return best
+
+
+@dataclass
+class Chain:
+    full: np.ndarray  # steps × walkers × parameters (everything, for saving and extending)
+    full_log_prob: np.ndarray
+    samples: np.ndarray
+    log_prob: np.ndarray
+    tau: np.ndarray
+    n_steps: int
+    acceptance: float
+    converged: bool
+    last: np.ndarray
+    wall_s: float
+    burn: int
+    thin: int
+
+
+def sample(
+    post: Posterior,
+    seed: int = 0,
+    max_steps: int = 20_000,
+    chunk: int = 100,
+    nwalkers: int | None = None,
+    previous: tuple[np.ndarray, np.ndarray] | None = None,
+) -> Chain:
+    """Run emcee from the mode until converged or out of steps.
+
+    ``previous`` (chain, log_prob) from a saved fit: the walkers continue from its last step, and the
+    chains are joined before τ, burn-in and thinning are worked out.
+    """
+    start = None if previous is None else previous[0][-1]
+    t0 = time.perf_counter()
+    ndim = len(post.names)
+    nwalkers = nwalkers or max(24, 4 * ndim)
+    rng = np.random.default_rng(seed)
+    if start is None:
+        mode = find_mode(post)
+        scale = np.maximum(np.abs(mode) * 1e-4, 1e-4)
+        p0 = mode + scale * rng.standard_normal((nwalkers, ndim))
+        for _ in range(100):
+            bad = ~np.isfinite(post(p0))
+            if not bad.any():
+                break
+            p0[bad] = mode + 0.1 * scale * rng.standard_normal((bad.sum(), ndim))
+    else:
+        p0 = np.asarray(start, dtype=float)
+        nwalkers = p0.shape[0]
+    moves = [(emcee.moves.DEMove(), 0.9), (emcee.moves.StretchMove(), 0.1)]
+    sampler = emcee.EnsembleSampler(nwalkers, ndim, post, vectorize=True, moves=moves)
+    sampler.random_state = np.random.RandomState(int(rng.integers(2**31))).get_state()
+    state = emcee.State(p0, random_state=sampler.random_state)
+    old_tau = np.full(ndim, np.inf)
+    converged = False
+    steps = 0
+    tau = np.full(ndim, np.nan)
+    while steps < max_steps:
+        n = min(chunk, max_steps - steps)
+        state = sampler.run_mcmc(state, n, progress=False)
+        steps += n
+        tau = sampler.get_autocorr_time(tol=0)
+        if np.all(np.isfinite(tau)) and steps > 50 * np.max(tau) and np.all(np.abs(old_tau - tau) / tau < 0.01):
+            converged = True
+            break
+        old_tau = tau
+    full, full_lp = sampler.get_chain(), sampler.get_log_prob()
+    if previous is not None:
+        full = np.concatenate([previous[0], full], axis=0)
+        full_lp = np.concatenate([previous[1], full_lp], axis=0)
+        tau = emcee.autocorr.integrated_time(full, tol=0)
+        converged = bool(np.all(np.isfinite(tau)) and full.shape[0] > 50 * np.max(tau) and converged)
+    n_total = full.shape[0]
+    tau_max = float(np.nanmax(tau)) if np.any(np.isfinite(tau)) else float(n_total)
+    burn = min(int(2 * tau_max), n_total - 1)
+    thin = max(1, int(tau_max / 2))
+    acceptance = float(np.mean(sampler.acceptance_fraction))
+    return Chain(
+        full,
+        full_lp,
+        full[burn::thin].reshape(-1, ndim),
+        full_lp[burn::thin].reshape(-1),
+        tau,
+        n_total,
+        acceptance,
+        converged,
+        full[-1],
+        time.perf_counter() - t0,
+        burn,
+        thin,
+    )
+
+
+def interval(v: np.ndarray) -> dict[str, float]:
+    q = np.percentile(v, [2.5, 16, 50, 84, 97.5])
+    return {"median": float(q[2]), "lo68": float(q[1]), "hi68": float(q[3]), "lo95": float(q[0]), "hi95": float(q[4])}
+
+
+def _fibonacci(n: int = 6000) -> np.ndarray:
+    k = np.arange(n) + 0.5
+    z = 1 - 2 * k / n
+    r = np.sqrt(1 - z * z)
+    a = math.pi * (1 + 5**0.5) * k
+    return np.column_stack([r * np.cos(a), r * np.sin(a), z])
+
+
+def derived(post: Posterior, x: np.ndarray) -> dict[str, np.ndarray]:
+    """Per-sample derived quantities: flux, flux in the lower hemisphere, s, I₀, beam and field angles."""
+    phi, s, i0 = post.phi_s_i0(x)
+    out = {"flux_lm": phi, "i0_cd": i0}
+    if post.spec.model != "iso":
+        out["s"] = s
+        out["beam_angle_deg"] = 2 * np.degrees(np.arccos(0.5 ** (1 / s)))
+        out["field_angle_deg"] = 2 * np.degrees(np.arccos(0.1 ** (1 / s)))
+    if "tilt_x" in post.ix:
+        out["tilt_deg"] = np.degrees(np.hypot(x[:, post.ix["tilt_x"]], x[:, post.ix["tilt_y"]]))
+        sph = _fibonacci()
+        lower = sph[:, 2] < 0
+        saved = post.data.u
+        try:
+            post.data.u = sph
+            i = post.intensity(x)
+        finally:
+            post.data.u = saved
+        out["flux_hemisphere_lm"] = phi * (i[:, lower].sum(axis=1) / np.maximum(i.sum(axis=1), 1e-300))
+    else:
+        out["flux_hemisphere_lm"] = phi * (0.5 if post.spec.model == "iso" else 1.0)
+    for name, key in (("offset", "offset_lx"), ("gain", "gain")):
+        if name in post.ix:
+            out[key] = x[:, post.ix[name]]
+    if post.spec.noise:
+        out["noise_f"] = np.exp(x[:, post.ix["log_f"]])
+        out["noise_sigma0_lx"] = np.exp(x[:, post.ix["log_sigma0"]])
+    return out
+
+
+def waic(post: Posterior, samples: np.ndarray, max_samples: int = 2000) -> dict:
+    """WAIC from the pointwise log-likelihood: elpd, p_waic, its standard error, and the pointwise elpd."""
+    x = samples[:: max(1, len(samples) // max_samples)]
+    ll = post.pointwise_loglike(x)
+    m = ll.max(axis=0)
+    lppd = m + np.log(np.mean(np.exp(ll - m), axis=0))
+    p = ll.var(axis=0, ddof=1)
+    elpd_i = lppd - p
+    n = elpd_i.size
+    return {
+        "elpd_waic": float(elpd_i.sum()),
+        "p_waic": float(p.sum()),
+        "se": float(math.sqrt(n * elpd_i.var())),
+        "pointwise": elpd_i,
+    }
+
+
+@dataclass
+class FitResult:
+    spec: ModelSpec
+    params: dict[str, dict[str, float]]
+    chain: Chain
+    waic: dict
+    residuals: list[dict]
+    names: list[str]
+
+    @property
+    def converged(self) -> bool:
+        return self.chain.converged
+
+
+def fit(
+    data: FitData,
+    spec: ModelSpec,
+    seed: int = 0,
+    max_steps: int = 20_000,
+    chunk: int = 100,
+    previous: tuple[np.ndarray, np.ndarray] | None = None,
+) -> FitResult:
+    post = Posterior(spec, data)
+    chain = sample(post, seed=seed, max_steps=max_steps, chunk=chunk, previous=previous)
+    params = {k: interval(v) for k, v in derived(post, chain.samples).items()}
+    med = np.median(chain.samples, axis=0)[None, :]
+    model = post.model_lux(med)[0]
+    sig = post.sigma(med, model[None, :])[0]
+    r = (data.lux - model) / sig
+    flagged = [
+        {
+            "index": int(i),
+            "c_deg": float(data.c_deg[i]) if data.c_deg is not None else None,
+            "gamma_deg": float(data.gamma_deg[i]) if data.gamma_deg is not None else None,
+            "lux": float(data.lux[i]),
+            "model_lux": float(model[i]),
+            "z": float(r[i]),
+        }
+        for i in np.nonzero(np.abs(r) > 3)[0]
+    ]
+    return FitResult(spec, params, chain, waic(post, chain.samples), flagged, post.names)
+
+
+def compare(results: dict[str, FitResult]) -> tuple[str, dict]:
+    """The preferred model, and each model's WAIC with its difference from the best.
+
+    The best elpd wins, unless a model with fewer parameters is within 2 standard errors of the
+    difference (then the simpler one is preferred: the data do not support the extra freedom).
+    """
+    best = max(results, key=lambda m: results[m].waic["elpd_waic"])
+    table = {}
+    for m, r in results.items():
+        d = r.waic["pointwise"] - results[best].waic["pointwise"]
+        table[m] = {
+            "elpd_waic": r.waic["elpd_waic"],
+            "p_waic": r.waic["p_waic"],
+            "se": r.waic["se"],
+            "delta": float(d.sum()),
+            "delta_se": float(math.sqrt(d.size * d.var())),
+            "n_params": len(r.names),
+            "converged": r.converged,
+        }
+    preferred = best
+    for m in sorted(results, key=lambda m: table[m]["n_params"]):
+        t = table[m]
+        if t["n_params"] < table[preferred]["n_params"] and -t["delta"] <= 2 * max(t["delta_se"], 1.0):
+            preferred = m
+            break
+    return preferred, table
+
+
+def result_dict(r: FitResult) -> dict:
+    """The JSON-ready summary of one fit."""
+    c = r.chain
+    return {
+        "model": r.spec.model,
+        "nuisance": {k: getattr(r.spec, k) for k in ("tilt", "offset", "gain", "noise")},
+        "params": r.params,
+        "converged": c.converged,
+        "tau": dict(zip(r.names, (float(t) for t in c.tau), strict=True)),
+        "n_steps": c.n_steps,
+        "n_over_tau": float(c.n_steps / np.nanmax(c.tau)) if np.any(np.isfinite(c.tau)) else None,
+        "acceptance": c.acceptance,
+        "n_samples": int(c.samples.shape[0]),
+        "burn_in": c.burn,
+        "thin": c.thin,
+        "wall_s": c.wall_s,
+        "waic": {k: v for k, v in r.waic.items() if k != "pointwise"},
+        "residuals": {
+            "n_points": int(r.waic["pointwise"].size),
+            "n_beyond_3sigma": len(r.residuals),
+            "flagged": r.residuals[:50],
+        },
+    }

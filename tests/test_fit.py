@@ -1,0 +1,154 @@
+"""Bayesian fits: recovery of known truths, model choice, honesty about convergence, bad input."""
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from rig.cli import app
+from rig.errors import DataError
+from rig.fit import FitData, ModelSpec, Posterior, compare, fit, least_squares_fit
+from sim.luminaires import Isotropic, Lambertian, WarnSpot, direction
+
+runner = CliRunner()
+
+
+def synthetic(lum, noise=0.01, dc=30.0, dg=10.0, seed=0, d=1.0, top=90.0, ambient=0.0):
+    """A simulated scan: meter readings on a C-γ grid with relative and absolute noise."""
+    rng = np.random.default_rng(seed)
+    cs, gs = [0.0], [0.0]
+    for c in np.arange(0, 360, dc):
+        for g in np.arange(dg, top + 1e-9, dg):
+            cs.append(c)
+            gs.append(g)
+    u = direction(np.array(cs), np.array(gs))
+    e = lum.illuminance(u * d, -u)
+    e = e * (1 + noise * rng.standard_normal(e.size)) + 0.01 * rng.standard_normal(e.size) + ambient
+    return FitData(u * d, -u, np.clip(e, 0, None), c_deg=np.array(cs), gamma_deg=np.array(gs))
+
+
+def fit_all(data, seed=1, max_steps=6000):
+    return {m: fit(data, ModelSpec(m), seed=seed, max_steps=max_steps) for m in ("spot", "lambert", "iso")}
+
+
+@pytest.mark.parametrize(("s", "noise"), [(1.0, 0.005), (5.0, 0.01), (30.0, 0.02)])
+def test_recovery_and_model_choice(s, noise):
+    flux = 750.0
+    lum = Lambertian(flux) if s == 1 else WarnSpot(flux, s=s)
+    results = fit_all(synthetic(lum, noise=noise, dg=5.0 if s == 30 else 10.0, seed=int(s)))
+    preferred, table = compare(results)
+    assert preferred == ("lambert" if s == 1 else "spot")
+    spot = results["spot"]
+    assert spot.converged
+    for name, truth in (("flux_lm", flux), ("s", s)):
+        p = spot.params[name]
+        assert p["lo95"] <= truth <= p["hi95"], (name, p)
+    assert spot.params["beam_angle_deg"]["median"] == pytest.approx(2 * np.degrees(np.arccos(0.5 ** (1 / s))), rel=0.02)
+
+
+def test_isotropic_is_preferred_for_an_isotropic_source():
+    preferred, _ = compare(fit_all(synthetic(Isotropic(1000.0), noise=0.01, seed=3)))
+    assert preferred == "iso"
+
+
+def test_tilt_is_recovered():
+    lum = WarnSpot(1000.0, s=12.0, tilt_deg=4.0, tilt_azimuth_deg=60.0)
+    r = fit(synthetic(lum, noise=0.01, dc=15, dg=5, seed=4), ModelSpec("spot", tilt=True), seed=2, max_steps=8000)
+    t = r.params["tilt_deg"]
+    assert t["lo95"] <= 4.0 <= t["hi95"]
+    assert r.params["flux_lm"]["lo95"] <= 1000.0 <= r.params["flux_lm"]["hi95"]
+    assert r.params["flux_hemisphere_lm"]["median"] < r.params["flux_lm"]["median"] + 1e-9
+
+
+def test_offset_absorbs_ambient_light():
+    data = synthetic(WarnSpot(900.0, s=6.0), noise=0.01, dc=30, dg=10, seed=6, ambient=2.0)
+    r = fit(data, ModelSpec("spot", offset=True), seed=3, max_steps=8000)
+    assert r.params["offset_lx"]["lo95"] <= 2.0 <= r.params["offset_lx"]["hi95"]
+    assert r.params["flux_lm"]["lo95"] <= 900.0 <= r.params["flux_lm"]["hi95"]
+
+
+def test_seeded_runs_are_reproducible():
+    data = synthetic(WarnSpot(500.0, s=4.0), seed=6)
+    a = fit(data, ModelSpec("spot"), seed=11, max_steps=1000)
+    b = fit(data, ModelSpec("spot"), seed=11, max_steps=1000)
+    c = fit(data, ModelSpec("spot"), seed=12, max_steps=1000)
+    assert np.array_equal(a.chain.samples, b.chain.samples)
+    assert not np.array_equal(a.chain.samples, c.chain.samples)
+
+
+def test_a_short_chain_is_never_called_converged():
+    r = fit(synthetic(WarnSpot(500.0, s=4.0), seed=7), ModelSpec("spot"), seed=1, max_steps=200)
+    assert not r.converged and r.chain.n_steps == 200
+
+
+def test_least_squares_agrees_with_the_mode():
+    data = synthetic(WarnSpot(1000.0, s=10.0), noise=0.005, seed=8)
+    post = Posterior(ModelSpec("spot"), data)
+    x = least_squares_fit(post)
+    phi, s, _ = post.phi_s_i0(x[None, :])
+    assert phi[0] == pytest.approx(1000.0, rel=0.01) and s[0] == pytest.approx(10.0, rel=0.02)
+
+
+def test_residuals_flag_a_bad_point():
+    data = synthetic(WarnSpot(800.0, s=5.0), noise=0.01, seed=9)
+    lux = data.lux.copy()
+    lux[5] *= 1.5
+    r = fit(FitData(data.positions, data.normals, lux, c_deg=data.c_deg, gamma_deg=data.gamma_deg),
+            ModelSpec("spot"), seed=1, max_steps=6000)
+    assert 5 in [f["index"] for f in r.residuals]
+
+
+@pytest.mark.parametrize(
+    ("lux", "message"),
+    [
+        (np.ones(5), "only 5 usable points"),
+        (np.zeros(40), "every reading is zero"),
+        (np.r_[np.ones(39), np.nan], "not a number"),
+        (np.r_[np.ones(39), -1.0], "negative"),
+    ],
+)
+def test_bad_data_is_refused(lux, message):
+    u = direction(np.linspace(0, 300, lux.size), np.linspace(0, 80, lux.size))
+    with pytest.raises(DataError, match=message):
+        FitData(u, -u, lux)
+
+
+def test_cli_fit_on_files_and_bad_input(tmp_path):
+    from analytic import spot
+
+    from rig.formats import write_ies
+
+    p = tmp_path / "spot.ies"
+    write_ies(spot(8, step=5.0), p)
+    r = runner.invoke(app, ["fit", str(p), "--json", "--max-steps", "6000"])
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    assert set(out) >= {"model", "params", "converged", "tau", "n_steps", "acceptance", "comparison"}
+    assert out["model"] == out["preferred"] == "spot" and out["converged"]
+    assert out["params"]["s"]["median"] == pytest.approx(8.0, rel=0.01)
+    assert out["params"]["flux_lm"]["median"] == pytest.approx(2 * np.pi * 1000 / 9, rel=0.01)
+    assert set(out["comparison"]) == {"spot", "lambert", "iso"} and out["model_adequate"]
+    zero = tmp_path / "zero.ies"
+    write_ies(spot(8, step=5.0, i0=0.0), zero)
+    r = runner.invoke(app, ["fit", str(zero)])
+    assert r.exit_code == 2 and "every reading is zero" in r.stderr
+    r = runner.invoke(app, ["fit", str(p), "--model", "cone"])
+    assert r.exit_code == 2 and "--model must be" in r.stderr
+    r = runner.invoke(app, ["fit", str(p), "--save"])
+    assert r.exit_code == 2 and "--save keeps a chain with a run" in r.stderr
+
+
+def test_cli_fit_on_a_run_saves_and_extends_the_chain(tmp_path):
+    db = tmp_path / "runs.sqlite"
+    cfg = tmp_path / "rig.toml"
+    cfg.write_text('[scan]\ngrid = "30x10"\nreference_every = 20\n[sim]\nspeedup = 200\nwarmup_flux_rel = 0.0\n')
+    r = runner.invoke(app, ["scan", "--sim", "--config", str(cfg), "--db", str(db), "--json"])
+    run_id = json.loads(r.stdout)["run_id"]
+    first = json.loads(runner.invoke(app, ["fit", run_id, "--db", str(db), "--save", "--json"]).stdout)
+    assert first["preferred"] == "spot" and first["converged"]
+    assert first["params"]["flux_lm"]["lo95"] < 1000.0 * 1.01 and first["params"]["flux_lm"]["hi95"] > 1000.0 * 0.99
+    again = json.loads(runner.invoke(app, ["fit", run_id, "--db", str(db), "--save", "--json"]).stdout)
+    assert again["n_steps"] > first["n_steps"]  # continued from the saved chain
+    r = runner.invoke(app, ["fit", "r-none", "--db", str(db)])
+    assert r.exit_code == 2 and "no run 'r-none'" in r.stderr
