@@ -389,7 +389,7 @@ def scan(
     luminaire: Annotated[str | None, typer.Option("--luminaire", help="Simulated luminaire SPEC.")] = None,
     grid: Annotated[str | None, typer.Option("--grid", help="ΔC x Δγ in degrees, e.g. 15x5.")] = None,
     seed: Annotated[int | None, typer.Option("--seed", help="Seed of the simulation.")] = None,
-    out: Annotated[str | None, typer.Option("--out", help="Write the IES and LDT files of the run here.")] = None,
+    out: Annotated[str | None, typer.Option("--out", help="Write the run's report, IES and LDT files here.")] = None,
     dry_run: Annotated[bool, typer.Option("--dry-run", help="Print the plan and its estimate; move nothing.")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON on stdout.")] = False,
     db: DbOpt = None,
@@ -452,7 +452,7 @@ def _print_result(store, run_id: str, as_json: bool, out: str | None) -> None:
         "rig_time_s": run.rig_time_s,
     }
     if out and rf is not None and rf.distribution is not None and run.status == "complete":
-        row["files"] = _write_run_files(run, rf, out)
+        row["files"] = _write_run_files(store, run_id, out)
     if as_json:
         typer.echo(json.dumps(_jsonable(row)))
         return
@@ -462,31 +462,18 @@ def _print_result(store, run_id: str, as_json: bool, out: str | None) -> None:
         typer.echo(f"resume with: rig resume {run_id}")
 
 
-def _write_run_files(run, rf, out: str) -> list[str]:
-    from dataclasses import replace
-
-    from rig.formats import write_ies, write_ldt
+def _write_run_files(store, run_id: str, out: str) -> list[str]:
+    """The run's IES and LDT files (measured grid) and its HTML report, into DIR."""
+    from rig import report
+    from rig.exports import export_run
 
     d = Path(out)
     d.mkdir(parents=True, exist_ok=True)
-    dist = replace(
-        rf.distribution,
-        input_watts=rf.power_w,
-        keywords={
-            "TEST": run.run_id,
-            "TESTLAB": run.config.get("run", {}).get("test_lab") or "goniorig",
-            "ISSUEDATE": run.created[:10],
-            "MANUFAC": "unknown",
-            "LUMINAIRE": run.luminaire,
-            "_C0_REFERENCE": run.config["arm"]["c0_reference"],
-        },
-    )
     files = []
-    for name, writer in ((f"{run.run_id}.ies", write_ies), (f"{run.run_id}.ldt", write_ldt)):
-        tmp = d / (name + ".tmp")
-        writer(dist, tmp)
-        tmp.replace(d / name)
+    for fmt, name in (("ies", f"{run_id}.ies"), ("ldt", f"{run_id}.ldt")):
+        export_run(store, run_id, fmt, d / name, grid=None)
         files.append(str(d / name))
+    files.append(str(report.build(store, run_id, d)))
     return files
 
 
@@ -745,6 +732,117 @@ def _print_fit(out: dict) -> None:
     c.print(
         f"{r['n_beyond_3sigma']} of {r['n_points']} points beyond 3σ of the posterior-predictive median", markup=False
     )
+
+
+@app.command()
+@_reports_errors
+def export(
+    run_id: Annotated[str, typer.Argument(help="The run.")],
+    fmt: Annotated[str, typer.Option("--format", help="ies (LM-63-2019), ies2002, ldt, csv or json.")],
+    out: Annotated[str, typer.Option("--out", help="The file to write.")],
+    grid: Annotated[str, typer.Option("--grid", help="Standard grid ΔC x Δγ to resample onto (IES/LDT).")] = "15x5",
+    symmetry: Annotated[str | None, typer.Option("--symmetrise", help="axial, bilateral or quadrant.")] = None,
+    db: DbOpt = None,
+):
+    """Export a run: IES or LDT (absolute photometry, the rig's metadata), or CSV/JSON of every raw point."""
+    from rig.config import parse_grid
+    from rig.exports import export_run
+
+    try:
+        g = parse_grid(grid)
+    except ValueError as exc:
+        raise UsageError(f"--grid: {exc}") from None
+    with _store(db, create=False) as store:
+        info = export_run(store, run_id, fmt, out, grid=g, symmetry=symmetry)
+    note = (
+        f", symmetrised ({info['symmetry']}): RMS residual {100 * info['symmetry_residual']:.2f} % of max"
+        if "symmetry" in info
+        else ""
+    )
+    resampled = " (resampled onto the standard grid)" if info.get("resampled") else ""
+    typer.echo(f"wrote {info['file']}{resampled}{note}")
+
+
+@app.command()
+@_reports_errors
+def plot(
+    source: Annotated[str, typer.Argument(help="A run id, or an .ies/.ldt file.")],
+    kind: Annotated[str, typer.Option("--kind", help="polar, cartesian, isocandela, isolux, fit or corner.")],
+    out: Annotated[str, typer.Option("--out", help="F.png or F.svg")],
+    height: Annotated[float, typer.Option("--height", help="Mounting height for isolux (m).")] = 3.0,
+    units: Annotated[str, typer.Option("--units", help="cd/klm or cd (polar, cartesian).")] = "",
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the fit (fit, corner).")] = 0,
+    db: DbOpt = None,
+):
+    """Draw a diagram of a run or a photometric file."""
+    from rig import diagrams
+
+    if kind not in diagrams.KINDS:
+        raise UsageError(f"--kind must be one of {', '.join(diagrams.KINDS)}, got '{kind}'")
+    if units not in ("", "cd", "cd/klm"):
+        raise UsageError(f"--units must be cd or cd/klm, got '{units}'")
+    diagrams.check_out(out)
+    path = Path(source)
+    if path.suffix.lower() in (".ies", ".ldt", ".eul") or path.exists():
+        from rig.formats import read_distribution
+
+        dist = read_distribution(path)
+        title = dist.keywords.get("LUMINAIRE") or path.name
+        data = None
+        if kind in ("fit", "corner"):
+            from rig.fit import FitData
+
+            data = FitData.from_distribution(dist, str(path))
+    else:
+        from rig.analysis import run_flux
+        from rig.fit import FitData
+
+        with _store(db, create=False) as store:
+            run = store.run(source)
+            points = store.points(source)
+        rf = run_flux(run, points)
+        if rf.distribution is None:
+            from rig.errors import DataError
+
+            raise DataError(f"run {source}: not every grid point is good; it cannot be drawn on its grid")
+        dist = rf.distribution
+        title = f"run {source}"
+        data = FitData.from_run(run, points) if kind in ("fit", "corner") else None
+    if kind == "polar":
+        diagrams.polar(dist, out, units=units or "cd/klm", title=title)
+    elif kind == "cartesian":
+        diagrams.cartesian(dist, out, units=units or "cd", title=title)
+    elif kind == "isocandela":
+        diagrams.isocandela(dist, out, title=title)
+    elif kind == "isolux":
+        diagrams.isolux(dist, out, height_m=height, title=title)
+    else:
+        from rig.fit import MODELS, ModelSpec, compare, fit
+
+        results = {m: fit(data, ModelSpec(m), seed=seed) for m in MODELS}
+        best = results[compare(results)[0]]
+        if kind == "fit":
+            diagrams.fit_plot(best, data, out)
+        else:
+            diagrams.corner_plot(best, out)
+    typer.echo(f"wrote {out}")
+
+
+@app.command()
+@_reports_errors
+def report(
+    run_id: Annotated[str, typer.Argument(help="The run.")],
+    out: Annotated[str, typer.Option("--out", help="Directory for the HTML report.")],
+    height: Annotated[float, typer.Option("--height", help="Mounting height of the isolux diagram (m).")] = 3.0,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the fit.")] = 0,
+    db: DbOpt = None,
+):
+    """One self-contained HTML report of a run (images inlined; opens with no network)."""
+    from rig import report as rep
+
+    with _store(db, create=False) as store:
+        path = rep.build(store, run_id, out, seed=seed, height_m=height)
+    typer.echo(f"wrote {path}")
 
 
 config_app = typer.Typer(help="The rig configuration file.", no_args_is_help=True)

@@ -544,6 +544,7 @@ class FitResult:
     waic: dict
     residuals: list[dict]
     names: list[str]
+    data: FitData | None = None
 
     @property
     def converged(self) -> bool:
@@ -576,7 +577,7 @@ def fit(
         }
         for i in np.nonzero(np.abs(r) > 3)[0]
     ]
-    return FitResult(spec, params, chain, waic(post, chain.samples), flagged, post.names)
+    return FitResult(spec, params, chain, waic(post, chain.samples), flagged, post.names, data)
 
 
 def compare(results: dict[str, FitResult]) -> tuple[str, dict]:

@@ -343,6 +343,12 @@ def beam_angles(dist: Distribution, definition: str = "IES", mode: str = "linear
     return BeamAngles(beam=beam, field=fld)
 
 
+def plane_pair_profile(dist: Distribution, c_a: float, c_b: float):
+    """(signed γ samples, interpolant) along the great circle of planes C = c_a (γ ≥ 0) and c_b (γ < 0)."""
+    mode = flux(dist).mode
+    return _great_circle_profile(dist.gamma_deg, plane(dist, c_a), plane(dist, c_b), False, mode)
+
+
 def _great_circle_profile(g, side_a, side_b, zenith_axis: bool, mode: str):
     """Profile along the great circle through the axis: t ≥ 0 on plane a, t < 0 on plane b (deg)."""
     alpha = 180.0 - g[::-1] if zenith_axis else g

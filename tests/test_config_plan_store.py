@@ -192,3 +192,22 @@ def test_gamma_range_for_an_uplight():
         from_dict({"scan": {"gamma_range_deg": [100, 90]}})
     with pytest.raises(UsageError, match="Δγ = 5° must divide the γ range 92–180°"):
         from_dict({"scan": {"gamma_range_deg": [92, 180]}})
+
+
+def test_a_version_1_database_is_migrated(tmp_path):
+    path = tmp_path / "old.sqlite"
+    Store(path).close()
+    c = sqlite3.connect(path)
+    c.execute("DROP TABLE fits")
+    c.execute("UPDATE meta SET value='1' WHERE key='schema_version'")
+    c.execute(
+        "INSERT INTO runs (run_id, created, updated, status, config, config_hash, config_source, plan, "
+        "points_planned, software) VALUES ('r-old', 'x', 'x', 'complete', '{}', 'h', '{}', '[]', 0, 'v')"
+    )
+    c.commit()
+    c.close()
+    with Store(path) as st:
+        assert st.run("r-old").status == "complete"  # data kept
+        tables = {r[0] for r in st.db.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+        assert "fits" in tables
+        assert st.db.execute("SELECT value FROM meta WHERE key='schema_version'").fetchone()[0] == str(SCHEMA_VERSION)

@@ -94,8 +94,12 @@ def test_residuals_flag_a_bad_point():
     data = synthetic(WarnSpot(800.0, s=5.0), noise=0.01, seed=9)
     lux = data.lux.copy()
     lux[5] *= 1.5
-    r = fit(FitData(data.positions, data.normals, lux, c_deg=data.c_deg, gamma_deg=data.gamma_deg),
-            ModelSpec("spot"), seed=1, max_steps=6000)
+    r = fit(
+        FitData(data.positions, data.normals, lux, c_deg=data.c_deg, gamma_deg=data.gamma_deg),
+        ModelSpec("spot"),
+        seed=1,
+        max_steps=6000,
+    )
     assert 5 in [f["index"] for f in r.residuals]
 
 

@@ -1,0 +1,292 @@
+"""Diagrams of a luminous intensity distribution (matplotlib, no display needed).
+
+Each function draws one figure, saves it (.png or .svg), and returns the numbers the picture
+encodes, so tests can check what is drawn, not just that a file exists:
+
+- ``polar``: the goniometric diagram — C0–C180 solid, C90–C270 dashed, nadir down, in cd/klm (or cd),
+  with the beam angle marked (PHOTOMETRY §5);
+- ``cartesian``: I against γ in both plane pairs, for narrow beams;
+- ``isocandela``: contours of I over a Lambert equal-area projection of each measured hemisphere;
+- ``isolux``: horizontal illuminance E = I cos³γ / h² on the floor at mounting height h, labelled in lux;
+- ``fit``: the measured intensities against γ with the posterior median curve and its 68 %/95 % bands;
+- ``corner``: the posterior of a fit.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from rig.distribution import Distribution  # noqa: E402
+from rig.errors import UsageError  # noqa: E402
+from rig.photometry import beam_angles, flux, intensity_at, plane_pair_profile  # noqa: E402
+
+KINDS = ("polar", "cartesian", "isocandela", "isolux", "fit", "corner")
+_PLANES = {"C0–C180": (0.0, 180.0, "-"), "C90–C270": (90.0, 270.0, "--")}
+
+
+def check_out(path: str | Path) -> Path:
+    p = Path(path)
+    if p.suffix.lower() not in (".png", ".svg"):
+        raise UsageError(f"{p}: unsupported image type '{p.suffix or '(none)'}'; use .png or .svg")
+    return p
+
+
+def _save(fig, out: Path) -> None:
+    tmp = out.with_name(out.name + ".tmp" + out.suffix)
+    fig.savefig(tmp, dpi=130, format=out.suffix[1:].lower())
+    plt.close(fig)
+    tmp.replace(out)
+
+
+def _plane_profile(dist: Distribution, c_a: float, c_b: float) -> tuple[np.ndarray, np.ndarray]:
+    """(signed angle from nadir, I) on a 0.25° grid of the kink-aware cubic: + on plane a, − on plane b."""
+    t, prof = plane_pair_profile(dist, c_a, c_b)
+    fine = np.arange(t[0], t[-1] + 1e-9, 0.25)
+    return fine, np.maximum(prof(fine), 0.0)
+
+
+def polar(dist: Distribution, out: str | Path, units: str = "cd/klm", title: str = "") -> dict:
+    out = check_out(out)
+    phi = flux(dist).flux_lm
+    scale = 1000.0 / phi if units == "cd/klm" else 1.0
+    beams = beam_angles(dist, "IES").beam
+    fig = plt.figure(figsize=(6.4, 6.8))
+    ax = fig.add_subplot(projection="polar")
+    ax.set_theta_zero_location("S")
+    ax.set_theta_direction(1)
+    peak = 0.0
+    for (label, (ca, cb, style)), key in zip(_PLANES.items(), ("C0-C180", "C90-C270"), strict=True):
+        t, i = _plane_profile(dist, ca, cb)
+        ax.plot(np.radians(t), i * scale, style, color="black", lw=1.6, label=label)
+        peak = max(peak, float(np.max(i * scale)))
+        b = beams[key]
+        if b is not None and key == "C0-C180":
+            for sgn in (1, -1):
+                ax.plot([sgn * math.radians(b / 2)] * 2, [0, peak * 1.05], ":", color="tab:red", lw=1.0)
+    ax.set_rlim(0, peak * 1.08)
+    ax.set_thetagrids(np.arange(0, 360, 30), [f"{abs(((a + 180) % 360) - 180):.0f}°" for a in range(0, 360, 30)])
+    ax.set_rlabel_position(100)
+    ax.tick_params(axis="y", labelsize=8)
+    b0 = beams["C0-C180"]
+    beam_text = f"beam angle (C0–C180) {b0:.1f}°" if b0 is not None else "no beam angle (I never falls to 50 %)"
+    ax.legend(loc="upper right", bbox_to_anchor=(1.12, 1.08), fontsize=9, frameon=False)
+    fig.suptitle(title or "Luminous intensity distribution", fontsize=12, y=0.98)
+    fig.text(0.5, 0.03, f"{units}  ·  Φ = {phi:.0f} lm  ·  {beam_text} (dotted)", ha="center", fontsize=9)
+    _save(fig, out)
+    return {"units": units, "peak": peak, "beam_angle_deg": b0, "flux_lm": phi}
+
+
+def cartesian(dist: Distribution, out: str | Path, units: str = "cd", title: str = "") -> dict:
+    out = check_out(out)
+    phi = flux(dist).flux_lm
+    scale = 1000.0 / phi if units == "cd/klm" else 1.0
+    fig, ax = plt.subplots(figsize=(7.2, 4.4))
+    peak = 0.0
+    for label, (ca, cb, style) in _PLANES.items():
+        fine, i = _plane_profile(dist, ca, cb)
+        vals = i * scale
+        ax.plot(fine, vals, style, color="black", lw=1.5, label=label)
+        peak = max(peak, float(vals.max()))
+    b = beam_angles(dist, "IES").beam["C0-C180"]
+    if b is not None:
+        ax.axvspan(-b / 2, b / 2, color="tab:red", alpha=0.08, label=f"beam {b:.1f}° (C0–C180)")
+    span = max(15.0, min(float(dist.gamma_deg[-1]), 1.6 * (beam_angles(dist, "IES").field["C0-C180"] or 180.0)))
+    ax.set_xlim(-span, span)
+    ax.set_ylim(0, peak * 1.05)
+    ax.set_xlabel("γ from nadir (°); C180 / C270 side negative")
+    ax.set_ylabel(f"luminous intensity ({units})")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=9, frameon=False)
+    ax.set_title(title or "Luminous intensity", fontsize=11)
+    fig.tight_layout()
+    _save(fig, out)
+    return {"units": units, "peak": peak, "beam_angle_deg": b}
+
+
+def _hemispheres(dist: Distribution) -> list[tuple[str, float, float]]:
+    """The measured hemispheres that hold light (at least 1 % of the peak intensity)."""
+    g = dist.gamma_deg
+    peak = float(np.max(dist.cd))
+    out = []
+    if g[0] < 90 and np.max(dist.cd[:, g <= 90]) >= 0.01 * peak:
+        out.append(("lower hemisphere (γ 0–90°)", 0.0, 90.0))
+    if g[-1] > 90 and np.max(dist.cd[:, g >= 90]) >= 0.01 * peak:
+        out.append(("upper hemisphere (γ 90–180°)", 90.0, 180.0))
+    return out
+
+
+def isocandela(dist: Distribution, out: str | Path, title: str = "") -> dict:
+    out = check_out(out)
+    halves = _hemispheres(dist)
+    fig, axes = plt.subplots(1, len(halves), figsize=(5.6 * len(halves), 5.6), squeeze=False)
+    i_max = float(np.max(dist.cd))
+    levels = _nice_levels(i_max)
+    labelled: list[float] = []
+    for ax, (name, lo, hi) in zip(axes[0], halves, strict=True):
+        c = np.linspace(0.0, 360.0, 181)
+        g = np.linspace(lo, hi, 91)
+        cc, gg = np.meshgrid(c, g)
+        i = intensity_at(dist, cc, gg)
+        polar_angle = np.radians(gg if lo == 0 else 180.0 - gg)
+        r = 2 * np.sin(polar_angle / 2)  # Lambert azimuthal equal-area
+        x, y = r * np.cos(np.radians(cc)), r * np.sin(np.radians(cc))
+        cs = ax.contour(x, y, i, levels=levels, colors="black", linewidths=1.0)
+        texts = ax.clabel(cs, fmt=lambda v: f"{v:g} cd", fontsize=8)
+        labelled.extend(float(t.get_text().split()[0]) for t in texts)
+        edge = 2 * math.sin(math.radians(45))
+        th = np.linspace(0, 2 * math.pi, 361)
+        ax.plot(edge * np.cos(th), edge * np.sin(th), color="grey", lw=0.8)
+        for ring in (30, 60):
+            rr = 2 * math.sin(math.radians(ring / 2))
+            ax.plot(rr * np.cos(th), rr * np.sin(th), color="grey", lw=0.4, alpha=0.6)
+            label = ring if lo == 0 else 180 - ring
+            ax.text(
+                rr * math.cos(math.radians(-70)),
+                rr * math.sin(math.radians(-70)),
+                f"γ {label}°",
+                fontsize=7,
+                color="dimgrey",
+                ha="left",
+                va="top",
+            )
+        for a in range(0, 360, 45):
+            ax.plot(
+                [0, edge * math.cos(math.radians(a))],
+                [0, edge * math.sin(math.radians(a))],
+                color="grey",
+                lw=0.4,
+                alpha=0.6,
+            )
+            ax.text(
+                1.1 * edge * math.cos(math.radians(a)),
+                1.1 * edge * math.sin(math.radians(a)),
+                f"C{a}",
+                ha="center",
+                va="center",
+                fontsize=8,
+                color="dimgrey",
+            )
+        ax.set_aspect("equal")
+        ax.set_xlim(-1.6, 1.6)
+        ax.set_ylim(-1.6, 1.6)
+        ax.axis("off")
+        ax.set_title(name, fontsize=10)
+    fig.suptitle(title or "Isocandela diagram (equal-area projection)", fontsize=12)
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
+    _save(fig, out)
+    return {"levels_cd": levels, "labelled_cd": labelled}
+
+
+def isolux(dist: Distribution, out: str | Path, height_m: float = 3.0, title: str = "") -> dict:
+    if not height_m > 0:
+        raise UsageError(f"mounting height must be positive, got {height_m}")
+    out = check_out(out)
+    from rig.photometry import illuminance_on_plane
+
+    half = 2.5 * height_m
+    xs = np.linspace(-half, half, 241)
+    xx, yy = np.meshgrid(xs, xs)
+    e = illuminance_on_plane(dist, xx, yy, height_m)
+    nadir = float(illuminance_on_plane(dist, 0.0, 0.0, height_m))
+    levels = _nice_levels(nadir)
+    fig, ax = plt.subplots(figsize=(6.4, 6.0))
+    cs = ax.contour(xx, yy, e, levels=levels, colors="black", linewidths=1.0)
+    texts = ax.clabel(cs, fmt=lambda v: f"{v:g} lx", fontsize=8)
+    ax.plot(0, 0, "+", color="tab:red", ms=10)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m), along C0")
+    ax.set_ylabel("y (m), along C90")
+    ax.grid(alpha=0.3)
+    ax.set_title(title or "Isolux diagram, horizontal illuminance on the floor", fontsize=11)
+    fig.text(
+        0.5,
+        0.01,
+        f"mounting height h = {height_m:g} m  ·  E = I cos³γ / h²  ·  at nadir {nadir:.1f} lx",
+        ha="center",
+        fontsize=9,
+    )
+    fig.tight_layout(rect=(0, 0.03, 1, 1))
+    _save(fig, out)
+    return {
+        "height_m": height_m,
+        "nadir_lux": nadir,
+        "levels_lux": levels,
+        "labelled_lux": [float(t.get_text().split()[0]) for t in texts],
+    }
+
+
+def _nice_levels(top: float) -> list[float]:
+    """Round contour levels below ``top`` (1-2-5 steps, at most 8)."""
+    if top <= 0:
+        return [1.0]
+    out = []
+    for exp in range(int(math.floor(math.log10(top))) - 3, int(math.floor(math.log10(top))) + 1):
+        for m in (1, 2, 5):
+            v = m * 10**exp
+            if v < top * 0.95:
+                out.append(float(v))
+    return out[-8:]
+
+
+def fit_plot(res, data, out: str | Path, title: str = "") -> dict:
+    """Measured intensities against γ, the posterior median model and its 68 %/95 % bands (no tilt)."""
+    out = check_out(out)
+    from rig.fit import Posterior
+
+    post = Posterior(res.spec, data)
+    i_meas = data.lux / np.where(data.geom > 0, data.geom, np.inf)
+    gam = np.degrees(np.arccos(np.clip(-data.u[:, 2], -1, 1)))
+    g_line = np.linspace(0, 90 if np.max(gam) <= 90.0001 else 180, 361)
+    cos_line = np.cos(np.radians(g_line))[None, :]
+    x = res.chain.samples[:: max(1, len(res.chain.samples) // 800)]
+    saved = x.copy()
+    for name in ("tilt_x", "tilt_y"):
+        if name in post.ix:
+            saved[:, post.ix[name]] = 0.0
+    curves = post.intensity(saved, dirs_cos=np.repeat(cos_line, saved.shape[0], axis=0))
+    q = np.percentile(curves, [2.5, 16, 50, 84, 97.5], axis=0)
+    fig, ax = plt.subplots(figsize=(7.2, 4.4))
+    ax.fill_between(g_line, q[0], q[4], color="tab:blue", alpha=0.18, label="95 %")
+    ax.fill_between(g_line, q[1], q[3], color="tab:blue", alpha=0.35, label="68 %")
+    ax.plot(g_line, q[2], color="tab:blue", lw=1.6, label=f"{res.spec.model} model, posterior median")
+    ax.plot(gam, i_meas, ".", color="black", ms=3, alpha=0.6, label="measured")
+    ax.set_xlabel("γ from nadir (°)")
+    ax.set_ylabel("luminous intensity (cd)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=9, frameon=False)
+    p = res.params
+    s = f", s = {p['s']['median']:.3g}" if "s" in p else ""
+    ax.set_title(title or f"Fit: Φ = {p['flux_lm']['median']:.1f} lm{s}", fontsize=11)
+    fig.tight_layout()
+    _save(fig, out)
+    return {"median_curve_cd": q[2], "gamma_deg": g_line}
+
+
+def corner_plot(res, out: str | Path, title: str = "") -> dict:
+    out = check_out(out)
+    import corner
+
+    from rig.fit import Posterior, derived
+
+    post = Posterior(res.spec, res.data)
+    d = derived(post, res.chain.samples)
+    keys = [k for k in ("flux_lm", "s", "tilt_deg", "offset_lx", "gain", "noise_f", "noise_sigma0_lx") if k in d]
+    samples = np.column_stack([d[k] for k in keys])
+    fig = corner.corner(
+        samples,
+        labels=keys,
+        quantiles=[0.16, 0.5, 0.84],
+        show_titles=True,
+        title_kwargs={"fontsize": 9},
+        label_kwargs={"fontsize": 9},
+    )
+    fig.suptitle(title or f"Posterior, {res.spec.model} model", fontsize=11)
+    _save(fig, out)
+    return {"parameters": keys, "n_samples": int(samples.shape[0])}

@@ -1,0 +1,204 @@
+"""What leaves the lab: a stored run as IES/LDT (resampled onto a standard grid, absolute photometry,
+with the rig's metadata), or as CSV/JSON carrying every raw point with its flags and uncertainty.
+
+Files are written to a temporary name and renamed into place, so a failure never leaves a partial
+file behind.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from rig.analysis import RunFlux, intensities, run_flux
+from rig.distribution import Distribution, Symmetry
+from rig.errors import DataError, UsageError
+from rig.formats.ies import FILEGEN_INTERPOLATED, FILEGEN_MEASURED, ies_text
+from rig.formats.ldt import ldt_text
+from rig.photometry import intensity_at
+from rig.store import RunRow, Store
+
+FORMATS = ("ies", "ies2002", "ldt", "csv", "json")
+SUFFIXES = {"ies": ".ies", "ies2002": ".ies", "ldt": ".ldt", "csv": ".csv", "json": ".json"}
+
+
+def write_atomic(path: Path, data: bytes) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        tmp.write_bytes(data)
+        tmp.replace(path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def run_distribution(run: RunRow, rf: RunFlux, grid: tuple[float, float] | None = None) -> tuple[Distribution, bool]:
+    """The run's intensities on a C-γ grid (ΔC, Δγ), and whether they were resampled."""
+    dist = rf.distribution
+    if dist is None:
+        raise DataError(f"run {run.run_id}: not every grid point is good, so it cannot be put on a grid")
+    if grid is None:
+        return dist, False
+    dc, dg = grid
+    if abs(360.0 / dc - round(360.0 / dc)) > 1e-9 or abs(90.0 / dg - round(90.0 / dg)) > 1e-9:
+        raise UsageError(f"grid {dc:g}x{dg:g}: ΔC must divide 360° and Δγ 90°")
+    lo, hi = dist.gamma_deg[0], dist.gamma_deg[-1]
+    c = np.arange(0.0, 360.0 - 1e-9, dc)
+    g = np.arange(lo, hi + 1e-9, dg)
+    same = np.allclose(c, dist.c_deg) if c.size == dist.c_deg.size else False
+    if same and g.size == dist.gamma_deg.size and np.allclose(g, dist.gamma_deg):
+        return dist, False
+    cc, gg = np.meshgrid(c, g, indexing="ij")
+    return Distribution(c, g, intensity_at(dist, cc, gg), Symmetry.NONE), True
+
+
+def symmetrise(dist: Distribution, symmetry: str) -> tuple[Distribution, float]:
+    """The distribution averaged into a symmetry (axial, bilateral, quadrant), and the RMS residual
+    of the original about it, relative to the maximum intensity."""
+    c, v = dist.expanded()
+    if symmetry == "axial":
+        mean = v.mean(axis=0, keepdims=True)
+        sym = Distribution([0.0], dist.gamma_deg, mean, Symmetry.AXIAL)
+    elif symmetry in ("bilateral", "quadrant"):
+        keep = c <= (180.0 if symmetry == "bilateral" else 90.0) + 1e-9
+        rows = []
+        for ci in c[keep]:
+            partners = {ci % 360, (360 - ci) % 360}
+            if symmetry == "quadrant":
+                partners |= {(180 - ci) % 360, (180 + ci) % 360}
+            idx = [int(np.argmin(np.abs(((c - p) + 180) % 360 - 180))) for p in partners]
+            rows.append(v[idx].mean(axis=0))
+        sym = Distribution(
+            c[keep],
+            dist.gamma_deg,
+            np.array(rows),
+            Symmetry.BILATERAL if symmetry == "bilateral" else Symmetry.QUADRANT,
+        )
+    else:
+        raise UsageError(f"symmetry must be axial, bilateral or quadrant, got '{symmetry}'")
+    _, sv = sym.expanded()
+    residual = float(np.sqrt(np.mean((v - sv) ** 2)) / max(float(np.max(v)), 1e-300))
+    return sym, residual
+
+
+def keywords(run: RunRow, rf: RunFlux) -> dict[str, str]:
+    cfg = run.config
+    meta = cfg.get("run", {})
+    return {
+        "TEST": run.run_id,
+        "TESTLAB": meta.get("test_lab") or "goniorig",
+        "ISSUEDATE": run.created[:10],
+        "MANUFAC": "unknown",
+        "LUMINAIRE": meta.get("luminaire") or run.luminaire,
+        "TESTDATE": run.created[:10],
+        "_C0_REFERENCE": cfg["arm"]["c0_reference"],
+        "_DISTANCE_M": f"{cfg['arm']['distance_m']:g}",
+        "_METER": f"{cfg['photometer']['driver']} (DIN 5032-7 class {cfg['photometer']['meter_class']})",
+        "_INPUT_WATTS_SOURCE": "power meter" if rf.power_w else "none",
+        "_SOFTWARE": run.software,
+    }
+
+
+def export_run(
+    store: Store,
+    run_id: str,
+    fmt: str,
+    out: str | Path,
+    grid: tuple[float, float] | None = (15.0, 5.0),
+    symmetry: str | None = None,
+) -> dict:
+    """Write one export of a run; returns what was written (and the symmetrisation residual)."""
+    if fmt not in FORMATS:
+        raise UsageError(f"unsupported format '{fmt}'; use one of {', '.join(FORMATS)}")
+    out = Path(out)
+    if out.suffix.lower() != SUFFIXES[fmt]:
+        raise UsageError(f"{out}: a {fmt} export needs the extension {SUFFIXES[fmt]}")
+    run = store.run(run_id)
+    points = store.points(run_id)
+    if not points:
+        raise DataError(f"run {run_id} has no measured points")
+    rf = run_flux(run, points)
+    info: dict = {"file": str(out), "format": fmt, "flux_lm": rf.flux_lm}
+    if fmt in ("csv", "json"):
+        write_atomic(out, _raw(run, points, rf, fmt).encode("utf-8"))
+        return info
+    dist, resampled = run_distribution(run, rf, grid)
+    if symmetry:
+        dist, residual = symmetrise(dist, symmetry)
+        info["symmetry"] = symmetry
+        info["symmetry_residual"] = residual
+    dist = replace(dist, input_watts=rf.power_w, keywords=keywords(run, rf))
+    info["resampled"] = resampled
+    if fmt == "ldt":
+        text = ldt_text(dist)
+    else:
+        text = ies_text(
+            dist,
+            "2019" if fmt == "ies" else "2002",
+            filegen=FILEGEN_INTERPOLATED if resampled or symmetry else FILEGEN_MEASURED,
+        )
+    write_atomic(out, text.encode("ascii"))
+    return info
+
+
+def _raw(run: RunRow, points, rf: RunFlux, fmt: str) -> str:
+    dirs, i_cd, u_cd, good, _, _, _ = intensities(run, points)
+    cd = {p.index: (float(i), float(u)) for p, i, u in zip(good, i_cd, u_cd, strict=True)}
+    rows = []
+    for p in points:
+        i, u = cd.get(p.index, (None, None))
+        rows.append(
+            {
+                "index": p.index,
+                "kind": p.kind,
+                "target_c_deg": p.target_c,
+                "target_gamma_deg": p.target_gamma,
+                "c_deg": p.c,
+                "gamma_deg": p.gamma,
+                "t_start_s": p.t_start,
+                "t_end_s": p.t_end,
+                "lux_mean": p.lux_mean,
+                "lux_std": p.lux_std,
+                "lux_u": (p.lux_std / math.sqrt(p.n_ok)) if p.lux_std is not None and p.n_ok else None,
+                "n_ok": p.n_ok,
+                "n_samples": len(p.samples),
+                "range": p.range,
+                "flags": list(p.flags),
+                "power_w": p.power_w,
+                "drift": p.drift,
+                "intensity_cd": i,
+                "intensity_u_cd": u,
+                "samples": [{"lux": s.lux, "ok": s.ok, "flags": list(s.flags), "t_s": s.t} for s in p.samples],
+            }
+        )
+    if fmt == "json":
+        return json.dumps(
+            {
+                "run": {
+                    **run.summary(),
+                    "config_hash": run.config_hash,
+                    "software": run.software,
+                    "flux_lm": rf.flux_lm,
+                    "flux_u_lm": rf.flux_u_lm,
+                },
+                "config": run.config,
+                "points": rows,
+            },
+            indent=1,
+        )
+    buf = io.StringIO()
+    fields = [k for k in rows[0] if k != "samples"] + ["sample_lux"]
+    w = csv.DictWriter(buf, fieldnames=fields, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        flat = {k: v for k, v in r.items() if k != "samples"}
+        flat["flags"] = ";".join(flat["flags"])
+        flat["sample_lux"] = ";".join("" if s["lux"] is None else f"{s['lux']:.6g}" for s in r["samples"])
+        w.writerow(flat)
+    return buf.getvalue()

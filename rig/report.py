@@ -1,0 +1,189 @@
+"""A self-contained HTML report of a run: metadata, flux and its uncertainty budget, zonal lumens,
+flux code, beam/field angles and efficacy, the fit and its model comparison, every diagram (inlined
+as base64 PNG), and the event log. Nothing is fetched from the network when it is opened.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import tempfile
+from pathlib import Path
+
+from rig import diagrams
+from rig.analysis import run_flux
+from rig.errors import DataError
+from rig.exports import write_atomic
+from rig.fit import MODELS, PRIORS_TEXT, FitData, ModelSpec, compare, fit
+from rig.photometry import summary
+from rig.store import Store
+
+_CSS = """
+body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 62em; color: #222; line-height: 1.4 }
+h1 { font-size: 1.6em } h2 { font-size: 1.25em; border-bottom: 1px solid #ccc; margin-top: 2em }
+table { border-collapse: collapse; margin: 0.6em 0 } td, th { border: 1px solid #ccc; padding: 0.25em 0.6em }
+th { background: #f3f3f3; text-align: left } td.n { text-align: right; font-variant-numeric: tabular-nums }
+figure { margin: 1em 0 } figcaption { color: #555; font-size: 0.9em } img { max-width: 100%; border: 1px solid #eee }
+.warn { color: #a40 }
+"""
+
+
+def _table(rows, head=None) -> str:
+    out = ["<table>"]
+    if head:
+        out.append("<tr>" + "".join(f"<th>{html.escape(str(h))}</th>" for h in head) + "</tr>")
+    for r in rows:
+        cells = []
+        for v in r:
+            num = isinstance(v, int | float) and not isinstance(v, bool)
+            text = f"{v:.4g}" if isinstance(v, float) else str(v)
+            cells.append(f"<td class='n'>{html.escape(text)}</td>" if num else f"<td>{html.escape(text)}</td>")
+        out.append("<tr>" + "".join(cells) + "</tr>")
+    out.append("</table>")
+    return "\n".join(out)
+
+
+def _img(path: Path, caption: str) -> str:
+    data = base64.b64encode(path.read_bytes()).decode("ascii")
+    return (
+        f"<figure><img alt='{html.escape(caption)}' src='data:image/png;base64,{data}'>"
+        f"<figcaption>{html.escape(caption)}</figcaption></figure>"
+    )
+
+
+def build(
+    store: Store, run_id: str, out_dir: str | Path, seed: int = 0, height_m: float = 3.0, max_steps: int = 20_000
+) -> Path:
+    """Write ``report-RUN.html`` into ``out_dir`` (created if needed) and return its path."""
+    run = store.run(run_id)
+    points = store.points(run_id)
+    if not points:
+        raise DataError(f"run {run_id} has no measured points")
+    rf = run_flux(run, points)
+    if rf.distribution is None:
+        raise DataError(f"run {run_id}: not every grid point is good; the report needs the whole grid")
+    dist = rf.distribution
+    if rf.power_w:
+        from dataclasses import replace
+
+        dist = replace(dist, input_watts=rf.power_w)
+    s = summary(dist)
+    data = FitData.from_run(run, points)
+    results = {m: fit(data, ModelSpec(m), seed=seed, max_steps=max_steps) for m in MODELS}
+    preferred, table = compare(results)
+    best = results[preferred]
+    events = store.events(run_id)
+    cfg = run.config
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    parts = [
+        f"<!doctype html><html lang='en'><head><meta charset='utf-8'><title>goniorig report {run_id}</title>"
+        f"<style>{_CSS}</style></head><body>",
+        f"<h1>Photometric report — run {html.escape(run_id)}</h1>",
+    ]
+    flagged = sum(1 for p in points if p.flags)
+    parts.append(
+        "<h2>Run</h2>"
+        + _table(
+            [
+                ("status", run.status),
+                ("created", run.created),
+                ("luminaire", run.luminaire),
+                ("operator", cfg["run"]["operator"] or "—"),
+                ("test lab", cfg["run"]["test_lab"] or "—"),
+                ("software", run.software),
+                ("config hash", run.config_hash),
+                ("C0 reference direction", cfg["arm"]["c0_reference"]),
+                ("photometric distance (m)", cfg["arm"]["distance_m"]),
+                ("grid (ΔC × Δγ)", cfg["scan"]["grid"]),
+                ("coverage", cfg["scan"]["coverage"]),
+                ("points planned / done / flagged", f"{run.points_planned} / {run.points_done} / {flagged}"),
+                ("rig time (min)", run.rig_time_s / 60.0),
+                ("meter", f"{cfg['photometer']['driver']}, class {cfg['photometer']['meter_class']}"),
+            ]
+        )
+    )
+    b = rf.budget_lm
+    parts.append(
+        f"<h2>Luminous flux</h2><p><b id='flux'>Φ = {rf.flux_lm:.1f} lm</b> ± {rf.flux_u_lm:.1f} lm "
+        f"(measurement, k = 1); ± {rf.flux_u_total_lm:.1f} lm with distance and meter class. Method: "
+        f"{rf.method}; drift normalised to the first reference.</p>"
+        + _table([(k, v, 100 * v / rf.flux_lm) for k, v in b.items()], ["component", "u (lm)", "u (%)"])
+    )
+    zones = s["zonal_lm"]
+    parts.append(
+        "<h2>Zonal lumens</h2>"
+        + _table([(z, lm, 100 * lm / s["flux_lm"]) for z, lm in zones.items()], ["zone (°)", "lm", "% of total"])
+    )
+    code = " ".join(str(n) for n in s["cie_flux_code"])
+    eff = s["efficacy_lm_per_w"]
+    parts.append(
+        "<h2>Beam, field, flux code, efficacy</h2>"
+        + _table(
+            [
+                (
+                    plane,
+                    s["beam_angle_deg"][plane],
+                    s["field_angle_deg"][plane],
+                    s["beam_angle_cie_deg"][plane],
+                    s["field_angle_cie_deg"][plane],
+                )
+                for plane in ("C0-C180", "C90-C270")
+            ],
+            ["plane", "beam IES (°)", "field IES (°)", "beam CIE (°)", "field CIE (°)"],
+        )
+        + _table(
+            [
+                ("CIE flux code", code),
+                ("maximum intensity (cd)", s["max_cd"]),
+                ("input power (W)", rf.power_w if rf.power_w else "— (no power meter)"),
+                ("efficacy (lm/W)", eff if eff is not None else "—"),
+            ]
+        )
+    )
+    params = [(k, v["median"], v["lo68"], v["hi68"], v["lo95"], v["hi95"]) for k, v in best.params.items()]
+    conv = "converged" if best.converged else "<span class='warn'>NOT converged</span>"
+    parts.append(
+        f"<h2>Fit</h2><p>Preferred model: <b>{preferred}</b> ({conv}, {best.chain.n_steps} steps, "
+        f"max τ {max(best.chain.tau):.1f}, acceptance {best.chain.acceptance:.2f}; "
+        f"{len(best.residuals)} points beyond 3σ).</p>"
+        + "<h3>Posterior</h3>"
+        + _table(params, ["parameter", "median", "68 % lo", "68 % hi", "95 % lo", "95 % hi"])
+        + "<h3>Model comparison (WAIC)</h3>"
+        + _table(
+            [(m, t["elpd_waic"], t["delta"], t["delta_se"], t["n_params"]) for m, t in table.items()],
+            ["model", "elpd (WAIC)", "Δ", "SE of Δ", "parameters"],
+        )
+        + "<h3>Priors</h3>"
+        + _table(list(PRIORS_TEXT.items()), ["parameter", "prior"])
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        t = Path(tmp)
+        figs = [
+            ("polar", lambda p: diagrams.polar(dist, p), "Goniometric diagram, cd/klm: C0–C180 solid, C90–C270 dashed"),
+            ("cartesian", lambda p: diagrams.cartesian(dist, p), "Intensity against γ in both plane pairs"),
+            ("isocandela", lambda p: diagrams.isocandela(dist, p), "Isocandela contours, equal-area projection"),
+            (
+                "isolux",
+                lambda p: diagrams.isolux(dist, p, height_m),
+                f"Isolux on the floor, mounting height {height_m:g} m",
+            ),
+            ("fit", lambda p: diagrams.fit_plot(best, data, p), "Measured intensities with the fitted model"),
+            ("corner", lambda p: diagrams.corner_plot(best, p), "Posterior of the preferred model"),
+        ]
+        parts.append("<h2>Diagrams</h2>")
+        for name, draw, caption in figs:
+            path = t / f"{name}.png"
+            draw(path)
+            parts.append(_img(path, caption))
+    parts.append(
+        "<h2>Event log</h2>"
+        + _table(
+            [(f"{e['t']:.1f}" if e["t"] is not None else "", e["kind"], e["message"]) for e in events],
+            ["rig time (s)", "kind", "message"],
+        )
+    )
+    parts.append("</body></html>")
+    out = out_dir / f"report-{run_id}.html"
+    write_atomic(out, "\n".join(parts).encode("utf-8"))
+    return out

@@ -1,0 +1,278 @@
+"""Exports, plots and the report: read back by independent readers, pictures that encode the right
+numbers, a report that opens offline, and bad input that leaves no partial file."""
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from analytic import spot
+from typer.testing import CliRunner
+
+from rig import diagrams
+from rig.cli import app
+from rig.distribution import Symmetry
+from rig.formats import read_ies, read_ldt, write_ies
+from rig.photometry import flux
+
+pyldt = pytest.importorskip("pyldt")
+photompy = pytest.importorskip("photompy")
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("out")
+    cfg = tmp / "rig.toml"
+    cfg.write_text(
+        '[scan]\ngrid = "15x5"\nreference_every = 50\n[sim]\nspeedup = 200\nwarmup_flux_rel = 0.0\n'
+        'luminaire = "spot:flux=1000,s=6"\n[power]\nevery_points = 20\n'
+    )
+    db = tmp / "runs.sqlite"
+    r = runner.invoke(app, ["scan", "--sim", "--config", str(cfg), "--db", str(db), "--json"])
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    return tmp, db, out["run_id"], out["flux_lm"]
+
+
+def _decimals(text: str) -> int:
+    last = text.split()[-1]
+    return len(last.split(".")[1]) if "." in last else 0
+
+
+def test_ies_export_read_by_photompy_and_by_us(run):
+    tmp, db, run_id, run_flux_lm = run
+    for fmt in ("ies", "ies2002"):
+        out = tmp / f"{fmt}.ies"
+        r = runner.invoke(app, ["export", run_id, "--format", fmt, "--out", str(out), "--db", str(db)])
+        assert r.exit_code == 0, r.output
+        theirs = photompy.IESFile.read(str(out)).photometry
+        ours = read_ies(out)
+        tol = 0.5 * 10.0 ** -_decimals(out.read_text())
+        np.testing.assert_allclose(theirs.thetas, ours.gamma_deg)
+        np.testing.assert_allclose(theirs.phis[:-1], ours.expanded()[0])
+        np.testing.assert_allclose(theirs.values[:-1], ours.expanded()[1], atol=tol)
+        assert theirs.total_optical_power() == pytest.approx(run_flux_lm, rel=5e-3)
+        assert flux(ours).flux_lm == pytest.approx(run_flux_lm, rel=5e-4)
+        text = out.read_text()
+        assert f"[TEST] {run_id}" in text and "[_C0_REFERENCE]" in text and "[_DISTANCE_M] 1" in text
+        assert ours.input_watts == pytest.approx(12.0, rel=0.03)
+        assert ours.absolute
+
+
+def test_ldt_export_read_by_pyldt_and_by_us(run):
+    tmp, db, run_id, run_flux_lm = run
+    out = tmp / "run.ldt"
+    r = runner.invoke(app, ["export", run_id, "--format", "ldt", "--out", str(out), "--db", str(db)])
+    assert r.exit_code == 0, r.output
+    theirs = pyldt.LdtReader.read(out)
+    ours = read_ldt(out)
+    c, v = ours.expanded()
+    np.testing.assert_allclose(theirs.header.c_angles, c)
+    np.testing.assert_allclose(theirs.header.g_angles, ours.gamma_deg)
+    cdklm = np.array(theirs.intensities) * theirs.header.lamp_flux[0] / 1000.0
+    np.testing.assert_allclose(cdklm, v, atol=0.5e-4 * theirs.header.lamp_flux[0] / 1000 * 10)
+    assert theirs.header.num_lamps == [-1]
+    assert flux(ours).flux_lm == pytest.approx(run_flux_lm, rel=5e-3)
+
+
+def test_export_resampled_and_symmetrised(run):
+    tmp, db, run_id, run_flux_lm = run
+    out = tmp / "coarse.ies"
+    r = runner.invoke(
+        app,
+        [
+            "export",
+            run_id,
+            "--format",
+            "ies",
+            "--out",
+            str(out),
+            "--grid",
+            "30x10",
+            "--symmetrise",
+            "axial",
+            "--db",
+            str(db),
+        ],
+    )
+    assert r.exit_code == 0, r.output
+    assert "symmetrised (axial): RMS residual" in r.stdout
+    d = read_ies(out)
+    assert d.symmetry is Symmetry.AXIAL and list(d.gamma_deg) == list(np.arange(0, 91, 10.0))
+    assert d.extra["filegen"] == pytest.approx(1.01)  # says it was interpolated
+    assert flux(d).flux_lm == pytest.approx(run_flux_lm, rel=0.01)
+
+
+@pytest.mark.parametrize("fmt", ["csv", "json"])
+def test_raw_exports_carry_every_point(run, fmt):
+    tmp, db, run_id, _ = run
+    out = tmp / f"raw.{fmt}"
+    r = runner.invoke(app, ["export", run_id, "--format", fmt, "--out", str(out), "--db", str(db)])
+    assert r.exit_code == 0, r.output
+    show = json.loads(runner.invoke(app, ["show", run_id, "--db", str(db), "--json"]).stdout)
+    if fmt == "json":
+        data = json.loads(out.read_text())
+        assert len(data["points"]) == show["points_planned"]
+        p = next(p for p in data["points"] if p["kind"] == "measure")
+        assert {"flags", "lux_u", "intensity_u_cd", "samples"} <= set(p) and len(p["samples"]) == 3
+    else:
+        lines = out.read_text().splitlines()
+        assert len(lines) == show["points_planned"] + 1 and "intensity_u_cd" in lines[0] and "flags" in lines[0]
+
+
+DISTS = {
+    "spot": spot(20, Symmetry.AXIAL, step=2.5),
+    "lambert": spot(1, Symmetry.AXIAL),
+    "asymmetric": spot(6, Symmetry.NONE, a=0.6),
+}
+
+
+@pytest.mark.parametrize("name", list(DISTS))
+@pytest.mark.parametrize("suffix", [".png", ".svg"])
+def test_every_plot_kind_is_a_valid_image(tmp_path, name, suffix):
+    dist = DISTS[name]
+    for kind, draw in (
+        ("polar", diagrams.polar),
+        ("cartesian", diagrams.cartesian),
+        ("isocandela", diagrams.isocandela),
+        ("isolux", diagrams.isolux),
+    ):
+        out = tmp_path / f"{name}-{kind}{suffix}"
+        draw(dist, out)
+        data = out.read_bytes()
+        if suffix == ".png":
+            assert data.startswith(b"\x89PNG\r\n\x1a\n") and len(data) > 5000
+        else:
+            assert data.lstrip().startswith(b"<?xml") and b"<svg" in data[:500]
+
+
+@pytest.mark.parametrize("h", [2.0, 3.5])
+def test_isolux_encodes_nadir_illuminance_and_labels_its_contours(tmp_path, h):
+    dist = spot(8, Symmetry.AXIAL)
+    info = diagrams.isolux(dist, tmp_path / "iso.png", height_m=h)
+    assert info["nadir_lux"] == pytest.approx(1000.0 / h**2, rel=1e-9)  # E = I(0) / h²
+    assert info["labelled_lux"] and set(info["labelled_lux"]) <= set(info["levels_lux"])
+    assert max(info["levels_lux"]) < info["nadir_lux"]
+
+
+def test_isocandela_and_polar_encode_their_numbers(tmp_path):
+    dist = spot(8, Symmetry.AXIAL)
+    iso = diagrams.isocandela(dist, tmp_path / "c.png")
+    assert iso["labelled_cd"] and set(iso["labelled_cd"]) <= set(iso["levels_cd"])
+    pol = diagrams.polar(dist, tmp_path / "p.png")
+    phi = flux(dist).flux_lm
+    assert pol["peak"] == pytest.approx(1000.0 * 1000.0 / phi, rel=1e-3)  # cd/klm
+    assert pol["beam_angle_deg"] == pytest.approx(2 * np.degrees(np.arccos(0.5 ** (1 / 8))), abs=0.1)
+
+
+def test_plot_cli_for_runs_files_and_fits(run, tmp_path):
+    tmp, db, run_id, _ = run
+    for kind in ("polar", "fit", "corner"):
+        out = tmp_path / f"{kind}.png"
+        r = runner.invoke(app, ["plot", run_id, "--kind", kind, "--out", str(out), "--db", str(db)])
+        assert r.exit_code == 0, r.output
+        assert out.read_bytes().startswith(b"\x89PNG")
+    f = tmp_path / "spot.ies"
+    write_ies(spot(6), f)
+    r = runner.invoke(app, ["plot", str(f), "--kind", "cartesian", "--out", str(tmp_path / "c.svg")])
+    assert r.exit_code == 0, r.output
+
+
+def test_report_is_self_contained(run):
+    tmp, db, run_id, run_flux_lm = run
+    out = tmp / "report"
+    r = runner.invoke(app, ["report", run_id, "--out", str(out), "--db", str(db)])
+    assert r.exit_code == 0, r.output
+    html = (out / f"report-{run_id}.html").read_text()
+    assert f"Φ = {run_flux_lm:.1f} lm" in html
+    assert html.count("<img") == 6 and html.count("data:image/png;base64,") == 6
+    assert "http://" not in html and "https://" not in html  # nothing to fetch
+    for section in ("Zonal lumens", "CIE flux code", "model comparison", "Event log", "meter_class", "efficacy"):
+        assert section.lower() in html.lower()
+
+
+def _chromium():
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        if shutil.which(name):
+            return shutil.which(name)
+    return None
+
+
+@pytest.mark.skipif(_chromium() is None, reason="headless Chromium is not installed")
+def test_report_opens_in_headless_chromium(run, tmp_path):
+    tmp, db, run_id, run_flux_lm = run
+    out = tmp / "report-chromium"
+    runner.invoke(app, ["report", run_id, "--out", str(out), "--db", str(db)])
+    page = out / f"report-{run_id}.html"
+    js = (
+        "document.title='IMGS:'+[...document.images].filter(i=>i.complete&&i.naturalWidth>0).length+"
+        "';FLUX:'+document.getElementById('flux').textContent"
+    )
+    wrapper = tmp_path / "probe.html"
+    wrapper.write_text(page.read_text().replace("</body>", f"<script>window.onload=()=>{{{js}}}</script></body>"))
+    r = subprocess.run(
+        [
+            _chromium(),
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--no-first-run",
+            f"--user-data-dir={tmp_path / 'profile'}",
+            "--virtual-time-budget=5000",
+            "--dump-dom",
+            wrapper.as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert "IMGS:6" in r.stdout and f"FLUX:Φ = {run_flux_lm:.1f} lm" in r.stdout
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["export", "r-nope", "--format", "ies", "--out", "X.ies"], "no run 'r-nope'"),
+        (["export", "RUN", "--format", "pdf", "--out", "X.pdf"], "unsupported format 'pdf'"),
+        (["export", "RUN", "--format", "ies", "--out", "X.txt"], "needs the extension .ies"),
+        (["plot", "RUN", "--kind", "polar", "--out", "X.jpg"], "unsupported image type '.jpg'"),
+        (["plot", "RUN", "--kind", "radar", "--out", "X.png"], "--kind must be one of"),
+        (["report", "r-nope", "--out", "DIR"], "no run 'r-nope'"),
+    ],
+)
+def test_bad_input_exits_2_and_leaves_no_file(run, tmp_path, args, message):
+    tmp, db, run_id, _ = run
+    args = [
+        a.replace("RUN", run_id).replace("X.", str(tmp_path / "x.")).replace("DIR", str(tmp_path / "d")) for a in args
+    ]
+    r = runner.invoke(app, [*args, "--db", str(db)])
+    assert r.exit_code == 2, r.output
+    assert message in r.stderr
+    assert not any(p.name.startswith("x.") for p in tmp_path.iterdir())
+    assert not (tmp_path / "d").exists() or not any((tmp_path / "d").iterdir())
+
+
+def test_empty_run_is_refused(tmp_path):
+    from rig.config import RigConfig
+    from rig.plan import build
+    from rig.scan import new_run
+    from rig.store import Store
+
+    db = tmp_path / "runs.sqlite"
+    with Store(db) as st:
+        run_id = new_run(st, RigConfig(), {"file": None, "overrides": {}, "sim": True}, build(RigConfig()))
+    for args in (
+        ["export", run_id, "--format", "ies", "--out", str(tmp_path / "e.ies")],
+        ["report", run_id, "--out", str(tmp_path / "rep")],
+        ["plot", run_id, "--kind", "polar", "--out", str(tmp_path / "e.png")],
+    ):
+        r = runner.invoke(app, [*args, "--db", str(db)])
+        assert r.exit_code == 2, r.output
+        assert "no measured points" in r.stderr
+    assert not Path(tmp_path / "e.ies").exists() and not Path(tmp_path / "e.png").exists()
