@@ -47,6 +47,7 @@ class Interrupts:
     def __init__(self) -> None:
         self.stop_requested = False
         self.presses = 0
+        self.motion = True  # a second Ctrl-C raises only while the arm may be moving
         self._old: dict = {}
 
     def install(self) -> Interrupts:
@@ -63,7 +64,7 @@ class Interrupts:
         self.presses += 1
         first = not self.stop_requested
         self.stop_requested = True
-        if signum == signal.SIGINT and not first:
+        if signum == signal.SIGINT and not first and self.motion:
             raise KeyboardInterrupt
 
 
@@ -152,7 +153,22 @@ class Engine:
         except Exception:  # noqa: BLE001
             pass
         self.interrupts.install()
-        status = "interrupted"
+        try:
+            status = self._loop(todo, done)
+            # from here on nothing moves: further presses are noted, not raised
+            if status == "interrupted":
+                self.event("interrupt", f"stopped on request after {len(done)} of {len(self.plan.points)} points")
+            self._finish(status, self.clock.now())
+        finally:
+            self.interrupts.uninstall()
+            try:
+                self.display.stop()
+            except Exception:  # noqa: BLE001
+                pass
+        return Outcome(status, len(done), len(self.plan.points), self.clock.now())
+
+    def _loop(self, todo: list[Point], done: set[int]) -> str:
+        """Measure the points; returns the status. Faults mark the run failed and raise ScanFailed."""
         try:
             self._prepare()
             for p in todo:
@@ -165,33 +181,25 @@ class Engine:
                     self.display.point(rec, len(done), len(self.plan.points), self.faults)
                 except Exception:  # noqa: BLE001
                     pass
-            if len(done) == len(self.plan.points):
-                status = "complete"
+            status = "complete" if len(done) == len(self.plan.points) else "interrupted"
             self._park()
+            self.interrupts.motion = False
+            return status
         except KeyboardInterrupt:
+            self.interrupts.motion = False
             self._stop_now()
             self.event("interrupt", "second Ctrl-C: motion stopped at once; the point in progress was not stored")
-            status = "interrupted"
+            return "interrupted"
         except HardwareFault as exc:
+            self.interrupts.motion = False
             self.event("fault", f"hardware fault, scan stopped: {exc}")
-            status = "failed"
-            self._finish(status, self.clock.now())
+            self._finish("failed", self.clock.now())
             raise ScanFailed(str(exc)) from None
         except ScanFailed as exc:
+            self.interrupts.motion = False
             self.event("fault", str(exc))
-            status = "failed"
-            self._finish(status, self.clock.now())
+            self._finish("failed", self.clock.now())
             raise
-        finally:
-            self.interrupts.uninstall()
-            try:
-                self.display.stop()
-            except Exception:  # noqa: BLE001
-                pass
-        if status == "interrupted":
-            self.event("interrupt", f"stopped on request after {len(done)} of {len(self.plan.points)} points")
-        self._finish(status, self.clock.now())
-        return Outcome(status, len(done), len(self.plan.points), self.clock.now())
 
     def _finish(self, status: str, rig_time: float) -> None:
         self.store.set_status(self.run_id, status, rig_time_s=rig_time)
