@@ -817,10 +817,10 @@ def plot(
     elif kind == "isolux":
         diagrams.isolux(dist, out, height_m=height, title=title)
     else:
-        from rig.fit import MODELS, ModelSpec, compare, fit
+        from rig.fit import fit_preferred
 
-        results = {m: fit(data, ModelSpec(m), seed=seed) for m in MODELS}
-        best = results[compare(results)[0]]
+        preferred, results, _ = fit_preferred(data, seed=seed)
+        best = results[preferred]
         if kind == "fit":
             diagrams.fit_plot(best, data, out)
         else:

@@ -631,3 +631,10 @@ def result_dict(r: FitResult) -> dict:
             "flagged": r.residuals[:50],
         },
     }
+
+
+def fit_preferred(data: FitData, seed: int = 0, max_steps: int = 20_000) -> tuple[str, dict[str, FitResult], dict]:
+    """Fit every base model (noise model on, no other nuisance) and compare: (preferred, results, table)."""
+    results = {m: fit(data, ModelSpec(m), seed=seed, max_steps=max_steps) for m in MODELS}
+    preferred, table = compare(results)
+    return preferred, results, table

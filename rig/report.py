@@ -14,7 +14,7 @@ from rig import diagrams
 from rig.analysis import run_flux
 from rig.errors import DataError
 from rig.exports import write_atomic
-from rig.fit import MODELS, PRIORS_TEXT, FitData, ModelSpec, compare, fit
+from rig.fit import PRIORS_TEXT, FitData, fit_preferred
 from rig.photometry import summary
 from rig.store import Store
 
@@ -69,8 +69,7 @@ def build(
         dist = replace(dist, input_watts=rf.power_w)
     s = summary(dist)
     data = FitData.from_run(run, points)
-    results = {m: fit(data, ModelSpec(m), seed=seed, max_steps=max_steps) for m in MODELS}
-    preferred, table = compare(results)
+    preferred, results, table = fit_preferred(data, seed=seed, max_steps=max_steps)
     best = results[preferred]
     events = store.events(run_id)
     cfg = run.config
