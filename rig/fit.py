@@ -19,7 +19,9 @@ Priors (proper, weakly informative; printed in the report):
 - Φ log-uniform on [1e-3, 1e7] lm; s log-uniform on [0.1, 2000] (the spot is sampled in log I₀ and
   log s, which leaves this prior unchanged: the Jacobian is 1);
 - tilt uniform on the disk |t| ≤ 30°;
-- offset uniform on [−0.05, 0.2]·max E; gain normal(1, 0.03) truncated to [0.7, 1.3];
+- offset uniform on [−0.05, 0.2]·max E; gain normal(1, 0.03) truncated to [0.7, 1.3]; for a run, whose
+  readings are normalised to its first drift reference, a gain is always fitted with a normal prior of
+  that normalisation's relative uncertainty (combined with the 0.03 when ``gain`` is asked for);
 - f log-uniform on [1e-4, 0.5]; σ₀ log-uniform on [1e-5, 0.1]·max E.
 
 Sampler: start at the posterior mode (scipy L-BFGS-B), walkers in a small ball around it; run
@@ -32,7 +34,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import emcee
 import numpy as np
@@ -68,6 +70,7 @@ class FitData:
     source: str = ""
     c_deg: np.ndarray | None = None
     gamma_deg: np.ndarray | None = None
+    scale_u: float = 0.0  # relative uncertainty of the readings' common scale (e.g. a drift normalisation)
 
     def __post_init__(self) -> None:
         self.positions = np.asarray(self.positions, dtype=float)
@@ -120,9 +123,10 @@ class FitData:
     @classmethod
     def from_run(cls, run, points) -> FitData:
         """Good measurement points of a stored run, drift-corrected, with the configured geometry."""
-        from rig.analysis import drift_corrected
+        from rig.analysis import _drift_u, corrections, drift_corrected
 
         rows = drift_corrected(run, points)
+        scale_u = _drift_u(points, corrections(points)[0])
         if not rows:
             raise DataError(f"run {run.run_id} has no good measurement points")
         d = run.config["arm"]["distance_m"]
@@ -135,6 +139,7 @@ class FitData:
             np.array([r[2] for r in rows]),
             centre=np.asarray(run.config["arm"]["centre_offset_m"]),
             source=f"run {run.run_id}",
+            scale_u=scale_u,
             c_deg=np.degrees(c),
             gamma_deg=np.degrees(g),
         )
@@ -149,6 +154,7 @@ class ModelSpec:
     offset: bool = False
     gain: bool = False
     noise: bool = True
+    scale_prior: float = 0.0  # σ of a common scale known only to this much (e.g. a drift normalisation)
 
     def names(self) -> list[str]:
         base = {"spot": ["log_i0", "log_s"], "lambert": ["log_phi"], "iso": ["log_phi"]}[self.model]
@@ -156,7 +162,7 @@ class ModelSpec:
             base += ["tilt_x", "tilt_y"]
         if self.offset:
             base.append("offset")
-        if self.gain:
+        if self.gain or self.scale_prior > 0:
             base.append("gain")
         base += ["log_f", "log_sigma0"] if self.noise else ["log_sigma"]
         return base
@@ -173,6 +179,7 @@ class Posterior:
         self.names = spec.names()
         self.ix = {n: i for i, n in enumerate(self.names)}
         e = data.e_max
+        self.gain_sigma = math.hypot(GAIN_SIGMA if spec.gain else 0.0, spec.scale_prior)
         self.offset_range = (-0.05 * e, 0.2 * e)
         self.log_sigma0 = (math.log(1e-5 * e), math.log(0.1 * e))
 
@@ -241,7 +248,7 @@ class Posterior:
         if "gain" in self.ix:
             g = x[:, self.ix["gain"]]
             ok &= (g >= 0.7) & (g <= 1.3)
-            lp += -0.5 * ((g - 1.0) / GAIN_SIGMA) ** 2
+            lp += -0.5 * ((g - 1.0) / self.gain_sigma) ** 2
         if self.spec.noise:
             lf, ls0 = x[:, self.ix["log_f"]], x[:, self.ix["log_sigma0"]]
             ok &= (lf >= LOG_F[0]) & (lf <= LOG_F[1]) & (ls0 >= self.log_sigma0[0]) & (ls0 <= self.log_sigma0[1])
@@ -559,6 +566,9 @@ def fit(
     chunk: int = 100,
     previous: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> FitResult:
+    if data.scale_u > 0 and spec.scale_prior == 0:
+        # the readings share a scale known to scale_u (a run's drift normalisation): a gain with that prior
+        spec = replace(spec, scale_prior=data.scale_u)
     post = Posterior(spec, data)
     chain = sample(post, seed=seed, max_steps=max_steps, chunk=chunk, previous=previous)
     params = {k: interval(v) for k, v in derived(post, chain.samples).items()}
