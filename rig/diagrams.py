@@ -284,9 +284,10 @@ def corner_plot(res, out: str | Path, title: str = "") -> dict:
         labels=keys,
         quantiles=[0.16, 0.5, 0.84],
         show_titles=True,
-        title_kwargs={"fontsize": 9},
+        title_fmt=".3g",
+        title_kwargs={"fontsize": 8},
         label_kwargs={"fontsize": 9},
     )
-    fig.suptitle(title or f"Posterior, {res.spec.model} model", fontsize=11)
+    fig.suptitle(title or f"Posterior, {res.spec.model} model", fontsize=11, x=0.7, y=0.95)
     _save(fig, out)
     return {"parameters": keys, "n_samples": int(samples.shape[0])}
