@@ -196,22 +196,44 @@ def _print_summary(r: dict) -> None:
 
 # ------------------------------------------------------------------------------ hardware: servos
 
-PortOpt = Annotated[str, typer.Option("--port", help="Serial port of the Dynamixel bus, e.g. /dev/ttyUSB0.")]
-BaudOpt = Annotated[int, typer.Option("--baud", help="Bus baud rate.")]
-AzIdOpt = Annotated[int, typer.Option("--az-id", help="Servo ID of the azimuth (C) axis.")]
-ElIdOpt = Annotated[int, typer.Option("--el-id", help="Servo ID of the elevation (γ) axis.")]
+PortOpt = Annotated[str, typer.Option("--port", help="Serial port, e.g. /dev/ttyUSB0.")]
+GantryPortOpt = Annotated[
+    str | None, typer.Option("--port", help="Serial port of the Dynamixel bus (default: from --config).")
+]
+BaudOpt = Annotated[int | None, typer.Option("--baud", help="Bus baud rate (default: from --config, or 1000000).")]
+AzIdOpt = Annotated[int | None, typer.Option("--az-id", help="Servo ID of the azimuth (C) axis.")]
+ElIdOpt = Annotated[int | None, typer.Option("--el-id", help="Servo ID of the elevation (γ) axis.")]
+ConfigOpt = Annotated[str | None, typer.Option("--config", help="rig.toml: axes, port and baud.")]
 
 
-def _gantry(port: str, baud: int, az_id: int, el_id: int):
+def _axes(config: str | None, port: str | None, baud: int | None, az_id: int | None, el_id: int | None):
+    """(port, baud, azimuth AxisConfig, elevation AxisConfig) from the config (or the defaults) and overrides."""
     from dataclasses import replace
 
-    from drivers.dynamixel import DynamixelBus, Gantry, default_azimuth, default_elevation
+    from drivers.dynamixel import _check_id
+    from rig import config as rc
+    from rig.devices import axis_config
+
+    cfg = rc.load(config)[0] if config else rc.RigConfig()
+    port = port or (cfg.axes.azimuth.port if config else None)
+    if port is None:
+        raise UsageError("give --port, or --config with the axes' port")
+    az, el = axis_config("azimuth", cfg.axes.azimuth), axis_config("elevation", cfg.axes.elevation)
+    if az_id is not None:
+        _check_id(az_id)
+        az = replace(az, servo_id=az_id)
+    if el_id is not None:
+        _check_id(el_id)
+        el = replace(el, servo_id=el_id)
+    return port, baud or cfg.axes.azimuth.baud, az, el
+
+
+def _gantry(port: str, baud: int, az, el):
+    from drivers.dynamixel import DynamixelBus, Gantry
 
     bus = DynamixelBus(port, baud=baud).open()
     try:
-        g = Gantry.two_axis(
-            bus, replace(default_azimuth(), servo_id=az_id), replace(default_elevation(), servo_id=el_id)
-        )
+        g = Gantry.two_axis(bus, az, el)
         for axis in g.axes.values():
             bus.ping(axis.cfg.servo_id)
         g.configure()
@@ -224,13 +246,15 @@ def _gantry(port: str, baud: int, az_id: int, el_id: int):
 @app.command()
 @_reports_errors
 def ping(
-    port: PortOpt,
-    baud: BaudOpt = 1_000_000,
+    port: GantryPortOpt = None,
+    baud: BaudOpt = None,
+    config: ConfigOpt = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print a JSON list.")] = False,
 ):
     """List the servos on a Dynamixel bus (broadcast ping), with their IDs and models."""
     from drivers.dynamixel import DynamixelBus, model_name
 
+    port, baud, _, _ = _axes(config, port, baud, None, None)
     with DynamixelBus(port, baud=baud) as bus:
         found = bus.scan()
     if not found:
@@ -249,9 +273,16 @@ def ping(
 
 @app.command()
 @_reports_errors
-def home(port: PortOpt, baud: BaudOpt = 1_000_000, az_id: AzIdOpt = 1, el_id: ElIdOpt = 2):
-    """Move both axes to their home position (C = 0°, γ = 0°: nadir) and report where they settled."""
-    bus, g = _gantry(port, baud, az_id, el_id)
+def home(
+    port: GantryPortOpt = None,
+    baud: BaudOpt = None,
+    az_id: AzIdOpt = None,
+    el_id: ElIdOpt = None,
+    config: ConfigOpt = None,
+):
+    """Move both axes to their home positions (by default C = 0°, γ = 0°: nadir) and report where they settled."""
+    port, baud, az, el = _axes(config, port, baud, az_id, el_id)
+    bus, g = _gantry(port, baud, az, el)
     with bus:
         got = g.home()
     typer.echo(f"azimuth {got['azimuth']:.2f}°  elevation {got['elevation']:.2f}°")
@@ -262,27 +293,20 @@ def home(port: PortOpt, baud: BaudOpt = 1_000_000, az_id: AzIdOpt = 1, el_id: El
 def jog(
     axis: Annotated[str, typer.Option("--axis", help="az (C) or el (γ).")],
     deg: Annotated[float, typer.Option("--deg", help="Target angle of that axis, degrees.")],
-    port: PortOpt,
-    baud: BaudOpt = 1_000_000,
-    az_id: AzIdOpt = 1,
-    el_id: ElIdOpt = 2,
+    port: GantryPortOpt = None,
+    baud: BaudOpt = None,
+    az_id: AzIdOpt = None,
+    el_id: ElIdOpt = None,
+    config: ConfigOpt = None,
 ):
     """Move one axis to an angle (checked against its soft limits first) and report the read-back."""
     names = {"az": "azimuth", "azimuth": "azimuth", "el": "elevation", "elevation": "elevation"}
     if axis.lower() not in names:
         raise UsageError(f"--axis must be az or el, got '{axis}'")
     name = names[axis.lower()]
-    from dataclasses import replace
-
-    from drivers.dynamixel import default_azimuth, default_elevation
-
-    cfg = (
-        replace(default_azimuth(), servo_id=az_id)
-        if name == "azimuth"
-        else replace(default_elevation(), servo_id=el_id)
-    )
-    cfg.check(deg)  # before any byte is sent
-    bus, g = _gantry(port, baud, az_id, el_id)
+    port, baud, az, el = _axes(config, port, baud, az_id, el_id)
+    (az if name == "azimuth" else el).check(deg)  # before any byte is sent
+    bus, g = _gantry(port, baud, az, el)
     with bus:
         got = g.move_axes({name: deg})
     typer.echo(f"{name} {got[name]:.2f}°")
@@ -881,25 +905,34 @@ app.add_typer(sim_app, name="sim")
 @_reports_errors
 def sim_serve(
     luminaire: Annotated[
-        str, typer.Option("--luminaire", help="Simulated luminaire SPEC, e.g. spot:flux=1000,s=8.")
-    ] = "spot:flux=1000,s=8",
+        str | None, typer.Option("--luminaire", help="Simulated luminaire SPEC (default: the config's).")
+    ] = None,
     speedup: Annotated[float, typer.Option("--speedup", help="Rig time per wall second.", min=0.01)] = 1.0,
-    seed: Annotated[int, typer.Option("--seed", help="Seed of the simulation's noise.")] = 0,
+    seed: Annotated[int | None, typer.Option("--seed", help="Seed of the simulation's noise.")] = None,
+    config: ConfigOpt = None,
 ):
-    """Start the emulated devices, print their port map as JSON on the first line, run until Ctrl-C."""
+    """Start the emulated devices, print their port map as JSON on the first line, run until Ctrl-C.
+
+    With --config the simulated world follows the rig described there (distance, axes, meter noise,
+    luminaire); the clock runs at --speedup (1 by default, for drivers that use wall time).
+    """
     import signal
     import sys
     import threading
     from contextlib import ExitStack
 
+    from rig import config as rc
+    from rig.scan import world_config
     from rig.simrig import parse_luminaire, start_sim
 
-    lum = parse_luminaire(luminaire)
+    cfg = rc.load(config)[0] if config else rc.RigConfig()
+    lum = parse_luminaire(luminaire or cfg.sim.luminaire)
+    seed = cfg.sim.seed if seed is None else seed
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         with ExitStack() as stack:
-            services = start_sim(lum, stack, speedup=speedup, seed=seed)
+            services = start_sim(lum, stack, speedup=speedup, seed=seed, config=world_config(cfg))
             sys.stdout.write(json.dumps(services.port_map()) + "\n")
             sys.stdout.flush()
             Console(stderr=True).print("simulated rig running; Ctrl-C or SIGTERM stops it", markup=False)

@@ -152,3 +152,18 @@ def test_read_bad_usage(served, args, code, message):
 def test_read_absent_port():
     r = runner.invoke(app, ["read", "--photometer", "t10a", "--port", "/dev/nothing-here"])
     assert r.exit_code == 2 and "cannot open T-10A port /dev/nothing-here" in r.stderr
+
+
+def test_jog_and_home_take_the_axes_from_a_config(served, tmp_path):
+    _, ports = served
+    cfg = tmp_path / "rig.toml"
+    port = ports["dynamixel"]
+    cfg.write_text(f'[axes.azimuth]\nport = "{port}"\n[axes.elevation]\nport = "{port}"\nlimits_deg = [0.0, 60.0]\n')
+    r = runner.invoke(app, ["jog", "--axis", "el", "--deg", "70", "--config", str(cfg)])
+    assert r.exit_code == 2 and "elevation: target 70.0° is outside the soft limits 0.0° to 60.0°" in r.stderr
+    r = runner.invoke(app, ["jog", "--axis", "el", "--deg", "20", "--config", str(cfg)])
+    assert r.exit_code == 0, r.output
+    r = runner.invoke(app, ["home", "--config", str(cfg)])
+    assert r.exit_code == 0, r.output
+    r = runner.invoke(app, ["home"])
+    assert r.exit_code == 2 and "give --port, or --config" in r.stderr
