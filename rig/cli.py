@@ -440,7 +440,7 @@ def scan(
         from rig.simrig import parse_luminaire
 
         parse_luminaire(cfg.sim.luminaire)
-    plan = plan_or_refuse(cfg) if not dry_run else None
+    plan = plan_or_refuse(cfg, sim=sim) if not dry_run else None
     if dry_run:
         _print_dry_run(cfg, as_json)
         return

@@ -29,8 +29,17 @@ class ScanResult:
     injected: dict | None = None  # faults the simulator injected, by kind
 
 
-def plan_or_refuse(cfg: RigConfig) -> Plan:
-    """The plan, or UsageError naming the first soft-limit violation (nothing has moved)."""
+def plan_or_refuse(cfg: RigConfig, sim: bool = True) -> Plan:
+    """The plan, or UsageError naming the first soft-limit violation (nothing has moved).
+
+    Dark points need the luminaire switched off; only the simulated rig has a switch, so on real
+    hardware they are refused rather than measured with the light on.
+    """
+    if cfg.scan.dark_points and not sim:
+        raise UsageError(
+            "scan.dark_points: dark readings need a luminaire switch, which only the simulated rig "
+            "has; set dark_points = 0 (use scan.reference_every and the offset fit instead)"
+        )
     plan = build(cfg)
     bad = summarize(plan, cfg).violations
     if bad:

@@ -337,3 +337,24 @@ def test_uplight_scan_over_a_gamma_range(tmp_path):
     out = json.loads(r.stdout)
     assert out["status"] == "complete"
     assert out["flux_lm"] == pytest.approx(800.0, rel=0.03)  # 15° steps on a cos⁴ beam
+
+
+def test_dark_points_are_refused_without_a_luminaire_switch(tmp_path):
+    cfg = tmp_path / "rig.toml"
+    cfg.write_text("[scan]\ndark_points = 2\n")
+    db = tmp_path / "runs.sqlite"
+    r = runner.invoke(app, ["scan", "--config", str(cfg), "--db", str(db)])
+    assert r.exit_code == 2 and "dark readings need a luminaire switch" in r.stderr
+    assert not db.exists()
+
+
+def test_dark_points_on_the_simulator_are_subtracted(tmp_path):
+    cfg = fast_config(tmp_path, "dark_points = 2\nambient_lx = 5.0\n".replace("dark_points = 2\n", ""))
+    cfg.write_text(FAST.replace("reference_every = 10", "reference_every = 10\ndark_points = 2") + "ambient_lx = 5.0\n")
+    db = tmp_path / "runs.sqlite"
+    r = runner.invoke(app, ["scan", "--sim", "--config", str(cfg), "--db", str(db), "--json"])
+    assert r.exit_code == 0, r.output
+    run_id = json.loads(r.stdout)["run_id"]
+    truth, rf = truth_at_epoch(db, run_id)
+    assert rf.dark_lx == pytest.approx(5.0, rel=0.05)
+    assert rf.flux_lm == pytest.approx(truth, rel=0.03)  # a coarse 45° × 15° grid
