@@ -349,7 +349,7 @@ def test_dark_points_are_refused_without_a_luminaire_switch(tmp_path):
 
 
 def test_dark_points_on_the_simulator_are_subtracted(tmp_path):
-    cfg = fast_config(tmp_path, "dark_points = 2\nambient_lx = 5.0\n".replace("dark_points = 2\n", ""))
+    cfg = tmp_path / "rig.toml"
     cfg.write_text(FAST.replace("reference_every = 10", "reference_every = 10\ndark_points = 2") + "ambient_lx = 5.0\n")
     db = tmp_path / "runs.sqlite"
     r = runner.invoke(app, ["scan", "--sim", "--config", str(cfg), "--db", str(db), "--json"])
