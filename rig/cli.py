@@ -420,7 +420,7 @@ def scan(
 ):
     """Scan the luminaire: move, settle, read and store every planned point, then report the flux."""
     from rig import config as rc
-    from rig.scan import new_run, plan_or_refuse
+    from rig.scan import plan_or_refuse
 
     raw: dict = {}
     if config:
@@ -444,21 +444,33 @@ def scan(
     if dry_run:
         _print_dry_run(cfg, as_json)
         return
+    del plan  # checked above; execute() makes the run once the devices are open
     with _store(db) as store:
-        run_id = new_run(store, cfg, {"file": config, "overrides": overrides, "sim": sim}, plan)
-        _execute(store, run_id, cfg, sim, as_json, out)
+        _execute(store, None, cfg, sim, as_json, out, source={"file": config, "overrides": overrides, "sim": sim})
 
 
-def _execute(store, run_id, cfg, sim, as_json, out):
+def _execute(store, run_id, cfg, sim, as_json, out, source=None):
+    import signal
+
     from rig.engine import ScanFailed
     from rig.scan import display_for_stderr, execute
 
+    # The engine handles Ctrl-C while it runs; before and after it (opening devices, printing the
+    # result) a press that comes late, e.g. the second of a double press, must not cut the output.
+    quiet = {s: signal.signal(s, lambda *_: None) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        result = execute(store, run_id, cfg, sim, display=display_for_stderr())
-    except ScanFailed:
-        _print_result(store, run_id, as_json, out=None)
-        raise
-    _print_result(store, run_id, as_json, out)
+        try:
+            result = execute(store, run_id, cfg, sim, display=display_for_stderr(), source=source)
+        except ScanFailed as exc:
+            failed = getattr(exc, "run_id", None) or run_id
+            if failed:
+                _print_result(store, failed, as_json, out=None)
+            raise
+        run_id = result.run_id
+        _print_result(store, run_id, as_json, out)
+    finally:
+        for s, h in quiet.items():
+            signal.signal(s, h)
     if result.outcome.status == "interrupted":
         raise typer.Exit(130)
 

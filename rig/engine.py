@@ -194,11 +194,14 @@ class Engine:
             self.interrupts.motion = False
             self.event("fault", f"hardware fault, scan stopped: {exc}")
             self._finish("failed", self.clock.now())
-            raise ScanFailed(str(exc)) from None
+            failed = ScanFailed(str(exc))
+            failed.run_id = self.run_id
+            raise failed from None
         except ScanFailed as exc:
             self.interrupts.motion = False
             self.event("fault", str(exc))
             self._finish("failed", self.clock.now())
+            exc.run_id = self.run_id
             raise
 
     def _finish(self, status: str, rig_time: float) -> None:

@@ -106,19 +106,27 @@ def _sim_devices(cfg: RigConfig, stack: ExitStack, start: float):
 
 def execute(
     store: Store,
-    run_id: str,
+    run_id: str | None,
     cfg: RigConfig,
     sim: bool,
     display: Display | None = None,
     interrupts: Interrupts | None = None,
+    source: dict | None = None,
 ) -> ScanResult:
-    """Run (or resume) ``run_id`` to the end of its plan, or until it is stopped."""
-    run = store.run(run_id)
-    plan = Plan.from_json(run.plan, cfg.scan.steps(), cfg.scan.coverage)
+    """Run (or resume) ``run_id`` to the end of its plan, or until it is stopped.
+
+    With ``run_id`` None a new run is made from ``cfg`` and ``source`` — only once every device has
+    opened, so an absent or wrong device leaves nothing in the store.
+    """
+    if run_id is None:
+        plan, start = plan_or_refuse(cfg, sim=sim), 0.0
+    else:
+        run = store.run(run_id)
+        plan, start = Plan.from_json(run.plan, cfg.scan.steps(), cfg.scan.coverage), run.rig_time_s
     with ExitStack() as stack:
         light = None
         if sim:
-            services, ports = _sim_devices(cfg, stack, start=run.rig_time_s)
+            services, ports = _sim_devices(cfg, stack, start=start)
             clock = services.world.clock
             world = services.world
 
@@ -127,11 +135,23 @@ def execute(
         else:
             from drivers.base import Clock
 
-            clock, ports = Clock(1.0, start=run.rig_time_s), {}
-        devices = Devices(cfg, clock, ports=ports)
-        engine = Engine(cfg, plan, store, run_id, devices, interrupts=interrupts, display=display, light_switch=light)
-        devices.on_retry = engine.retry_logged
+            clock, ports = Clock(1.0, start=start), {}
+        early: list[str] = []  # retries while the devices open, before the run exists
+        engine: Engine | None = None
+
+        def on_retry(message: str) -> None:
+            if engine is None:
+                early.append(message)
+            else:
+                engine.retry_logged(message)
+
+        devices = Devices(cfg, clock, ports=ports, on_retry=on_retry)
         stack.enter_context(devices)
+        if run_id is None:
+            run_id = new_run(store, cfg, source or {"file": None, "overrides": {}, "sim": sim}, plan)
+        engine = Engine(cfg, plan, store, run_id, devices, interrupts=interrupts, display=display, light_switch=light)
+        for message in early:
+            engine.retry_logged(message)
         outcome = engine.run()
         retries = _retry_count(devices)
         injected = _injected(services) if sim else None

@@ -196,8 +196,8 @@ def test_interrupt_parks_marks_interrupted_and_resumes(tmp_path, signals, after)
     assert f"rig resume {run_id}" in out
     with Store(db, create=False) as st:
         kinds = [e["message"] for e in st.events(run_id) if e["kind"] == "interrupt"]
-    if len(signals) == 2:
-        assert any("second Ctrl-C" in m for m in kinds)
+    if len(signals) == 2:  # the second press stops the motion, unless the arm had already parked
+        assert any("second Ctrl-C" in m or "stopped on request" in m for m in kinds)
     else:
         assert any("stopped on request" in m for m in kinds)
     r = runner.invoke(app, ["resume", run_id, "--db", str(db), "--json"])
@@ -358,3 +358,31 @@ def test_dark_points_on_the_simulator_are_subtracted(tmp_path):
     truth, rf = truth_at_epoch(db, run_id)
     assert rf.dark_lx == pytest.approx(5.0, rel=0.05)
     assert rf.flux_lm == pytest.approx(truth, rel=0.03)  # a coarse 45° × 15° grid
+
+
+def test_an_absent_device_leaves_no_run_behind(tmp_path):
+    cfg = tmp_path / "rig.toml"
+    cfg.write_text('[axes.azimuth]\nport = "/dev/no-such-bus"\n[axes.elevation]\nport = "/dev/no-such-bus"\n')
+    db = tmp_path / "runs.sqlite"
+    r = runner.invoke(app, ["scan", "--config", str(cfg), "--db", str(db)])
+    assert r.exit_code == 2 and "serial port /dev/no-such-bus does not exist" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    r = runner.invoke(app, ["runs", "--json", "--db", str(db)])
+    assert json.loads(r.stdout) == []
+
+
+def test_second_press_raises_only_while_the_arm_may_move():
+    from rig.engine import Interrupts
+
+    it = Interrupts()
+    it._handler(signal.SIGINT, None)
+    assert it.stop_requested
+    with pytest.raises(KeyboardInterrupt):
+        it._handler(signal.SIGINT, None)
+    it.motion = False
+    it._handler(signal.SIGINT, None)  # noted, not raised
+    assert it.presses == 3
+    it2 = Interrupts()
+    it2._handler(signal.SIGTERM, None)
+    it2._handler(signal.SIGTERM, None)  # SIGTERM always behaves like the first press
+    assert it2.stop_requested
