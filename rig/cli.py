@@ -694,19 +694,31 @@ def fit_cmd(
         quad = {"flux_lm": rf.flux_lm, "flux_u_lm": rf.flux_u_lm, "down_lm": rf.flux_lm}
     try:
         results = {}
-        for m in MODELS:
-            spec = ModelSpec(m, tilt=tilt and m != "iso", offset=offset, gain=gain, noise=not fixed_noise)
-            key = {"model": m, "tilt": spec.tilt, "offset": offset, "gain": gain, "noise": spec.noise, "seed": seed}
+        specs = {
+            m: ModelSpec(m, tilt=tilt and m != "iso", offset=offset, gain=gain, noise=not fixed_noise) for m in MODELS
+        }
+        if model == "auto" and not (tilt or offset or gain):
+            # auto also weighs the nuisance parameters: a spot with tilt and stray light competes too
+            specs["spot+tilt+offset"] = ModelSpec("spot", tilt=True, offset=True, noise=not fixed_noise)
+        for name, spec in specs.items():
+            key = {
+                "model": spec.model,
+                "tilt": spec.tilt,
+                "offset": spec.offset,
+                "gain": spec.gain,
+                "noise": spec.noise,
+                "seed": seed,
+            }
             previous = None
             if store is not None and save:
                 from rig.store import load_chain
 
                 previous = load_chain(store, source, key)
-            results[m] = fit(data, spec, seed=seed, max_steps=max_steps, previous=previous)
+            results[name] = fit(data, spec, seed=seed, max_steps=max_steps, previous=previous)
             if store is not None and save:
                 from rig.store import save_chain
 
-                save_chain(store, source, key, results[m].chain.full, results[m].chain.full_log_prob)
+                save_chain(store, source, key, results[name].chain.full, results[name].chain.full_log_prob)
     finally:
         if store is not None:
             store.close()
@@ -715,6 +727,7 @@ def fit_cmd(
     out = {
         "source": str(source),
         **result_dict(results[chosen]),
+        "variant": chosen,
         "preferred": preferred,
         "comparison": table,
         "quadrature": quad,

@@ -132,7 +132,7 @@ def test_cli_fit_on_files_and_bad_input(tmp_path):
     assert out["model"] == out["preferred"] == "spot" and out["converged"]
     assert out["params"]["s"]["median"] == pytest.approx(8.0, rel=0.01)
     assert out["params"]["flux_lm"]["median"] == pytest.approx(2 * np.pi * 1000 / 9, rel=0.01)
-    assert set(out["comparison"]) == {"spot", "lambert", "iso"} and out["model_adequate"]
+    assert set(out["comparison"]) == {"spot", "lambert", "iso", "spot+tilt+offset"} and out["model_adequate"]
     zero = tmp_path / "zero.ies"
     write_ies(spot(8, step=5.0, i0=0.0), zero)
     r = runner.invoke(app, ["fit", str(zero)])
@@ -150,9 +150,26 @@ def test_cli_fit_on_a_run_saves_and_extends_the_chain(tmp_path):
     r = runner.invoke(app, ["scan", "--sim", "--config", str(cfg), "--db", str(db), "--json"])
     run_id = json.loads(r.stdout)["run_id"]
     first = json.loads(runner.invoke(app, ["fit", run_id, "--db", str(db), "--save", "--json"]).stdout)
-    assert first["preferred"] == "spot" and first["converged"]
+    assert first["model"] == "spot" and first["converged"]  # (with the ambient light as an offset, or not)
     assert first["params"]["flux_lm"]["lo95"] < 1000.0 * 1.01 and first["params"]["flux_lm"]["hi95"] > 1000.0 * 0.99
     again = json.loads(runner.invoke(app, ["fit", run_id, "--db", str(db), "--save", "--json"]).stdout)
     assert again["n_steps"] > first["n_steps"]  # continued from the saved chain
     r = runner.invoke(app, ["fit", "r-none", "--db", str(db)])
     assert r.exit_code == 2 and "no run 'r-none'" in r.stderr
+
+
+def test_auto_weighs_a_tilt_when_the_beam_is_tilted(tmp_path):
+    from rig.distribution import Distribution, Symmetry
+    from rig.formats import write_ies
+
+    lum = WarnSpot(1000.0, s=12.0, tilt_deg=6.0, tilt_azimuth_deg=30.0)
+    c, g = np.arange(0, 360, 15.0), np.arange(0, 90.1, 5.0)
+    cd = lum.intensity_cg(c[:, None], g[None, :])
+    cd[:, -1] = 0.0
+    p = tmp_path / "tilted.ies"
+    write_ies(Distribution(c, g, cd, Symmetry.NONE), p)
+    out = json.loads(runner.invoke(app, ["fit", str(p), "--json", "--max-steps", "8000"]).stdout)
+    assert out["variant"] == out["preferred"] == "spot+tilt+offset"
+    t = out["params"]["tilt_deg"]
+    assert t["lo95"] <= 6.0 + 1e-3 and t["hi95"] >= 6.0 - 1e-3 and t["median"] == pytest.approx(6.0, abs=0.05)
+    assert out["params"]["flux_lm"]["median"] == pytest.approx(1000.0, rel=0.005)
