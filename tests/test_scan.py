@@ -92,7 +92,7 @@ def reference_flux(tmp_path_factory):
     return out["flux_lm"], out["flux_u_lm"]
 
 
-def _kill_and_resume(tmp_path, delay_s, env=None):
+def _kill_and_resume(tmp_path, delay_s, env=None, after_points=0):
     cfg = fast_config(tmp_path)
     db = tmp_path / "runs.sqlite"
     proc = subprocess.Popen(
@@ -102,6 +102,8 @@ def _kill_and_resume(tmp_path, delay_s, env=None):
         env={**os.environ, **(env or {})},
     )
     try:
+        if after_points:
+            _wait_for_points(db, after_points, proc)
         time.sleep(delay_s)
         proc.send_signal(signal.SIGKILL)
     finally:
@@ -133,10 +135,10 @@ def test_sigkill_at_random_moments_then_resume(tmp_path, seed, reference_flux):
     assert rf.flux_lm == pytest.approx(ref, abs=4 * math.hypot(ref_u, rf.flux_u_lm))
 
 
-@pytest.mark.parametrize("delay", [1.6, 2.4])
+@pytest.mark.parametrize("delay", [0.1, 0.45])
 def test_sigkill_during_a_commit(tmp_path, delay, reference_flux):
-    # every point's transaction is held open for 0.3 s, so the kill lands inside one
-    rf = _kill_and_resume(tmp_path, delay, env={"GONIORIG_DEBUG_COMMIT_DELAY_S": "0.3"})
+    # every point's transaction is held open for 0.3 s, so a kill after the first point lands inside one
+    rf = _kill_and_resume(tmp_path, delay, env={"GONIORIG_DEBUG_COMMIT_DELAY_S": "0.3"}, after_points=1)
     assert rf is not None
     ref, ref_u = reference_flux
     assert rf.flux_lm == pytest.approx(ref, abs=4 * math.hypot(ref_u, rf.flux_u_lm))
