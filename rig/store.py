@@ -70,27 +70,21 @@ CREATE TABLE IF NOT EXISTS events (
     wall TEXT NOT NULL, t REAL, kind TEXT NOT NULL, message TEXT NOT NULL, data TEXT
 );
 CREATE INDEX IF NOT EXISTS events_run ON events(run_id, id);
-CREATE TABLE IF NOT EXISTS fits (
+"""
+
+#: saved MCMC chains (schema version 2)
+_FITS = """CREATE TABLE IF NOT EXISTS fits (
     id INTEGER PRIMARY KEY AUTOINCREMENT,
     run_id TEXT NOT NULL REFERENCES runs(run_id),
     spec TEXT NOT NULL,
     created TEXT NOT NULL,
     n_steps INTEGER NOT NULL,
     chain BLOB NOT NULL
-);
-"""
+)"""
+_SCHEMA += _FITS + ";\n"
 
 #: migrations[n] brings a version-n file to version n+1
-_MIGRATIONS: dict[int, str] = {
-    1: """CREATE TABLE fits (
-        id INTEGER PRIMARY KEY AUTOINCREMENT,
-        run_id TEXT NOT NULL REFERENCES runs(run_id),
-        spec TEXT NOT NULL,
-        created TEXT NOT NULL,
-        n_steps INTEGER NOT NULL,
-        chain BLOB NOT NULL
-    )""",
-}
+_MIGRATIONS: dict[int, str] = {1: _FITS}
 
 
 @dataclass
