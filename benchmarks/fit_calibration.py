@@ -3,7 +3,7 @@
 Each scan: a cosˢ spot with Φ log-uniform in [100, 5000] lm and s log-uniform in [1, 50], read on a
 15° × 5° hemisphere grid with relative noise uniform in [0.5, 2] % and 0.01 lx absolute noise; fitted
 with the spot model and the noise model. Prints the fraction of 68 % and 95 % intervals that contain
-the true Φ and the true s. Targets (Φ): 68 % in [0.60, 0.76], 95 % in [0.91, 0.98].
+the true Φ and the true s. Targets (Φ and s alike): 68 % in [0.60, 0.76], 95 % in [0.91, 0.98].
 
 Run: python benchmarks/fit_calibration.py [--scans 100] [--workers 2]
 """
@@ -61,7 +61,10 @@ def main() -> int:
         f"95 %: {f95:.2f} (target 0.91–0.98, ±{se95:.2f}) — "
         f"{'both met' if 0.60 <= f68 <= 0.76 and 0.91 <= f95 <= 0.98 else 'NOT met'}"
     )
-    print(f"s:    68 % intervals contain the truth {s68:.2f}; 95 %: {s95:.2f}")
+    print(
+        f"s:    68 % intervals contain the truth {s68:.2f} (target 0.60–0.76); 95 %: {s95:.2f} (target 0.91–0.98) — "
+        f"{'both met' if 0.60 <= s68 <= 0.76 and 0.91 <= s95 <= 0.98 else 'NOT met'}"
+    )
     return 0
 
 

@@ -30,7 +30,8 @@ from rig.store import Store
 
 
 def run(grid: str, speedup: float, db: Path):
-    cfg = from_dict({"scan": {"grid": grid}, "sim": {"speedup": speedup}})
+    # the scan's own speed: the warm-up gate (its own, idle, wait) is off here
+    cfg = from_dict({"scan": {"grid": grid, "stabilisation": {"enabled": False}}, "sim": {"speedup": speedup}})
     with Store(db) as st:
         run_id = new_run(st, cfg, {"file": None, "overrides": {}, "sim": True}, plan_or_refuse(cfg))
         t = time.perf_counter()

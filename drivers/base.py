@@ -62,11 +62,12 @@ class Clock:
     Durations the engine reports are in rig time, so they do not depend on how busy the machine is.
     """
 
-    def __init__(self, speedup: float = 1.0, start: float = 0.0):
+    def __init__(self, speedup: float = 1.0, start: float = 0.0, skip_idle: bool = False):
         if not speedup > 0:
             raise ValueError("speedup must be positive")
         self.speedup = float(speedup)
         self.start = float(start)
+        self.skip_idle = skip_idle
         self._wall0 = time.monotonic()
 
     def now(self) -> float:
@@ -77,6 +78,20 @@ class Clock:
         """Sleep for ``rig_seconds`` of rig time."""
         if rig_seconds > 0:
             time.sleep(rig_seconds / self.speedup)
+
+    def idle(self, rig_seconds: float) -> None:
+        """Wait ``rig_seconds`` while nothing moves and nothing is in flight (e.g. a warm-up wait).
+
+        A simulated clock made with ``skip_idle=True`` jumps forward at once: every part of the
+        simulated world computes its state from ``now()``, so the jump is physically consistent.
+        A real clock sleeps.
+        """
+        if rig_seconds <= 0:
+            return
+        if self.skip_idle:
+            self.start += rig_seconds
+        else:
+            self.sleep(rig_seconds)
 
 
 class ManualClock(Clock):
@@ -94,6 +109,9 @@ class ManualClock(Clock):
             self.t += rig_seconds
 
     def advance(self, rig_seconds: float) -> None:
+        self.sleep(rig_seconds)
+
+    def idle(self, rig_seconds: float) -> None:
         self.sleep(rig_seconds)
 
 

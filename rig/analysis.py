@@ -3,35 +3,40 @@
 For each good measurement point (no ``off_position``/``no_valid_sample`` flag):
 
 1. dark correction: the mean of the dark points (luminaire off) is subtracted, when there are any;
-2. drift correction: E / r(t), where r(t) is the reference reading at time t relative to the first
-   reference, interpolated linearly between references (DESIGN §4). The raw values stay untouched in
-   the store; the correction is applied here, and the epoch it normalises to (the first reference)
-   is reported;
-3. geometry: the meter sits at distance_m · û(C, γ) from the rig centre, facing it; with the
-   photometric centre at ``centre_offset_m`` the emission direction, the true distance d and the
-   angle of incidence θᵢ follow, and I = E d² / cos θᵢ (PHOTOMETRY §1.3);
+2. drift correction: E / r(t), where r(t) is the reference level at time t relative to the level at
+   the run's epoch, interpolated linearly between references (DESIGN §4). The epoch is the moment
+   the warm-up gate passed, so the flux is the stabilised luminaire's (IES LM-79, CIE S 025); a run
+   without a passing gate is ``unstabilised`` and normalised to its last reference (see
+   :class:`DriftModel`). The raw values stay untouched in the store; the epoch is reported;
+3. geometry: the meter sits at distance_m · û(C, γ) from the rig centre, at the read-back angles
+   (C, γ) of the point, facing it; with the photometric centre at ``centre_offset_m`` the emission
+   direction, the true distance d and the angle of incidence θᵢ follow, and I = E d² / cos θᵢ
+   (PHOTOMETRY §1.3);
 4. flux: on the measured C-γ grid (when the centre is not offset and every grid point is good) with
-   the kink-aware quadrature of :mod:`rig.photometry`; otherwise from the scattered directions with
-   spherical Voronoi weights.
+   the kink-aware quadrature of :mod:`rig.photometry`, each value first moved from its read-back
+   angles to its grid node along the interpolant; otherwise from the scattered read-back
+   directions with spherical Voronoi weights.
 
 Uncertainty (standard, k = 1): reading noise (each point's standard error, propagated with its
-solid-angle weight), discretisation (grid halving), and the drift correction (the first reference's
-standard error, and the curvature the linear interpolation misses) make ``flux_u_lm``; the
-distance (δI/I = 2 δd/d) and the meter's DIN 5032-7 class (its total error as a rectangular bound,
-/√3) are listed in the budget and included in ``flux_u_total_lm``.
+solid-angle weight), discretisation (grid halving and the spread of admissible interpolants), the
+drift correction (the epoch reading's standard error, and the curvature the linear interpolation
+misses) and, for an unstabilised run, a stabilisation term (:func:`stabilisation_u`) make
+``flux_u_lm``; the distance (δI/I = 2 δd/d) and the meter's DIN 5032-7 class (its total error as a
+rectangular bound, /√3) are listed in the budget and included in ``flux_u_total_lm``. The run's
+warnings (:mod:`rig.checks`) say what the rig could not know.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from rig.config import RigConfig, from_dict
 from rig.distribution import Distribution, Symmetry
 from rig.errors import DataError
-from rig.photometry import FluxResult, flux, flux_scattered, voronoi_areas
+from rig.photometry import FluxResult, flux, flux_scattered, intensity_at, voronoi_areas
 from rig.plan import DARK, MEASURE, REFERENCE
 from rig.store import PointRecord, RunRow
 
@@ -54,6 +59,10 @@ class RunFlux:
     distribution: Distribution | None
     grid_result: FluxResult | None
     power_w: float | None
+    stabilised: bool = False
+    epoch_source: str = ""
+    warnings: list[dict] = field(default_factory=list)
+    lower_bound: bool = False
 
 
 def run_config(run: RunRow) -> RigConfig:
@@ -69,47 +78,100 @@ def good_points(points: list[PointRecord]) -> list[PointRecord]:
     ]
 
 
-def corrections(points: list[PointRecord]):
-    """(dark lx, drift r(t)): the mean dark reading, and the reference reading relative to the first."""
+@dataclass(frozen=True)
+class DriftModel:
+    """The drift correction of a run: r(t) = ref(t) / ref(epoch), ref interpolated linearly.
+
+    Nodes are the reference points (dark subtracted) and each session's passing reading of the
+    warm-up gate. The epoch is the gate's passing reading when the run stabilised (the luminaire's
+    stabilised state, IES LM-79 / CIE S 025); for a run that did not (gate off or timed out) it is the
+    last reference, the state nearest to stable that the run saw, and the run is ``unstabilised``.
+    """
+
+    dark: float
+    t: np.ndarray
+    v: np.ndarray
+    se: np.ndarray
+    epoch_s: float | None
+    epoch_lux: float | None
+    epoch_se: float
+    stabilised: bool
+    epoch_source: str
+
+    def at(self, t: float) -> float:
+        if self.epoch_lux is None or not self.t.size:
+            return 1.0
+        return float(np.interp(t, self.t, self.v) / self.epoch_lux)
+
+
+def drift_model(run: RunRow | None, points: list[PointRecord]) -> DriftModel:
+    """The run's dark level and drift correction (see :class:`DriftModel`)."""
     darks = [p.lux_mean for p in points if p.kind == DARK and p.lux_mean is not None]
     dark = float(np.mean(darks)) if darks else 0.0
-    refs = sorted((0.5 * (p.t_start + p.t_end), p.lux_mean) for p in points if p.kind == REFERENCE and p.lux_mean)
-    ts = np.array([r[0] for r in refs])
-    vs = np.array([r[1] for r in refs]) - dark
+    nodes = [
+        (0.5 * (p.t_start + p.t_end), p.lux_mean - dark, (p.lux_std or 0.0) / math.sqrt(max(p.n_ok, 1)))
+        for p in points
+        if p.kind == REFERENCE and p.lux_mean
+    ]
+    gate = [g for g in (run.gate if run is not None else []) if g.verdict == "stable"]
+    nodes += [(g.t, g.lux_mean - dark, g.lux_se) for g in gate]
+    nodes.sort()
+    t = np.array([n[0] for n in nodes])
+    v = np.array([n[1] for n in nodes])
+    se = np.array([n[2] for n in nodes])
+    if gate:
+        e = gate[0]
+        return DriftModel(dark, t, v, se, e.t, e.lux_mean - dark, e.lux_se, True, "stabilisation gate")
+    if nodes:
+        last = nodes[-1]
+        return DriftModel(dark, t, v, se, last[0], last[1], last[2], False, "last reference (unstabilised)")
+    return DriftModel(dark, t, v, se, None, None, 0.0, False, "none (no reference readings)")
 
-    def drift_at(t: float) -> float:
-        return float(np.interp(t, ts, vs) / vs[0]) if len(refs) else 1.0
 
-    return dark, drift_at, (refs[0][0] if refs else None)
+def corrections(points: list[PointRecord], run: RunRow | None = None):
+    """(dark lx, drift r(t), epoch rig s): the mean dark reading and the drift correction."""
+    m = drift_model(run, points)
+    return m.dark, m.at, m.epoch_s
+
+
+def _angles(p: PointRecord) -> tuple[float, float]:
+    """The read-back (C, γ) of a point (deg), or its targets when no read-back was stored."""
+    if p.c is None or p.gamma is None:
+        return p.target_c, p.target_gamma
+    return p.c, p.gamma
 
 
 def drift_corrected(run: RunRow, points: list[PointRecord]) -> list[tuple[float, float, float]]:
-    """(C, γ, E) of the good points: dark subtracted and drift corrected, in lx (not below 0)."""
-    dark, drift_at, _ = corrections(points)
+    """(C, γ, E) of the good points at their read-back angles: dark subtracted, drift corrected, lx (≥ 0)."""
+    m = drift_model(run, points)
     return [
-        (p.target_c, p.target_gamma, max((p.lux_mean - dark) / drift_at(0.5 * (p.t_start + p.t_end)), 0.0))
-        for p in good_points(points)
+        (*_angles(p), max((p.lux_mean - m.dark) / m.at(0.5 * (p.t_start + p.t_end)), 0.0)) for p in good_points(points)
     ]
 
 
 def intensities(run: RunRow, points: list[PointRecord]):
-    """(directions (n, 3), I (n,), u_I (n,), records) of the good measurement points, corrected."""
+    """(directions (n, 3), I (n,), u_I (n,), records, dark, drift u, epoch) of the good points, corrected.
+
+    The meter's position follows from the read-back angles of each point (what was measured, not
+    what was asked).
+    """
     cfg = run_config(run)
     good = good_points(points)
-    dark, drift_at, epoch = corrections(points)
+    m = drift_model(run, points)
     d = cfg.arm.distance_m
     centre = np.asarray(cfg.arm.centre_offset_m, dtype=float)
     dirs, values, unc = [], [], []
     for p in good:
-        c, g = np.radians(p.target_c), np.radians(p.target_gamma)
+        c_deg, g_deg = _angles(p)
+        c, g = np.radians(c_deg), np.radians(g_deg)
         u = np.array([math.sin(g) * math.cos(c), math.sin(g) * math.sin(c), -math.cos(g)])
         meter = d * u
         v = meter - centre
         dist = float(np.linalg.norm(v))
         e_dir = v / dist
         cos_i = float(np.dot(e_dir, u))  # the meter faces the rig centre: its normal is −u
-        r = drift_at(0.5 * (p.t_start + p.t_end))
-        e = (p.lux_mean - dark) / r
+        r = m.at(0.5 * (p.t_start + p.t_end))
+        e = (p.lux_mean - m.dark) / r
         se = (p.lux_std or 0.0) / math.sqrt(max(p.n_ok, 1)) / r
         dirs.append(e_dir)
         values.append(max(e, 0.0) * dist * dist / cos_i)
@@ -119,41 +181,61 @@ def intensities(run: RunRow, points: list[PointRecord]):
         np.array(values),
         np.array(unc),
         good,
-        dark,
-        _drift_u(points, dark),
-        epoch,
+        m.dark,
+        _drift_u(m),
+        m.epoch_s,
     )
 
 
-def _drift_u(points: list[PointRecord], dark: float) -> float:
+def _drift_u(m: DriftModel | list, dark: float = 0.0) -> float:
     """Relative uncertainty left after the drift correction.
 
-    The normalisation to the first reference carries that reading's standard error; the linear
-    interpolation between references errs where the drift curves, estimated by how far each inner
-    reference lies from the straight line through its neighbours (halved).
+    The normalisation to the epoch carries that reading's standard error; the linear
+    interpolation between nodes errs where the drift curves, estimated by how far each inner
+    node lies from the straight line through its neighbours (halved).
     """
-    refs = sorted(
-        (0.5 * (p.t_start + p.t_end), p.lux_mean - dark, (p.lux_std or 0.0) / math.sqrt(max(p.n_ok, 1)))
-        for p in points
-        if p.kind == REFERENCE and p.lux_mean
-    )
-    if not refs:
+    if not isinstance(m, DriftModel):  # a list of points (the older call)
+        m = drift_model(None, m)
+    if m.epoch_lux is None or not m.t.size:
         return 0.0
-    first = refs[0][1]
-    se_first = refs[0][2] / first
+    se_epoch = m.epoch_se / m.epoch_lux
     curve = 0.0
-    for (t0, v0, _), (t1, v1, _), (t2, v2, _) in zip(refs, refs[1:], refs[2:], strict=False):
+    for k in range(1, m.t.size - 1):
+        t0, t1, t2 = m.t[k - 1], m.t[k], m.t[k + 1]
+        v0, v1, v2 = m.v[k - 1], m.v[k], m.v[k + 1]
         line = v0 + (v2 - v0) * (t1 - t0) / (t2 - t0) if t2 > t0 else v1
-        curve = max(curve, 0.5 * abs(v1 - line) / first)
-    return math.hypot(se_first, curve)
+        curve = max(curve, 0.5 * abs(v1 - line) / m.epoch_lux)
+    return math.hypot(se_epoch, curve)
+
+
+def stabilisation_u(m: DriftModel, window_s: float) -> float:
+    """Relative uncertainty of an unstabilised run's level: the luminaire had not been shown stable.
+
+    At least the largest drift the run saw relative to its epoch, and at least the change the
+    end of the run was heading for over one stabilisation window (the slope of a line through the
+    last half of the references, times the window): the light may still have been drifting.
+    """
+    if m.stabilised or m.epoch_lux is None or m.t.size < 2:
+        return 0.0
+    seen = float(np.max(np.abs(m.v / m.epoch_lux - 1.0)))
+    tail = slice(max(0, m.t.size - max(3, m.t.size // 2)), m.t.size)
+    t, v = m.t[tail], m.v[tail]
+    heading = 0.0
+    if t.size >= 2 and np.ptp(t) > 0:
+        slope = float(np.polyfit(t - t.mean(), v, 1)[0])
+        heading = abs(slope) * window_s / m.epoch_lux
+    return max(seen, heading)
 
 
 def run_flux(run: RunRow, points: list[PointRecord]) -> RunFlux:
-    """Total flux of a run (lm) with its uncertainty budget."""
+    """Total flux of a run (lm) with its uncertainty budget and its warnings."""
+    from rig import checks
+
     cfg = run_config(run)
     if not points:
         raise DataError(f"run {run.run_id} has no measured points yet")
     dirs, i_cd, u_cd, good, dark, drift_rel, epoch = intensities(run, points)
+    model = drift_model(run, points)
     measured = [p for p in points if p.kind == MEASURE]
     flagged = len(measured) - len(good)
     if len(good) < 4:
@@ -165,7 +247,7 @@ def run_flux(run: RunRow, points: list[PointRecord]) -> RunFlux:
     dist = grid = None
     offset = any(abs(x) > 0 for x in cfg.arm.centre_offset_m)
     if not offset and len(good) == len(planned):
-        dist = _grid_distribution(good, i_cd, dc, dg, (lo, hi))
+        dist = _readback_grid(good, i_cd, dc, dg, (lo, hi))
         grid = flux(dist)
         phi, u_disc, method = grid.flux_lm, grid.u_lm or 0.0, "grid"
     else:
@@ -174,12 +256,22 @@ def run_flux(run: RunRow, points: list[PointRecord]) -> RunFlux:
     weights = _solid_angles(dirs, coverage)
     u_noise = float(np.sqrt(np.sum((weights * u_cd) ** 2)))
     u_drift = drift_rel * phi
-    u_meas = math.sqrt(u_noise**2 + u_disc**2 + u_drift**2)
+    u_stab = stabilisation_u(model, cfg.scan.stabilisation.window_s) * phi
+    u_meas = math.sqrt(u_noise**2 + u_disc**2 + u_drift**2 + u_stab**2)
     u_dist = phi * 2 * DISTANCE_U_M / cfg.arm.distance_m
     u_class = phi * METER_CLASS_TOTAL[cfg.photometer.meter_class] / math.sqrt(3)
-    budget = {"noise": u_noise, "discretisation": u_disc, "drift": u_drift, "distance": u_dist, "meter_class": u_class}
+    budget = {
+        "noise": u_noise,
+        "discretisation": u_disc,
+        "drift": u_drift,
+        "stabilisation": u_stab,
+        "distance": u_dist,
+        "meter_class": u_class,
+    }
     total = math.sqrt(u_meas**2 + u_dist**2 + u_class**2)
     powers = [p.power_w for p in points if p.power_w is not None]
+    gammas = np.array([p.target_gamma for p in good])
+    warnings = checks.run_warnings(cfg, run, model, gammas, i_cd)
     return RunFlux(
         phi,
         u_meas,
@@ -194,7 +286,42 @@ def run_flux(run: RunRow, points: list[PointRecord]) -> RunFlux:
         dist,
         grid,
         float(np.mean(powers)) if powers else None,
+        stabilised=model.stabilised,
+        epoch_source=model.epoch_source,
+        warnings=warnings,
+        lower_bound=any(w["code"] in checks.LOWER_BOUND_CODES for w in warnings),
     )
+
+
+def _readback_grid(
+    good: list[PointRecord], i_cd: np.ndarray, dc: float, dg: float, span: tuple[float, float]
+) -> Distribution:
+    """The grid distribution at the nominal angles, from intensities measured at the read-back angles.
+
+    Servo goals are whole ticks, so a point is measured up to ±0.04° (and the encoder's noise) away
+    from its grid node. Each value is moved to its node along the distribution's own interpolant:
+    I(node) ≈ I(read-back) + Î(node) − Î(read-back), with Î the cubic interpolant of the current
+    estimate; three passes converge for offsets this small.
+    """
+    dist = _grid_distribution(good, i_cd, dc, dg, span)
+    rb = np.array([_angles(p) for p in good])
+    nominal = np.array([(p.target_c, p.target_gamma) for p in good])
+    if np.allclose(rb, nominal, atol=1e-9):
+        return dist
+    # beyond the grid's γ range the interpolant is not defined: there the offset is reflected,
+    # Î(node) − Î(node + δ) ≈ Î(node − δ) − Î(node), which agrees to first order
+    lo, hi = span
+    outside = (rb[:, 1] < lo) | (rb[:, 1] > hi)
+    mirrored = rb.copy()
+    mirrored[outside] = 2 * nominal[outside] - rb[outside]
+    values = i_cd
+    for _ in range(3):
+        at_node = intensity_at(dist, nominal[:, 0], nominal[:, 1])
+        at_rb = intensity_at(dist, mirrored[:, 0], mirrored[:, 1])
+        shift = np.where(outside, at_rb - at_node, at_node - at_rb)
+        values = np.maximum(i_cd + shift, 0.0)
+        dist = _grid_distribution(good, values, dc, dg, span)
+    return dist
 
 
 def _grid_distribution(

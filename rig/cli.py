@@ -18,7 +18,7 @@ from rich.table import Table
 
 from drivers.base import DeviceError
 from rig import __version__
-from rig.errors import RigError, UsageError
+from rig.errors import DataError, RigError, UsageError
 
 app = typer.Typer(
     name="rig",
@@ -475,25 +475,55 @@ def _execute(store, run_id, cfg, sim, as_json, out, source=None):
         raise typer.Exit(130)
 
 
+def _flux_fields(run, rf) -> dict:
+    """The flux keys of `scan --json` and `show --json`: the number, its uncertainty, what it means."""
+    row = {
+        "flux_lm": rf.flux_lm if rf else None,
+        "flux_u_lm": rf.flux_u_lm if rf else None,
+        "flux_u_total_lm": rf.flux_u_total_lm if rf else None,
+        "flux_is_lower_bound": rf.lower_bound if rf else None,
+        "stabilised": rf.stabilised if rf else None,
+        "epoch_s": rf.epoch_s if rf else None,
+        "epoch_source": rf.epoch_source if rf else None,
+        "warnings": rf.warnings if rf else [],
+    }
+    if run.config_source.get("sim") and rf is not None and rf.epoch_s is not None:
+        from rig.analysis import run_config
+        from rig.simrig import sim_truth_flux
+
+        row["sim_truth_flux_lm"] = sim_truth_flux(run_config(run), rf.epoch_s)
+    return row
+
+
+def _print_warnings(warnings: list[dict]) -> None:
+    err = Console(stderr=True, highlight=False, soft_wrap=True)
+    for w in warnings:
+        err.print(f"rig: warning: {w['message']} [{w['code']}]", markup=False)
+
+
+def _flux_text(row: dict) -> str:
+    if row["flux_lm"] is None:
+        return "flux —"
+    bound = " (a lower bound)" if row["flux_is_lower_bound"] else ""
+    text = f"{row['flux_lm']:.1f} ± {row['flux_u_lm']:.1f} lm{bound}"
+    if "sim_truth_flux_lm" in row:
+        return f"measured {text}, simulated truth {row['sim_truth_flux_lm']:.1f} lm"
+    return f"flux {text}"
+
+
 def _print_result(store, run_id: str, as_json: bool, out: str | None) -> None:
     from rig.scan import flux_or_none
 
     run = store.run(run_id)
     rf = flux_or_none(store, run_id)
-    row = {
-        **run.summary(),
-        "flux_lm": rf.flux_lm if rf else None,
-        "flux_u_lm": rf.flux_u_lm if rf else None,
-        "flux_u_total_lm": rf.flux_u_total_lm if rf else None,
-        "rig_time_s": run.rig_time_s,
-    }
+    row = {**run.summary(), **_flux_fields(run, rf), "rig_time_s": run.rig_time_s}
     if out and rf is not None and rf.distribution is not None and run.status == "complete":
         row["files"] = _write_run_files(store, run_id, out)
+    _print_warnings(row["warnings"])
     if as_json:
         typer.echo(json.dumps(_jsonable(row)))
         return
-    flux_text = f"{rf.flux_lm:.1f} ± {rf.flux_u_lm:.1f} lm" if rf else "—"
-    typer.echo(f"run {run_id}: {run.status}, {run.points_done}/{run.points_planned} points, flux {flux_text}")
+    typer.echo(f"run {run_id}: {run.status}, {run.points_done}/{run.points_planned} points, {_flux_text(row)}")
     if run.status == "interrupted":
         typer.echo(f"resume with: rig resume {run_id}")
 
@@ -600,6 +630,7 @@ def show(
 ):
     """Status, counts, duration, flux and the event log of one run."""
     from collections import Counter
+    from dataclasses import asdict
 
     from rig.scan import flux_or_none
     from rig.store import Store
@@ -617,10 +648,9 @@ def show(
         "config_hash": run.config_hash,
         "software": run.software,
         "points_flagged": flagged,
-        "flux_lm": rf.flux_lm if rf else None,
-        "flux_u_lm": rf.flux_u_lm if rf else None,
-        "flux_u_total_lm": rf.flux_u_total_lm if rf else None,
+        **_flux_fields(run, rf),
         "budget_lm": rf.budget_lm if rf else None,
+        "stabilisation": [asdict(g) for g in run.gate],
         "event_counts": dict(Counter(e["kind"] for e in events)),
         "events": events,
     }
@@ -635,10 +665,14 @@ def show(
     )
     if rf:
         out.print(
-            f"flux {rf.flux_lm:.1f} ± {rf.flux_u_lm:.2f} lm (measurement), ± {rf.flux_u_total_lm:.1f} lm "
-            "with distance and meter class",
+            f"{_flux_text(row)} (measurement), ± {rf.flux_u_total_lm:.1f} lm with distance and meter class",
             markup=False,
         )
+        state = "stabilised" if rf.stabilised else "UNSTABILISED"
+        epoch = f" at {rf.epoch_s:.0f} s" if rf.epoch_s is not None else ""
+        out.print(f"{state}; the drift correction refers to the {rf.epoch_source}{epoch}", markup=False)
+        for w in rf.warnings:
+            out.print(f"warning: {w['message']} [{w['code']}]", markup=False)
     table = Table(title="events")
     for col in ("rig time", "kind", "message"):
         table.add_column(col)
@@ -667,7 +701,7 @@ def fit_cmd(
     db: DbOpt = None,
 ):
     """Fit Warn-spot, Lambertian and isotropic models with emcee; flux, s and beam angle with intervals."""
-    from rig.fit import MODELS, PRIORS_TEXT, FitData, ModelSpec, compare, fit, result_dict
+    from rig.fit import MODELS, PRIORS_TEXT, FitData, adequacy, candidate_specs, compare, fit, result_dict, screen
 
     if model not in (*MODELS, "auto"):
         raise UsageError(f"--model must be spot, lambert, iso or auto, got '{model}'")
@@ -691,15 +725,27 @@ def fit_cmd(
         points = store.points(source)
         data = FitData.from_run(run, points)
         rf = run_flux(run, points)
-        quad = {"flux_lm": rf.flux_lm, "flux_u_lm": rf.flux_u_lm, "down_lm": rf.flux_lm}
+        dist = rf.distribution
+        down = rf.grid_result.down_lm if rf.grid_result is not None else rf.flux_lm
+        quad = {"flux_lm": rf.flux_lm, "flux_u_lm": rf.flux_u_lm, "down_lm": down}
     try:
         results = {}
-        specs = {
-            m: ModelSpec(m, tilt=tilt and m != "iso", offset=offset, gain=gain, noise=not fixed_noise) for m in MODELS
-        }
-        if model == "auto" and not (tilt or offset or gain):
-            # auto also weighs the nuisance parameters: a spot with tilt and stray light competes too
-            specs["spot+tilt+offset"] = ModelSpec("spot", tilt=True, offset=True, noise=not fixed_noise)
+        # auto with no nuisance flags searches every family with every nuisance variant
+        specs = candidate_specs(
+            search=model == "auto" and not (tilt or offset or gain),
+            tilt=tilt,
+            offset=offset,
+            gain=gain,
+            noise=not fixed_noise,
+        )
+        if model != "auto":
+            specs = {model: specs[model]} | {k: v for k, v in specs.items() if k != model}
+        specs, dropped = screen(data, specs)
+        if model != "auto" and model not in specs:
+            raise DataError(
+                f"{source}: the {model} model is far from these data (its best log-likelihood is "
+                f"{dropped[model]['below_best']:.0f} below the best model's); fit --model auto"
+            )
         for name, spec in specs.items():
             key = {
                 "model": spec.model,
@@ -723,6 +769,7 @@ def fit_cmd(
         if store is not None:
             store.close()
     preferred, table = compare(results)
+    table.update({n: {"screened": True, **v} for n, v in dropped.items()})
     chosen = preferred if model == "auto" else model
     out = {
         "source": str(source),
@@ -733,20 +780,33 @@ def fit_cmd(
         "quadrature": quad,
         "priors": PRIORS_TEXT,
     }
-    fitted = results[chosen].params["flux_hemisphere_lm"]
-    half = 0.5 * (fitted["hi68"] - fitted["lo68"])
-    diff = fitted["median"] - quad["down_lm"]
-    out["model_adequate"] = bool(abs(diff) <= 2 * math.hypot(half, quad["flux_u_lm"]))
+    ad = adequacy(results[chosen], quad, dist)
+    out["adequate"] = out["model_adequate"] = ad["adequate"]
+    out["adequacy_reasons"] = ad["reasons"]
+    out["adequacy_checks"] = ad["checks"]
+    fl = ad["checks"]["flux"]
     out["adequacy"] = (
-        f"fitted flux in the measured range {fitted['median']:.1f} lm vs quadrature {quad['down_lm']:.1f}"
-        f" lm: difference {diff:+.1f} lm against a combined 1σ of {math.hypot(half, quad['flux_u_lm']):.1f}"
-        " lm" + ("" if out["model_adequate"] else "; the model does not describe these data")
+        f"fitted flux in the measured range {fl['fitted_lm']:.1f} lm vs quadrature {fl['quadrature_lm']:.1f}"
+        f" lm: difference {fl['difference_lm']:+.1f} lm against a combined 1σ of {fl['combined_u_lm']:.1f} lm"
+        + ("" if ad["adequate"] else "; the model does not describe these data: " + "; ".join(ad["reasons"]))
     )
+    out["warnings"] = []
+    if not ad["adequate"]:
+        from rig.checks import warning
+
+        out["warnings"].append(
+            warning("fit_inadequate", f"the {chosen} fit does not describe the data: " + "; ".join(ad["reasons"]))
+        )
+    _print_warnings(out["warnings"])
     if not results[chosen].converged:
-        Console(stderr=True).print(
-            f"rig: warning: the {chosen} chain did not converge within {max_steps} steps; "
-            "its intervals are not to be trusted",
-            markup=False,
+        _print_warnings(
+            [
+                {
+                    "code": "not_converged",
+                    "message": f"the {chosen} chain did not converge within {max_steps} steps; "
+                    "its intervals are not to be trusted",
+                }
+            ]
         )
     if as_json:
         typer.echo(json.dumps(_jsonable(out)))
@@ -756,13 +816,15 @@ def fit_cmd(
 
 def _print_fit(out: dict) -> None:
     c = Console(highlight=False)
+    shown = out["variant"]
+    why = "preferred" if shown == out["preferred"] else f"as asked; the preferred model is {out['preferred']}"
     c.print(
-        f"{out['source']}: {out['model']} model (preferred: {out['preferred']}), "
+        f"{out['source']}: {shown} model ({why}), "
         f"{'converged' if out['converged'] else 'NOT converged'} after {out['n_steps']} steps, "
         f"acceptance {out['acceptance']:.2f}",
         markup=False,
     )
-    t = Table(title="posterior")
+    t = Table(title=f"posterior of the {shown} model")
     for col in ("parameter", "median", "68 %", "95 %"):
         t.add_column(col, justify="right")
     for name, v in out["params"].items():
@@ -770,12 +832,25 @@ def _print_fit(out: dict) -> None:
             name, f"{v['median']:.4g}", f"{v['lo68']:.4g} – {v['hi68']:.4g}", f"{v['lo95']:.4g} – {v['hi95']:.4g}"
         )
     c.print(t)
-    m = Table(title="model comparison (WAIC)")
-    for col in ("model", "elpd", "Δ", "± SE", "params"):
+    m = Table(title="model comparison (PSIS-LOO; WAIC beside it)")
+    for col in ("model", "elpd_loo", "Δ", "± SE", "k̂ bad", "elpd_waic", "params"):
         m.add_column(col, justify="right")
     for name, v in out["comparison"].items():
-        m.add_row(name, f"{v['elpd_waic']:.1f}", f"{v['delta']:.1f}", f"{v['delta_se']:.1f}", str(v["n_params"]))
+        if v.get("screened"):
+            m.add_row(name, "screened", f"{-v['below_best']:.0f}*", "", "", "", "")
+            continue
+        m.add_row(
+            name,
+            f"{v['elpd_loo']:.1f}",
+            f"{v['loo_delta']:.1f}",
+            f"{v['loo_delta_se']:.1f}",
+            str(v["pareto_k_bad"]),
+            f"{v['elpd_waic']:.1f}",
+            str(v["n_params"]),
+        )
     c.print(m)
+    if any(v.get("screened") for v in out["comparison"].values()):
+        c.print("* screened out, not sampled: its best log-likelihood lies this far below the best", markup=False)
     c.print(out["adequacy"], markup=False)
     r = out["residuals"]
     c.print(

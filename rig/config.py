@@ -29,6 +29,9 @@ class ArmConfig(_Section):
     distance_m: Annotated[float, Field(gt=0, le=100)] = 1.0
     c0_reference: str = "C0 along the luminaire's length, towards its mains lead"
     centre_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # far field: the distance must be at least this multiple of the largest luminous dimension
+    # (EN 13032-1: 5; narrow beams may need 10 or more)
+    min_distance_ratio: Annotated[float, Field(ge=1, le=1000, allow_inf_nan=False)] = 5.0
 
 
 class AxisSection(_Section):
@@ -158,12 +161,27 @@ class PowerConfig(_Section):
 
 
 class StabilisationConfig(_Section):
-    enabled: bool = False
-    readings: Annotated[int, Field(ge=2, le=100)] = 3
-    spacing_s: Annotated[float, Field(gt=0)] = 900.0
-    max_spread_pct: Annotated[float, Field(gt=0, le=100)] = 0.5
-    timeout_s: Annotated[float, Field(gt=0)] = 7200.0
+    """The warm-up gate (see :mod:`rig.stability`): on by default, as IES LM-79 and CIE S 025 require."""
+
+    enabled: bool = True
+    readings: Annotated[int, Field(ge=3, le=100)] = 3  # at least this many readings span the window
+    spacing_s: Annotated[float, Field(gt=0, le=86_400)] = 900.0
+    window_s: Annotated[float, Field(gt=0, le=86_400)] = 1800.0
+    max_spread_pct: Annotated[float, Field(gt=0, le=100)] = 0.5  # the limit on the change over the window
+    se_fraction: Annotated[float, Field(gt=0, le=1)] = 0.1  # each gate reading's SE ≤ this × the limit
+    max_average: Annotated[int, Field(ge=3, le=10_000)] = 200  # meter readings per gate reading, at most
+    timeout_s: Annotated[float, Field(gt=0, le=604_800)] = 7200.0
     on_timeout: Literal["fail", "continue"] = "fail"
+
+    @model_validator(mode="after")
+    def _window(self) -> StabilisationConfig:
+        if self.spacing_s * (self.readings - 1) > self.window_s + 1e-9:
+            raise _KeyError(
+                "scan.stabilisation.spacing_s",
+                f"{self.readings} readings {self.spacing_s:g} s apart do not fit in the window of "
+                f"{self.window_s:g} s; lower spacing_s or readings, or widen window_s",
+            )
+        return self
 
 
 class ScanConfig(_Section):
@@ -245,6 +263,28 @@ class SimConfig(_Section):
     faults: SimFaultsConfig = Field(default_factory=SimFaultsConfig)
 
 
+class LuminaireConfig(_Section):
+    """The luminaire under test: identification for the exports and its luminous dimensions (m, 0 = unknown).
+
+    The largest luminous dimension D is the diameter of a round opening, the diagonal of a
+    rectangular one (length × width), or the luminous height, whichever is largest.
+    """
+
+    manufacturer: str = ""
+    catalogue_number: str = ""
+    luminous_length_m: Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)] = 0.0
+    luminous_width_m: Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)] = 0.0
+    luminous_height_m: Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)] = 0.0
+    luminous_diameter_m: Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)] = 0.0
+
+    def largest_dimension_m(self) -> float:
+        return max(
+            self.luminous_diameter_m,
+            (self.luminous_length_m**2 + self.luminous_width_m**2) ** 0.5,
+            self.luminous_height_m,
+        )
+
+
 class RunMetaConfig(_Section):
     operator: str = ""
     luminaire: str = ""
@@ -260,14 +300,50 @@ class RigConfig(_Section):
     scan: ScanConfig = Field(default_factory=ScanConfig)
     sim: SimConfig = Field(default_factory=SimConfig)
     run: RunMetaConfig = Field(default_factory=RunMetaConfig)
+    luminaire: LuminaireConfig = Field(default_factory=LuminaireConfig)
 
     def as_dict(self) -> dict:
         return self.model_dump(mode="json")
 
     def hash(self) -> str:
         """SHA-256 of the canonical JSON of the whole effective configuration (first 16 hex digits)."""
-        text = json.dumps(self.as_dict(), sort_keys=True, separators=(",", ":"))
-        return hashlib.sha256(text.encode()).hexdigest()[:16]
+        return dict_hash(self.as_dict())
+
+    def hash_matches(self, stored_hash: str, stored: dict | None = None) -> bool:
+        """Whether this config is the one a run stored with ``stored_hash``.
+
+        A run stored before a key existed hashed a config without it: then the hash is taken over
+        this config cut to the stored config's keys, and every key it lacks must be at its default.
+        """
+        if self.hash() == stored_hash:
+            return True
+        if stored is None:
+            return False
+        mine, default = self.as_dict(), RigConfig().as_dict()
+        return dict_hash(_cut(mine, stored)) == stored_hash and _cut(mine, stored, outside=True) == _cut(
+            default, stored, outside=True
+        )
+
+
+def dict_hash(data: dict) -> str:
+    """SHA-256 of the canonical JSON of a config mapping (first 16 hex digits)."""
+    text = json.dumps(data, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _cut(data, like, outside: bool = False):
+    """``data`` restricted to the keys of ``like`` (or, with ``outside``, to the keys ``like`` lacks)."""
+    if not isinstance(data, dict) or not isinstance(like, dict):
+        return None if outside else data
+    out = {}
+    for k, v in data.items():
+        if k in like:
+            sub = _cut(v, like[k], outside)
+            if not outside or sub:
+                out[k] = sub
+        elif outside:
+            out[k] = v
+    return out
 
 
 class _KeyError(ValueError):
@@ -341,6 +417,7 @@ EXAMPLE = """# goniorig rig configuration (rig.toml). Every key is optional; the
 distance_m = 1.0                    # photometric distance: rig centre to the meter's diffuser (m)
 c0_reference = "C0 along the luminaire's length, towards its mains lead"
 centre_offset_m = [0.0, 0.0, 0.0]   # photometric centre relative to the rig centre (x, y, z; m, z up)
+min_distance_ratio = 5.0            # warn below this multiple of the largest luminous dimension
 
 [axes.azimuth]                      # C axis; both axes share one Dynamixel bus
 driver = "dynamixel"
@@ -415,13 +492,16 @@ point_retries = 2                   # re-measure a point whose reading or positi
 reconnect_attempts = 4              # on a lost device: pause and reconnect, with back-off
 reconnect_backoff_s = 1.0
 
-[scan.stabilisation]                # wait for the luminaire to stabilise before the scan
-enabled = false
-readings = 3
-spacing_s = 900.0
-max_spread_pct = 0.5                # (max − min) / mean of the last readings
+[scan.stabilisation]                # wait for the luminaire to stabilise (IES LM-79, CIE S 025)
+enabled = true                      # off: the run is marked unstabilised and its budget says so
+readings = 3                        # at least this many readings span the window …
+spacing_s = 900.0                   # … this far apart (s)
+window_s = 1800.0                   # stable: light (and power) change < the limit over this window
+max_spread_pct = 0.5                # the limit (%): max − min, and |change| + 2 u(change), below it
+se_fraction = 0.1                   # each gate reading averages enough meter readings for SE ≤ 0.1 × limit
+max_average = 200                   # … but at most this many
 timeout_s = 7200.0
-on_timeout = "fail"                 # fail, or continue (logged)
+on_timeout = "fail"                 # fail, or continue (the run is then marked unstabilised)
 
 [sim]                               # used by rig scan --sim
 luminaire = "spot:flux=1000,s=8"
@@ -439,6 +519,14 @@ backlash_deg = 0.0
 dynamixel = 0.0
 t10a = 0.0
 modbus = 0.0
+
+[luminaire]                         # the luminaire under test (exports, report, near-field check)
+manufacturer = ""                   # IES [MANUFAC], LDT company
+catalogue_number = ""               # IES [LUMCAT], LDT luminaire number
+luminous_length_m = 0.0             # luminous opening (m); 0 = unknown
+luminous_width_m = 0.0
+luminous_height_m = 0.0
+luminous_diameter_m = 0.0           # a round opening, instead of length × width
 
 [run]                               # metadata stored with every run
 operator = ""

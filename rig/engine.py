@@ -30,7 +30,8 @@ from drivers.base import DeviceError, HardwareFault, ProtocolError, SettleTimeou
 from rig.config import RigConfig
 from rig.devices import Devices
 from rig.plan import DARK, REFERENCE, Plan, Point
-from rig.store import PointRecord, Sample, Store
+from rig.stability import GateReading, judge, readings_needed
+from rig.store import GateRow, PointRecord, Sample, Store
 
 
 class Interrupted(Exception):
@@ -77,7 +78,21 @@ class Display:
 
     def message(self, text: str) -> None: ...
 
+    def gate(self, text: str) -> None:
+        """The warm-up gate's state: elapsed time, the last change and the limit."""
+
     def stop(self) -> None: ...
+
+
+@dataclass
+class _Average:
+    t: float
+    lux: float
+    lux_se: float
+    n: int
+    rel_scatter: float
+    power_w: float | None
+    power_se: float | None
 
 
 @dataclass
@@ -185,6 +200,11 @@ class Engine:
             self._park()
             self.interrupts.motion = False
             return status
+        except Interrupted:
+            # a stop request during the warm-up gate: nothing was measured yet; park and stop
+            self._park()
+            self.interrupts.motion = False
+            return "interrupted"
         except KeyboardInterrupt:
             self.interrupts.motion = False
             self._stop_now()
@@ -220,36 +240,114 @@ class Engine:
             self._stabilise(st)
 
     def _stabilise(self, st) -> None:
+        """The warm-up gate (:mod:`rig.stability`): averaged readings at the reference direction.
+
+        Every gate reading is stored (the stabilisation record); the one that passes is the run's
+        normalisation epoch for the drift correction. Raises Interrupted on a stop request.
+        """
         c, g = self.cfg.scan.reference_deg
         self.dev.gantry.move_to(c, g)
+        session = self.store.sessions(self.run_id)
+        ph = self.cfg.photometer
+        self.clock.sleep(ph.settle_s + ph.sample_interval_s)
+        burst = self._averaged(10, with_power=False)
+        n = readings_needed(burst.rel_scatter, st.max_spread_pct, st.se_fraction, 10, st.max_average)
+        self.event(
+            "stabilisation",
+            f"waiting for the luminaire to stabilise: readings every {st.spacing_s:g} s, each the mean of {n} "
+            f"(meter scatter {100 * burst.rel_scatter:.3f} %); stable when the change over {st.window_s:g} s "
+            f"is below {st.max_spread_pct:g} %" + (" for light and power" if self.dev.power is not None else ""),
+            n=n,
+        )
         t0 = self.clock.now()
-        values: list[float] = []
+        readings: list[GateReading] = []
         while True:
-            self.clock.sleep(self.cfg.photometer.settle_s + self.cfg.photometer.sample_interval_s)
+            started = self.clock.now()
+            avg = self._averaged(n, with_power=True)
+            reading = GateReading(avg.t, avg.lux, avg.lux_se, avg.n, avg.power_w, avg.power_se)
+            readings.append(reading)
+            verdict = judge(readings, st.window_s, st.max_spread_pct, st.spacing_s)
+            elapsed = self.clock.now() - t0
+            timed_out = not verdict.stable and elapsed + st.spacing_s > st.timeout_s
+            state = "stable" if verdict.stable else ("timeout" if timed_out else "waiting")
+            light = verdict.light
+            self.store.record_gate(
+                self.run_id,
+                GateRow(
+                    session,
+                    reading.t,
+                    reading.lux,
+                    reading.lux_se,
+                    reading.n,
+                    reading.power_w,
+                    reading.power_se,
+                    light.change_pct if light else None,
+                    light.change_u_pct if light else None,
+                    light.spread_pct if light else None,
+                    state,
+                ),
+            )
+            self._gate_display(f"stabilising: {elapsed / 60:.0f} min, {verdict.reason}")
+            if verdict.stable:
+                self.event(
+                    "stabilisation",
+                    f"stable after {elapsed / 60:.1f} min: {verdict.reason}; the drift correction refers to "
+                    f"this reading ({reading.lux:.5g} lx ± {reading.lux_se:.2g} at {reading.t:.0f} s)",
+                    lux=reading.lux,
+                    lux_se=reading.lux_se,
+                    t=reading.t,
+                )
+                return
+            if timed_out:
+                msg = f"not stable within {st.timeout_s:g} s ({verdict.reason})"
+                if st.on_timeout == "fail":
+                    raise ScanFailed(f"stabilisation gate: {msg}")
+                self.event("stabilisation", f"{msg}; continuing as configured: the run is unstabilised")
+                return
+            rest = started + st.spacing_s - self.clock.now()
+            while rest > 0:  # in steps, so that a stop request is seen within a second of wall time
+                if self.interrupts.stop_requested:
+                    raise Interrupted
+                step = min(rest, max(1.0, self.clock.speedup) if math.isfinite(self.clock.speedup) else rest)
+                self.clock.idle(step)
+                rest = started + st.spacing_s - self.clock.now()
+
+    def _averaged(self, n: int, with_power: bool) -> _Average:
+        """The mean of n good meter readings (bad ones are retried, up to n more), and of power."""
+        ph = self.cfg.photometer
+        values, times, tries = [], [], 0
+        while len(values) < n and tries < 2 * n:
+            if self.interrupts.stop_requested:
+                raise Interrupted
+            if tries:
+                self.clock.sleep(ph.sample_interval_s)
+            tries += 1
             r = self.dev.read_light()
             if r.ok:
                 values.append(r.value)
-            last = values[-st.readings :]
-            if len(last) == st.readings:
-                spread = 100.0 * (max(last) - min(last)) / statistics.fmean(last)
-                if spread <= st.max_spread_pct:
-                    self.event(
-                        "stabilisation",
-                        f"stable: {st.readings} readings {st.spacing_s:g} s apart within "
-                        f"{spread:.3f} % (limit {st.max_spread_pct:g} %)",
-                        spread_pct=spread,
-                        readings=last,
-                    )
-                    return
-            if self.clock.now() - t0 > st.timeout_s:
-                msg = f"not stable within {st.timeout_s:g} s (last readings {', '.join(f'{v:.4g}' for v in last)})"
-                if st.on_timeout == "fail":
-                    raise ScanFailed(f"stabilisation gate: {msg}")
-                self.event("stabilisation", f"{msg}; continuing as configured")
-                return
-            if self.interrupts.stop_requested:
-                raise Interrupted
-            self.clock.sleep(st.spacing_s)
+                times.append(self.clock.now())
+        if len(values) < max(2, n // 2):
+            raise ScanFailed(f"stabilisation gate: only {len(values)} of {tries} meter readings were good")
+        mean = statistics.fmean(values)
+        sd = statistics.stdev(values)
+        powers = []
+        if with_power and self.dev.power is not None:
+            powers = [self.dev.power.read_power()["power_w"] for _ in range(3)]
+        return _Average(
+            t=statistics.fmean(times),
+            lux=mean,
+            lux_se=sd / math.sqrt(len(values)),
+            n=len(values),
+            rel_scatter=sd / mean if mean > 0 else 0.0,
+            power_w=statistics.fmean(powers) if powers else None,
+            power_se=statistics.stdev(powers) / math.sqrt(len(powers)) if powers else None,
+        )
+
+    def _gate_display(self, text: str) -> None:
+        try:
+            self.display.gate(text)
+        except Exception:  # noqa: BLE001 - a failing display never kills a run
+            pass
 
     def _park(self) -> None:
         try:
@@ -350,6 +448,7 @@ class Engine:
                     ranges.append(r.range)
             after = g.positions()
             if _near(after, (p.c, p.gamma), az_tol, el_tol):
+                rb = _mean_position(rb, after)  # where the arm was while it read: both read-backs
                 break
             self.event(
                 "retry",
@@ -412,6 +511,12 @@ class Engine:
         if (self._power_count - 1) % self.cfg.power.every_points:
             return None
         return self.dev.power.read_power()["power_w"]
+
+
+def _mean_position(a, b) -> tuple[float, float]:
+    """The mean of two read-back (C, γ) positions in degrees, C averaged across the 0/360 seam."""
+    dc = (b[0] - a[0] + 180.0) % 360.0 - 180.0
+    return (a[0] + 0.5 * dc, 0.5 * (a[1] + b[1]))
 
 
 def _near(got, want, az_tol: float, el_tol: float) -> bool:

@@ -101,7 +101,7 @@ class FitData:
     @classmethod
     def from_distribution(cls, dist, source: str = "file") -> FitData:
         """A photometric file as illuminance at 1 m, head on (each direction once)."""
-        from sim.luminaires import direction  # geometry helper; no device code
+        from rig.geometry import direction
 
         c_full, cd_full = dist.expanded()
         cs, gs, vals = [], [], []
@@ -123,10 +123,12 @@ class FitData:
     @classmethod
     def from_run(cls, run, points) -> FitData:
         """Good measurement points of a stored run, drift-corrected, with the configured geometry."""
-        from rig.analysis import _drift_u, corrections, drift_corrected
+        from rig.analysis import _drift_u, drift_corrected, drift_model, stabilisation_u
 
         rows = drift_corrected(run, points)
-        scale_u = _drift_u(points, corrections(points)[0])
+        model = drift_model(run, points)
+        window = run.config.get("scan", {}).get("stabilisation", {}).get("window_s", 1800.0)
+        scale_u = math.hypot(_drift_u(model), stabilisation_u(model, window))
         if not rows:
             raise DataError(f"run {run.run_id} has no good measurement points")
         d = run.config["arm"]["distance_m"]
@@ -219,6 +221,15 @@ class Posterior:
             return i0[:, None] * cg
         with np.errstate(divide="ignore", invalid="ignore"):
             return i0[:, None] * np.where(cg > 0, np.exp(s[:, None] * np.log(np.where(cg > 0, cg, 1.0))), 0.0)
+
+    def intensity_towards(self, x: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+        """I (cd) of each parameter row towards unit directions ``dirs`` (m, 3), in the rig frame."""
+        saved = self.data.u
+        try:
+            self.data.u = np.asarray(dirs, dtype=float)
+            return self.intensity(x)
+        finally:
+            self.data.u = saved
 
     def model_lux(self, x: np.ndarray) -> np.ndarray:
         g = self._col(x, "gain", 1.0)
@@ -508,12 +519,7 @@ def derived(post: Posterior, x: np.ndarray) -> dict[str, np.ndarray]:
         out["tilt_deg"] = np.degrees(np.hypot(x[:, post.ix["tilt_x"]], x[:, post.ix["tilt_y"]]))
         sph = _fibonacci()
         lower = sph[:, 2] < 0
-        saved = post.data.u
-        try:
-            post.data.u = sph
-            i = post.intensity(x)
-        finally:
-            post.data.u = saved
+        i = post.intensity_towards(x, sph)
         out["flux_hemisphere_lm"] = phi * (i[:, lower].sum(axis=1) / np.maximum(i.sum(axis=1), 1e-300))
     else:
         out["flux_hemisphere_lm"] = phi * (0.5 if post.spec.model == "iso" else 1.0)
@@ -527,7 +533,13 @@ def derived(post: Posterior, x: np.ndarray) -> dict[str, np.ndarray]:
 
 
 def waic(post: Posterior, samples: np.ndarray, max_samples: int = 2000) -> dict:
-    """WAIC from the pointwise log-likelihood: elpd, p_waic, its standard error, and the pointwise elpd."""
+    """WAIC and PSIS-LOO (:mod:`rig.loo`) from the pointwise log-likelihood of ≤ max_samples draws.
+
+    WAIC: elpd, p_waic, its standard error, the pointwise elpd, and how many points have
+    p_waic,i > 0.4 (where WAIC is unreliable). ``loo``: the PSIS-LOO estimate with Pareto k̂.
+    """
+    from rig.loo import psis_loo
+
     x = samples[:: max(1, len(samples) // max_samples)]
     ll = post.pointwise_loglike(x)
     m = ll.max(axis=0)
@@ -540,6 +552,8 @@ def waic(post: Posterior, samples: np.ndarray, max_samples: int = 2000) -> dict:
         "p_waic": float(p.sum()),
         "se": float(math.sqrt(n * elpd_i.var())),
         "pointwise": elpd_i,
+        "n_p_waic_over_0.4": int(np.sum(p > 0.4)),
+        "loo": psis_loo(ll),
     }
 
 
@@ -591,16 +605,27 @@ def fit(
 
 
 def compare(results: dict[str, FitResult]) -> tuple[str, dict]:
-    """The preferred model, and each model's WAIC with its difference from the best.
+    """The preferred model, and each model's PSIS-LOO and WAIC with the differences from the best.
 
-    The best elpd wins, unless a model with fewer parameters is within 2 standard errors of the
-    difference (then the simpler one is preferred: the data do not support the extra freedom).
+    The criterion is PSIS-LOO (its authors prefer it to WAIC); WAIC is listed beside it, and each
+    model's count of Pareto k̂ above the limit says where LOO itself is unreliable. The best elpd
+    wins, unless models with fewer parameters are within 2 standard errors of the difference: then
+    the simplest of those (the best of them, if several) is preferred, since the data do not
+    support the extra freedom.
     """
-    best = max(results, key=lambda m: results[m].waic["elpd_waic"])
+    loo = {m: r.waic["loo"] for m, r in results.items()}
+    best = max(results, key=lambda m: loo[m]["elpd_loo"])
     table = {}
     for m, r in results.items():
         d = r.waic["pointwise"] - results[best].waic["pointwise"]
+        dl = loo[m]["pointwise"] - loo[best]["pointwise"]
         table[m] = {
+            "elpd_loo": loo[m]["elpd_loo"],
+            "p_loo": loo[m]["p_loo"],
+            "loo_se": loo[m]["se"],
+            "loo_delta": float(dl.sum()),
+            "loo_delta_se": float(math.sqrt(dl.size * dl.var())),
+            "pareto_k_bad": loo[m]["n_bad_k"],
             "elpd_waic": r.waic["elpd_waic"],
             "p_waic": r.waic["p_waic"],
             "se": r.waic["se"],
@@ -609,12 +634,9 @@ def compare(results: dict[str, FitResult]) -> tuple[str, dict]:
             "n_params": len(r.names),
             "converged": r.converged,
         }
-    preferred = best
-    for m in sorted(results, key=lambda m: table[m]["n_params"]):
-        t = table[m]
-        if t["n_params"] < table[preferred]["n_params"] and -t["delta"] <= 2 * max(t["delta_se"], 1.0):
-            preferred = m
-            break
+    close = [m for m, t in table.items() if -t["loo_delta"] <= 2 * max(t["loo_delta_se"], 1.0)]
+    fewest = min(table[m]["n_params"] for m in close)
+    preferred = max((m for m in close if table[m]["n_params"] == fewest), key=lambda m: table[m]["elpd_loo"])
     return preferred, table
 
 
@@ -634,7 +656,9 @@ def result_dict(r: FitResult) -> dict:
         "burn_in": c.burn,
         "thin": c.thin,
         "wall_s": c.wall_s,
-        "waic": {k: v for k, v in r.waic.items() if k != "pointwise"},
+        "waic": {k: v for k, v in r.waic.items() if k not in ("pointwise", "loo")},
+        "loo": {k: v for k, v in r.waic["loo"].items() if k not in ("pointwise", "pareto_k")}
+        | {"pareto_k_max": float(np.max(r.waic["loo"]["pareto_k"]))},
         "residuals": {
             "n_points": int(r.waic["pointwise"].size),
             "n_beyond_3sigma": len(r.residuals),
@@ -643,8 +667,165 @@ def result_dict(r: FitResult) -> dict:
     }
 
 
-def fit_preferred(data: FitData, seed: int = 0, max_steps: int = 20_000) -> tuple[str, dict[str, FitResult], dict]:
-    """Fit every base model (noise model on, no other nuisance) and compare: (preferred, results, table)."""
-    results = {m: fit(data, ModelSpec(m), seed=seed, max_steps=max_steps) for m in MODELS}
+#: nuisance variants weighed by the model search: none, a stray-light offset, a tilt, both
+VARIANTS = {
+    "": {},
+    "+offset": {"offset": True},
+    "+tilt": {"tilt": True},
+    "+tilt+offset": {"tilt": True, "offset": True},
+}
+
+
+def candidate_specs(
+    search: bool = True, tilt: bool = False, offset: bool = False, gain: bool = False, noise: bool = True
+) -> dict[str, ModelSpec]:
+    """The models to fit. ``search``: every family with every nuisance variant (the isotropic
+    source has no axis to tilt); otherwise the three families with the given nuisance flags."""
+    if not search:
+        return {m: ModelSpec(m, tilt=tilt and m != "iso", offset=offset, gain=gain, noise=noise) for m in MODELS}
+    out = {}
+    for m in MODELS:
+        for suffix, flags in VARIANTS.items():
+            if m == "iso" and flags.get("tilt"):
+                continue
+            out[m + suffix] = ModelSpec(m, gain=gain, noise=noise, **flags)
+    return out
+
+
+#: a model whose best log-likelihood is this far below the best model's cannot be preferred
+SCREEN_MARGIN = 50.0
+
+
+def screen(data: FitData, specs: dict[str, ModelSpec], margin: float = SCREEN_MARGIN):
+    """(kept specs, screened-out {name: reason}): models whose maximum log-likelihood (at the
+    posterior mode) lies more than ``margin`` below the best are not sampled.
+
+    Their elpd is below their maximum log-likelihood, so they trail the best by far more than any
+    comparison's standard error; sampling them would only spend minutes on chains that cannot
+    converge on data they do not describe.
+    """
+    best_ll = {}
+    for name, spec in specs.items():
+        if data.scale_u > 0 and spec.scale_prior == 0:
+            spec = replace(spec, scale_prior=data.scale_u)
+        post = Posterior(spec, data)
+        try:
+            best_ll[name] = float(post.loglike(find_mode(post)[None, :])[0])
+        except DataError:
+            best_ll[name] = -math.inf
+    top = max(best_ll.values())
+    kept = {n: s for n, s in specs.items() if best_ll[n] >= top - margin}
+    out = {n: {"loglike_at_mode": best_ll[n], "below_best": top - best_ll[n]} for n in specs if n not in kept}
+    return kept, out
+
+
+def fit_preferred(
+    data: FitData, seed: int = 0, max_steps: int = 20_000, search: bool = True
+) -> tuple[str, dict[str, FitResult], dict]:
+    """Fit the candidate models (:func:`candidate_specs`, screened by :func:`screen`) and compare
+    them: (preferred, results, table); screened-out models appear in the table with ``screened``."""
+    kept, dropped = screen(data, candidate_specs(search))
+    results = {name: fit(data, spec, seed=seed, max_steps=max_steps) for name, spec in kept.items()}
     preferred, table = compare(results)
+    table.update({n: {"screened": True, **v} for n, v in dropped.items()})
     return preferred, results, table
+
+
+# ---------------------------------------------------------------------------------------- adequacy
+
+RING_Z_LIMIT = 4.0  # |mean standardised residual| · √n of a γ ring beyond this is structure
+BEAM_TOLERANCE_DEG = 0.3  # the least beam-angle disagreement that counts (the grid's own resolution)
+
+
+def adequacy(r: FitResult, quad: dict, dist=None) -> dict:
+    """Does the fitted model describe the data? Three checks; any failure makes it inadequate.
+
+    1. flux: the fitted flux in the measured (lower) hemisphere against the quadrature's, within
+       twice their combined standard uncertainty;
+    2. shape against γ: the posterior-predictive standardised residuals zᵢ = (Eᵢ − Ê_i)/σᵢ
+       (Ê the posterior-mean model over up to 200 draws) averaged over each γ ring; a ring whose
+       mean times √n exceeds 4 shows structure the model misses;
+    3. beam: the IES beam angle of the fitted model on the data's own grid against the beam angle
+       of the measured distribution, per plane pair, within max(0.3°, 3 × the posterior σ).
+
+    Returns {"adequate", "reasons" (list of str), "checks" (the numbers)}.
+    """
+    reasons, checks = [], {}
+    fitted = r.params["flux_hemisphere_lm"]
+    half = 0.5 * (fitted["hi68"] - fitted["lo68"])
+    diff = fitted["median"] - quad["down_lm"]
+    comb = math.hypot(half, quad.get("flux_u_lm") or 0.0)
+    checks["flux"] = {
+        "fitted_lm": fitted["median"],
+        "quadrature_lm": quad["down_lm"],
+        "difference_lm": diff,
+        "combined_u_lm": comb,
+    }
+    if abs(diff) > 2 * comb:
+        reasons.append(
+            f"fitted flux in the measured range {fitted['median']:.1f} lm against the quadrature's "
+            f"{quad['down_lm']:.1f} lm: {diff:+.1f} lm, beyond 2 × {comb:.1f} lm"
+        )
+    post = Posterior(r.spec, r.data)
+    rings = _ring_structure(post, r.chain.samples)
+    checks["rings"] = rings
+    worst = max(rings, key=lambda q: abs(q["z"]), default=None)
+    if worst is not None and abs(worst["z"]) > RING_Z_LIMIT:
+        reasons.append(
+            f"residuals show structure against γ: the ring at γ ≈ {worst['gamma_deg']:.0f}° lies "
+            f"{worst['z']:+.1f} σ (of its mean) from the model"
+        )
+    if dist is not None and r.spec.model != "iso" and "beam_angle_deg" in r.params:
+        checks["beam"] = _beam_check(post, r, dist)
+        for plane, b in checks["beam"].items():
+            if b["difference_deg"] is not None and abs(b["difference_deg"]) > b["tolerance_deg"]:
+                reasons.append(
+                    f"beam angle in {plane}: the model's {b['model_deg']:.2f}° against the measured "
+                    f"{b['measured_deg']:.2f}° (tolerance {b['tolerance_deg']:.2f}°)"
+                )
+    return {"adequate": not reasons, "reasons": reasons, "checks": checks}
+
+
+def _ring_structure(post: Posterior, samples: np.ndarray) -> list[dict]:
+    d = post.data
+    if d.gamma_deg is None:
+        return []
+    x = samples[:: max(1, len(samples) // 200)]
+    model = post.model_lux(x)
+    mean = model.mean(axis=0)
+    med = np.median(samples, axis=0)[None, :]
+    sig = post.sigma(med, mean[None, :])[0]
+    z = (d.lux - mean) / sig
+    g = np.asarray(d.gamma_deg, dtype=float)
+    keys = np.round(g, 1) if np.unique(np.round(g, 1)).size <= 60 else np.floor(g / 10.0) * 10.0 + 5.0
+    out = []
+    for k in np.unique(keys):
+        sel = keys == k
+        n = int(sel.sum())
+        if n >= 3:
+            out.append({"gamma_deg": float(k), "n": n, "z": float(np.mean(z[sel]) * math.sqrt(n))})
+    return out
+
+
+def _beam_check(post: Posterior, r: FitResult, dist) -> dict:
+    from rig.distribution import Distribution, Symmetry
+    from rig.geometry import direction
+    from rig.photometry import beam_angles
+
+    c_full, _ = dist.expanded()
+    cc, gg = np.meshgrid(c_full, dist.gamma_deg, indexing="ij")
+    med = np.median(r.chain.samples, axis=0)[None, :]
+    i = post.intensity_towards(med, direction(cc.ravel(), gg.ravel()))[0].reshape(cc.shape)
+    model_dist = Distribution(c_full, dist.gamma_deg, i, Symmetry.NONE)
+    got, want = beam_angles(model_dist, "IES").beam, beam_angles(dist, "IES").beam
+    p = r.params["beam_angle_deg"]
+    tol = max(BEAM_TOLERANCE_DEG, 3 * 0.5 * (p["hi68"] - p["lo68"]))
+    return {
+        plane: {
+            "model_deg": got[plane],
+            "measured_deg": want[plane],
+            "difference_deg": None if got[plane] is None or want[plane] is None else got[plane] - want[plane],
+            "tolerance_deg": tol,
+        }
+        for plane in got
+    }

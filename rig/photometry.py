@@ -20,6 +20,7 @@ the stated discretisation uncertainty, combined in quadrature with the same from
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -220,8 +221,49 @@ def flux(dist: Distribution) -> FluxResult:
         sel = np.arange(0, c_full.size, 2)
         phi_c = _flux_of(g, c_integrated(c_full[sel], cd_full[sel]), mode)[0]
         u = math.hypot(u_g, abs(phi - phi_c) / _RICHARDSON)
+    if u is not None:
+        u = math.hypot(u, _interpolant_spread(g, c_full, cd_full, j, mode, phi) / math.sqrt(3))
     down = prof.integral(0.0, 90.0, _sin)
     return FluxResult(flux_lm=phi, u_lm=u, down_lm=down, up_lm=phi - down, mode=mode, profile=prof)
+
+
+def _interpolant_spread(g, c_full, cd_full, j, mode: str, phi: float) -> float:
+    """The largest change of Φ (lm) when an admissible interpolant replaces the one used.
+
+    Candidates: in γ the other cubic (of I, or of log I where I > 0); in C the periodic trapezoid
+    (piecewise linear between planes) instead of the periodic cubic spline. A candidate is
+    admissible unless the data show it inferior: its own change on halving the grid is more than
+    3 × the used interpolant's (with fewer than 8 C planes C cannot be halved, and the trapezoid
+    stays admissible). So a coarse C spacing (e.g. 45° planes), where the two readings of the data
+    differ, shows in the stated uncertainty, as this spread taken as a rectangular bound (/√3)
+    combined with the halving terms, while a grid that resolves the distribution keeps it small.
+    """
+    spread = 0.0
+    half = _half_indices(j)
+    can_halve = 3 <= half.size < g.size
+
+    def halving(jj, m):
+        return abs(_flux_of(g, jj, m)[0] - _flux_of(g[half], jj[half], m)[0]) if can_halve else math.inf
+
+    other = "log" if mode == "linear" else "linear"
+    phi_o, prof_o = _flux_of(g, j, other)
+    if (other == "linear" or prof_o.log_ok) and halving(j, other) <= 3 * max(halving(j, mode), 1e-12 * phi):
+        spread = abs(phi_o - phi)
+    if c_full.size >= 3:
+        widths = np.radians(np.diff(np.append(c_full, c_full[0] + 360.0)))
+        w = 0.5 * (widths + np.roll(widths, 1))
+        j_trap = w @ cd_full
+        admissible = True
+        if c_full.size >= 8:
+            sel = np.arange(0, c_full.size, 2)
+            ws = np.radians(np.diff(np.append(c_full[sel], c_full[sel][0] + 360.0)))
+            ws = 0.5 * (ws + np.roll(ws, 1))
+            ch_trap = abs(_flux_of(g, ws @ cd_full[sel], mode)[0] - _flux_of(g, j_trap, mode)[0])
+            ch_spline = abs(_flux_of(g, c_integrated(c_full[sel], cd_full[sel]), mode)[0] - phi)
+            admissible = ch_trap <= 3 * max(ch_spline, 1e-12 * phi)
+        if admissible:
+            spread = max(spread, abs(_flux_of(g, j_trap, mode)[0] - phi))
+    return spread
 
 
 def flux_scattered(directions, intensity_cd, hemisphere: bool = False) -> float:
@@ -305,10 +347,15 @@ def efficacy(flux_lm: float, input_watts: float | None) -> float | None:
 
 @dataclass(frozen=True)
 class BeamAngles:
-    """Beam (50 %) and field (10 %) full angles in deg, per plane pair; None where never reached."""
+    """Beam (50 %) and field (10 %) full angles in deg, per plane pair; None where undefined.
+
+    ``reasons`` says why an angle is None, keyed "beam C0-C180", "field C90-C270" and so on.
+    Every angle is in [0°, 360°].
+    """
 
     beam: dict[str, float | None]
     field: dict[str, float | None]
+    reasons: dict[str, str] = dataclasses.field(default_factory=dict)
 
 
 PLANE_PAIRS = {"C0-C180": (0.0, 180.0), "C90-C270": (90.0, 270.0)}
@@ -321,8 +368,9 @@ def beam_angles(dist: Distribution, definition: str = "IES", mode: str = "linear
     plane pair's maximum. CIE (S 017, 17-27-077): of the centre-beam intensity (on the axis).
     The axis is nadir, or zenith for a luminaire that sends most of its flux up. On each side of
     the axis the edge is the first crossing below the threshold beyond that side's maximum (within
-    90° of the axis), found on a 0.005° grid of the cubic interpolant; a side that never drops below
-    the threshold gives None.
+    90° of the axis), found on a 0.005° grid of the cubic interpolant. The angle is None, with the
+    reason, when a side never drops below the threshold, or when the side's maximum within 90° of
+    the axis is already below it (the light is not a beam about this axis).
     """
     if definition not in ("IES", "CIE"):
         raise ValueError("definition must be 'IES' or 'CIE'")
@@ -332,15 +380,23 @@ def beam_angles(dist: Distribution, definition: str = "IES", mode: str = "linear
     down = _gamma_profile(g, j, "linear").integral(0, 90, _sin)
     up = _gamma_profile(g, j, "linear").integral(90, 180, _sin)
     zenith_axis = up > down
-    beam, fld = {}, {}
+    beam, fld, reasons = {}, {}, {}
     for name, (c1, c2) in PLANE_PAIRS.items():
         t, prof = _great_circle_profile(g, plane(dist, c1), plane(dist, c2), zenith_axis, mode)
         fine = np.arange(t[0], t[-1] + 1e-9, 0.005)
         v = prof(fine)
         ref = float(v.max()) if definition == "IES" else float(prof(np.array([0.0]))[0])
-        beam[name] = _full_angle(fine, v, 0.5 * ref) if ref > 0 else None
-        fld[name] = _full_angle(fine, v, 0.1 * ref) if ref > 0 else None
-    return BeamAngles(beam=beam, field=fld)
+        for label, frac, out in (("beam", 0.5, beam), ("field", 0.1, fld)):
+            if not ref > 0:
+                out[name] = None
+                reasons[f"{label} {name}"] = (
+                    "no intensity on the axis" if definition == "CIE" else "no intensity in this plane pair"
+                )
+                continue
+            out[name], why = _full_angle(fine, v, frac * ref, (c1, c2))
+            if why:
+                reasons[f"{label} {name}"] = why.replace("THRESHOLD", f"{100 * frac:.0f} %")
+    return BeamAngles(beam=beam, field=fld, reasons=reasons)
 
 
 def plane_pair_profile(dist: Distribution, c_a: float, c_b: float):
@@ -368,27 +424,32 @@ def _great_circle_profile(g, side_a, side_b, zenith_axis: bool, mode: str):
     return t, prof
 
 
-def _full_angle(t: np.ndarray, v: np.ndarray, threshold: float) -> float | None:
+def _full_angle(t: np.ndarray, v: np.ndarray, threshold: float, planes=(0.0, 180.0)):
+    """(full angle in [0°, 360°] or None, the reason when None)."""
     centre = int(np.argmin(np.abs(t)))
-    right = _edge(t[centre:], v[centre:], threshold)
-    left = _edge(-t[centre::-1], v[centre::-1], threshold)
-    if right is None or left is None:
-        return None
-    return right + left
+    right, why_r = _edge(t[centre:], v[centre:], threshold)
+    left, why_l = _edge(-t[centre::-1], v[centre::-1], threshold)
+    if why_r or why_l:
+        side, why = (planes[0], why_r) if why_r else (planes[1], why_l)
+        return None, f"C{side:g} side: {why}"
+    return min(360.0, max(0.0, right + left)), None
 
 
-def _edge(a: np.ndarray, v: np.ndarray, threshold: float) -> float | None:
-    """First a beyond the side maximum (within 90°) where v drops below threshold (linear crossing)."""
+def _edge(a: np.ndarray, v: np.ndarray, threshold: float) -> tuple[float | None, str | None]:
+    """First a beyond the side maximum (within 90°) where v drops below threshold (linear crossing).
+
+    Returns (angle from the axis in [0°, 180°], None), or (None, why).
+    """
     within = a <= 90.0 + 1e-9
     k = int(np.argmax(np.where(within, v, -np.inf)))
+    if v[k] < threshold:
+        return None, "the intensity within 90° of the axis never reaches THRESHOLD of the reference"
     below = np.nonzero(v[k:] < threshold)[0]
     if below.size == 0:
-        return None
+        return None, f"the intensity does not fall below THRESHOLD of the reference within {a[-1]:g}° of the axis"
     i = k + int(below[0])
-    if i == 0:
-        return 0.0
-    v0, v1 = v[i - 1], v[i]
-    return float(a[i - 1] + (a[i] - a[i - 1]) * (v0 - threshold) / (v0 - v1))
+    v0, v1 = v[i - 1], v[i]  # i > k ≥ 0: v0 ≥ threshold > v1, so the crossing lies between them
+    return float(a[i - 1] + (a[i] - a[i - 1]) * (v0 - threshold) / (v0 - v1)), None
 
 
 # ---------------------------------------------------------------- summary
@@ -409,6 +470,10 @@ def summary(dist: Distribution) -> dict:
         "field_angle_deg": ies.field,
         "beam_angle_cie_deg": cie.beam,
         "field_angle_cie_deg": cie.field,
+        "angle_notes": {
+            **{f"IES {k}": r for k, r in ies.reasons.items()},
+            **{f"CIE {k}": r for k, r in cie.reasons.items()},
+        },
         "zonal_lm": zonal_lumens(fr),
         "cie_flux_code": cie_flux_code(fr, dist.lamp_lumens),
         "efficacy_lm_per_w": efficacy(fr.flux_lm, dist.input_watts),

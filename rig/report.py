@@ -12,9 +12,10 @@ from pathlib import Path
 
 from rig import diagrams
 from rig.analysis import run_flux
+from rig.checks import warning
 from rig.errors import DataError
 from rig.exports import write_atomic
-from rig.fit import PRIORS_TEXT, FitData, fit_preferred
+from rig.fit import PRIORS_TEXT, FitData, adequacy, fit_preferred
 from rig.photometry import summary
 from rig.store import Store
 
@@ -71,6 +72,17 @@ def build(
     data = FitData.from_run(run, points)
     preferred, results, table = fit_preferred(data, seed=seed, max_steps=max_steps)
     best = results[preferred]
+    quad = {
+        "flux_lm": rf.flux_lm,
+        "flux_u_lm": rf.flux_u_lm,
+        "down_lm": rf.grid_result.down_lm if rf.grid_result is not None else rf.flux_lm,
+    }
+    ad = adequacy(best, quad, rf.distribution)
+    warnings = list(rf.warnings)
+    if not ad["adequate"]:
+        warnings.append(
+            warning("fit_inadequate", f"the {preferred} fit does not describe the data: " + "; ".join(ad["reasons"]))
+        )
     events = store.events(run_id)
     cfg = run.config
     out_dir = Path(out_dir)
@@ -81,6 +93,16 @@ def build(
         f"<h1>Photometric report — run {html.escape(run_id)}</h1>",
     ]
     flagged = sum(1 for p in points if p.flags)
+    if warnings:
+        parts.append(
+            "<h2 class='warn'>Warnings</h2><ul id='warnings'>"
+            + "".join(
+                f"<li class='warn' data-code='{html.escape(w['code'])}'><b>{html.escape(w['code'])}</b>: "
+                f"{html.escape(w['message'])}</li>"
+                for w in warnings
+            )
+            + "</ul>"
+        )
     parts.append(
         "<h2>Run</h2>"
         + _table(
@@ -103,12 +125,39 @@ def build(
         )
     )
     b = rf.budget_lm
+    state = "stabilised" if rf.stabilised else "<span class='warn'>unstabilised</span>"
+    epoch = f" at {rf.epoch_s:.0f} s of rig time" if rf.epoch_s is not None else ""
+    bound = " <span class='warn'>(a lower bound)</span>" if rf.lower_bound else ""
     parts.append(
-        f"<h2>Luminous flux</h2><p><b id='flux'>Φ = {rf.flux_lm:.1f} lm</b> ± {rf.flux_u_lm:.1f} lm "
+        f"<h2>Luminous flux</h2><p><b id='flux'>Φ = {rf.flux_lm:.1f} lm</b>{bound} ± {rf.flux_u_lm:.1f} lm "
         f"(measurement, k = 1); ± {rf.flux_u_total_lm:.1f} lm with distance and meter class. Method: "
-        f"{rf.method}; drift normalised to the first reference.</p>"
+        f"{rf.method}. The luminaire was {state}; the drift correction refers to the "
+        f"{html.escape(rf.epoch_source)}{epoch}.</p>"
         + _table([(k, v, 100 * v / rf.flux_lm) for k, v in b.items()], ["component", "u (lm)", "u (%)"])
     )
+    if run.gate:
+        parts.append(
+            "<h2>Stabilisation record</h2><p>Averaged readings at the reference direction before the scan "
+            "(IES LM-79 / CIE S 025: stable when light and power change by less than the limit over the "
+            "window).</p>"
+            + _table(
+                [
+                    (
+                        g.session,
+                        g.t,
+                        g.lux_mean,
+                        g.lux_se,
+                        g.n,
+                        g.power_w if g.power_w is not None else "—",
+                        g.change_pct if g.change_pct is not None else "—",
+                        g.change_u_pct if g.change_u_pct is not None else "—",
+                        g.verdict,
+                    )
+                    for g in run.gate
+                ],
+                ["session", "rig time (s)", "lux", "SE (lx)", "n", "power (W)", "change (%)", "u (%)", "verdict"],
+            )
+        )
     zones = s["zonal_lm"]
     parts.append(
         "<h2>Zonal lumens</h2>"
@@ -145,13 +194,24 @@ def build(
     parts.append(
         f"<h2>Fit</h2><p>Preferred model: <b>{preferred}</b> ({conv}, {best.chain.n_steps} steps, "
         f"max τ {max(best.chain.tau):.1f}, acceptance {best.chain.acceptance:.2f}; "
-        f"{len(best.residuals)} points beyond 3σ).</p>"
+        f"{len(best.residuals)} points beyond 3σ). "
+        + (
+            "The model describes the data (flux, residual structure against γ and beam angle checked).</p>"
+            if ad["adequate"]
+            else "<span class='warn'>The model does not describe the data: "
+            + html.escape("; ".join(ad["reasons"]))
+            + "</span></p>"
+        )
         + "<h3>Posterior</h3>"
         + _table(params, ["parameter", "median", "68 % lo", "68 % hi", "95 % lo", "95 % hi"])
-        + "<h3>Model comparison (WAIC)</h3>"
+        + "<h3>Model comparison (PSIS-LOO, with WAIC)</h3>"
         + _table(
-            [(m, t["elpd_waic"], t["delta"], t["delta_se"], t["n_params"]) for m, t in table.items()],
-            ["model", "elpd (WAIC)", "Δ", "SE of Δ", "parameters"],
+            [
+                (m, t["elpd_loo"], t["loo_delta"], t["loo_delta_se"], t["pareto_k_bad"], t["elpd_waic"], t["n_params"])
+                for m, t in table.items()
+                if not t.get("screened")
+            ],
+            ["model", "elpd (LOO)", "Δ", "SE of Δ", "k̂ > limit", "elpd (WAIC)", "parameters"],
         )
         + "<h3>Priors</h3>"
         + _table(list(PRIORS_TEXT.items()), ["parameter", "prior"])

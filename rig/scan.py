@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 from rig import __version__
 from rig.analysis import RunFlux, run_flux
-from rig.config import RigConfig, from_dict
+from rig.config import RigConfig, dict_hash, from_dict
 from rig.devices import Devices
 from rig.engine import Display, Engine, Interrupts, Outcome
 from rig.errors import DataError, UsageError
@@ -83,6 +83,7 @@ def _sim_devices(cfg: RigConfig, stack: ExitStack, start: float):
         parse_luminaire(cfg.sim.luminaire),
         stack,
         speedup=cfg.sim.speedup,
+        skip_idle=True,
         start=start,
         seed=cfg.sim.seed,
         config=world_config(cfg),
@@ -207,14 +208,14 @@ def resume_config(store: Store, run_id: str, config_path: str | None) -> tuple[R
 
         _, raw = load(path)
         cfg = from_dict(merge(raw, src.get("overrides", {})), path)
-        if cfg.hash() != run.config_hash:
+        if not cfg.hash_matches(run.config_hash, run.config):
             raise UsageError(
                 f"run {run_id}: config hash no longer matches ({path} now {cfg.hash()}, "
                 f"the run was started with {run.config_hash}); restore the file or start a new scan"
             )
     else:
         cfg = from_dict(run.config, f"run {run_id}")
-        if cfg.hash() != run.config_hash:
+        if dict_hash(run.config) != run.config_hash:
             raise UsageError(f"run {run_id}: stored config does not match its hash; the database was edited")
     return cfg, bool(src.get("sim"))
 
@@ -239,6 +240,9 @@ class PlainDisplay(Display):
             )
 
     def message(self, text: str) -> None:
+        print(f"scan: {text}", file=self.stream, flush=True)
+
+    def gate(self, text: str) -> None:
         print(f"scan: {text}", file=self.stream, flush=True)
 
 
@@ -273,6 +277,9 @@ class RichDisplay(Display):
 
     def message(self, text: str) -> None:
         self.progress.console.print(text, markup=False, highlight=False)
+
+    def gate(self, text: str) -> None:
+        self.progress.update(self.task, status=text)
 
     def stop(self) -> None:
         self.progress.stop()

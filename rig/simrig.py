@@ -117,10 +117,25 @@ def start_sim(
     modbus_faults: ModbusFaults | None = None,
     wire_time: bool = False,
     start: float = 0.0,
+    skip_idle: bool = False,
 ) -> SimServices:
-    """Start the world and every emulator; ``stack`` closes them all. ``start``: the clock's first rig time."""
-    world = World(luminaire=luminaire, config=config, clock=Clock(speedup, start=start), seed=seed)
+    """Start the world and every emulator; ``stack`` closes them all. ``start``: the clock's first rig time.
+
+    ``skip_idle``: the clock jumps over idle waits (``Clock.idle``); only for a rig whose drivers run
+    in this process on the same clock (``rig scan --sim``), never for ``rig sim serve``.
+    """
+    world = World(luminaire=luminaire, config=config, clock=Clock(speedup, start=start, skip_idle=skip_idle), seed=seed)
     dxl = stack.enter_context(DynamixelBusEmulator(world, ids=(1, 2), faults=bus_faults))
     t10a = stack.enter_context(T10AEmulator(world, faults=t10a_faults, wire_time=wire_time))
     modbus = stack.enter_context(ModbusSim(world, faults=modbus_faults, wire_time=wire_time))
     return SimServices(world=world, dynamixel=dxl, t10a=t10a, modbus=modbus)
+
+
+def sim_truth_flux(cfg, t: float) -> float:
+    """The simulated luminaire's flux (lm) at rig time t, from the world's physics: its intensity
+    integrated over the sphere, times its warm-up factor then (what a `--sim` run should measure)."""
+    from drivers.base import ManualClock
+    from rig.scan import world_config
+
+    world = World(luminaire=parse_luminaire(cfg.sim.luminaire), config=world_config(cfg), clock=ManualClock(t))
+    return world.emitted_flux(t)

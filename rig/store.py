@@ -25,7 +25,7 @@ from pathlib import Path
 
 from rig.errors import RigError, UsageError
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 STATUSES = ("running", "interrupted", "complete", "failed")
 
 _SCHEMA = """
@@ -83,8 +83,22 @@ _FITS = """CREATE TABLE IF NOT EXISTS fits (
 )"""
 _SCHEMA += _FITS + ";\n"
 
+#: the stabilisation record: every averaged reading of the warm-up gate (schema version 3)
+_STABILITY = """CREATE TABLE IF NOT EXISTS stability (
+    run_id TEXT NOT NULL REFERENCES runs(run_id),
+    k INTEGER NOT NULL,
+    session INTEGER NOT NULL,
+    t REAL NOT NULL,
+    lux_mean REAL NOT NULL, lux_se REAL NOT NULL, n INTEGER NOT NULL,
+    power_w REAL, power_se REAL,
+    change_pct REAL, change_u_pct REAL, spread_pct REAL,
+    verdict TEXT NOT NULL CHECK (verdict IN ('waiting', 'stable', 'timeout')),
+    PRIMARY KEY (run_id, k)
+)"""
+_SCHEMA += _STABILITY + ";\n"
+
 #: migrations[n] brings a version-n file to version n+1
-_MIGRATIONS: dict[int, str] = {1: _FITS}
+_MIGRATIONS: dict[int, str] = {1: _FITS, 2: _STABILITY}
 
 
 @dataclass
@@ -119,6 +133,23 @@ class PointRecord:
 
 
 @dataclass
+class GateRow:
+    """One stored reading of the warm-up gate: averaged lux (and power) and the verdict after it."""
+
+    session: int
+    t: float
+    lux_mean: float
+    lux_se: float
+    n: int
+    power_w: float | None = None
+    power_se: float | None = None
+    change_pct: float | None = None
+    change_u_pct: float | None = None
+    spread_pct: float | None = None
+    verdict: str = "waiting"
+
+
+@dataclass
 class RunRow:
     run_id: str
     created: str
@@ -134,6 +165,7 @@ class RunRow:
     operator: str
     software: str
     rig_time_s: float
+    gate: list[GateRow] = field(default_factory=list)  # the stabilisation record
 
     def summary(self) -> dict:
         return {
@@ -325,6 +357,7 @@ class Store:
             row[10],
             row[11],
             row[12],
+            self.gate_readings(run_id),
         )
 
     def runs(self) -> list[RunRow]:
@@ -408,6 +441,45 @@ class Store:
 
     def done_indices(self, run_id: str) -> set[int]:
         return {r[0] for r in self.db.execute("SELECT idx FROM points WHERE run_id=?", (run_id,))}
+
+    # ---------------------------------------------------------------- stabilisation record
+    def record_gate(self, run_id: str, row: GateRow) -> None:
+        """Append one averaged reading of the warm-up gate (its own transaction)."""
+        with self.transaction() as db:
+            k = db.execute("SELECT COUNT(*) FROM stability WHERE run_id=?", (run_id,)).fetchone()[0]
+            db.execute(
+                "INSERT INTO stability (run_id, k, session, t, lux_mean, lux_se, n, power_w, power_se, "
+                "change_pct, change_u_pct, spread_pct, verdict) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?)",
+                (
+                    run_id,
+                    k,
+                    row.session,
+                    row.t,
+                    row.lux_mean,
+                    row.lux_se,
+                    row.n,
+                    row.power_w,
+                    row.power_se,
+                    row.change_pct,
+                    row.change_u_pct,
+                    row.spread_pct,
+                    row.verdict,
+                ),
+            )
+
+    def gate_readings(self, run_id: str) -> list[GateRow]:
+        rows = self.db.execute(
+            "SELECT session, t, lux_mean, lux_se, n, power_w, power_se, change_pct, change_u_pct, spread_pct, "
+            "verdict FROM stability WHERE run_id=? ORDER BY k",
+            (run_id,),
+        )
+        return [GateRow(*r) for r in rows]
+
+    def sessions(self, run_id: str) -> int:
+        """How many times the run has been started or resumed."""
+        return self.db.execute(
+            "SELECT COUNT(*) FROM events WHERE run_id=? AND kind IN ('start', 'resume')", (run_id,)
+        ).fetchone()[0]
 
     # ---------------------------------------------------------------- events
     def event(self, run_id: str, kind: str, message: str, t: float | None = None, data: dict | None = None) -> None:

@@ -24,23 +24,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rig.geometry import angles, direction  # noqa: F401  (one geometry for rig and sim)
+
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
-
-
-def direction(c_deg, gamma_deg) -> np.ndarray:
-    """Unit vectors (…, 3) for C-γ angles in the world frame (nadir −z, C0 along +x)."""
-    c, g = np.radians(np.asarray(c_deg, dtype=float)), np.radians(np.asarray(gamma_deg, dtype=float))
-    c, g = np.broadcast_arrays(c, g)
-    return np.stack([np.sin(g) * np.cos(c), np.sin(g) * np.sin(c), -np.cos(g)], axis=-1)
-
-
-def angles(vectors) -> tuple[np.ndarray, np.ndarray]:
-    """(C, γ) in degrees of direction vectors (…, 3); C in [0, 360)."""
-    v = np.asarray(vectors, dtype=float)
-    v = v / np.linalg.norm(v, axis=-1, keepdims=True)
-    gamma = np.degrees(np.arccos(np.clip(-v[..., 2], -1.0, 1.0)))
-    c = np.degrees(np.arctan2(v[..., 1], v[..., 0])) % 360.0
-    return c, gamma
 
 
 def _tilt_matrix(tilt_deg: float, azimuth_deg: float) -> np.ndarray:
@@ -100,6 +86,37 @@ class Luminaire:
 
     def _intensity_local(self, c_deg, gamma_deg) -> np.ndarray:
         raise NotImplementedError
+
+    def _gamma_breaks(self) -> np.ndarray:
+        """γ (deg) where the local intensity may have a kink: quadrature panels end there."""
+        return np.array([0.0, 90.0, 180.0])
+
+    def _c_breaks(self) -> np.ndarray:
+        return np.array([0.0])
+
+    def integrated_flux(self, per_panel: int | None = None, n_c: int = 720) -> float:
+        """Φ = ∫ I dΩ (lm) by quadrature of the model's own intensity over the sphere, in its own frame.
+
+        This is the physics' answer, independent of the parameters' stated flux: Gauss–Legendre in γ
+        on panels between the model's kinks (against sin γ), and in C the periodic trapezoid on n_c
+        planes, refined so that every C break is a node (exact for the piecewise-linear C of a table).
+        """
+        gb = np.unique(np.clip(self._gamma_breaks(), 0.0, 180.0))
+        x, w = np.polynomial.legendre.leggauss(per_panel or (48 if gb.size <= 4 else 6))
+        g_nodes, g_weights = [], []
+        for a, b in zip(np.radians(gb[:-1]), np.radians(gb[1:]), strict=True):
+            if b <= a:
+                continue
+            g_nodes.append(0.5 * (a + b) + 0.5 * (b - a) * x)
+            g_weights.append(0.5 * (b - a) * w)
+        g = np.concatenate(g_nodes)
+        wg = np.concatenate(g_weights) * np.sin(g)
+        c = np.union1d(np.linspace(0.0, 360.0, n_c, endpoint=False), np.mod(self._c_breaks(), 360.0))
+        widths = np.diff(np.append(c, c[0] + 360.0))
+        wc = np.radians(0.5 * (widths + np.roll(widths, 1)))
+        cc, gg = np.meshgrid(c, np.degrees(g), indexing="ij")
+        i = self._intensity_local(cc, gg)
+        return float(wc @ i @ wg)
 
 
 @dataclass
@@ -227,6 +244,12 @@ class Tabulated(Luminaire):
         widths = np.radians(np.diff(cc))
         w = 0.5 * (widths + np.roll(widths, 1))
         return float(w @ per_plane)
+
+    def _gamma_breaks(self) -> np.ndarray:
+        return np.union1d([0.0, 180.0], self.gamma_deg)
+
+    def _c_breaks(self) -> np.ndarray:
+        return self.c_deg
 
     def _intensity_local(self, c_deg, gamma_deg):
         c = np.asarray(c_deg, dtype=float) % 360.0

@@ -272,6 +272,10 @@ class World:
         tt = self.clock.now() if t is None else t
         return 1.0 + e.warmup_flux_rel * math.exp(-tt / e.warmup_tau_s)
 
+    def emitted_flux(self, t: float | None = None) -> float:
+        """The luminaire's total flux (lm) at rig time t: its intensity integrated over the sphere, with warm-up."""
+        return self.luminaire.integrated_flux() * self.flux_factor(t)
+
     def illuminance_at(self, c_deg: float, gamma_deg: float, t: float | None = None) -> float:
         """True illuminance (lx) at a meter placed at arm angles (C, γ), facing the rig centre."""
         d = self.config.distance_m

@@ -8,7 +8,7 @@ from typer.testing import CliRunner
 
 from rig.cli import app
 from rig.errors import DataError
-from rig.fit import FitData, ModelSpec, Posterior, compare, fit, least_squares_fit
+from rig.fit import FitData, ModelSpec, Posterior, candidate_specs, compare, fit, least_squares_fit
 from sim.luminaires import Isotropic, Lambertian, WarnSpot, direction
 
 runner = CliRunner()
@@ -132,7 +132,9 @@ def test_cli_fit_on_files_and_bad_input(tmp_path):
     assert out["model"] == out["preferred"] == "spot" and out["converged"]
     assert out["params"]["s"]["median"] == pytest.approx(8.0, rel=0.01)
     assert out["params"]["flux_lm"]["median"] == pytest.approx(2 * np.pi * 1000 / 9, rel=0.01)
-    assert set(out["comparison"]) == {"spot", "lambert", "iso", "spot+tilt+offset"} and out["model_adequate"]
+    assert {"spot", "spot+offset", "spot+tilt", "spot+tilt+offset"} <= set(out["comparison"])
+    assert set(out["comparison"]) == set(candidate_specs()) and out["model_adequate"] and out["adequate"]
+    assert out["warnings"] == [] and all(not v.get("screened") for k, v in out["comparison"].items() if "spot" in k)
     zero = tmp_path / "zero.ies"
     write_ies(spot(8, step=5.0, i0=0.0), zero)
     r = runner.invoke(app, ["fit", str(zero)])
@@ -169,7 +171,7 @@ def test_auto_weighs_a_tilt_when_the_beam_is_tilted(tmp_path):
     p = tmp_path / "tilted.ies"
     write_ies(Distribution(c, g, cd, Symmetry.NONE), p)
     out = json.loads(runner.invoke(app, ["fit", str(p), "--json", "--max-steps", "8000"]).stdout)
-    assert out["variant"] == out["preferred"] == "spot+tilt+offset"
+    assert out["variant"] == out["preferred"] == "spot+tilt"  # a file has no stray light: no offset
     t = out["params"]["tilt_deg"]
     assert t["lo95"] <= 6.0 + 1e-3 and t["hi95"] >= 6.0 - 1e-3 and t["median"] == pytest.approx(6.0, abs=0.05)
     assert out["params"]["flux_lm"]["median"] == pytest.approx(1000.0, rel=0.005)

@@ -39,7 +39,7 @@ def fast_config(tmp_path, extra=""):
 
 
 def truth_at_epoch(db, run_id):
-    """The simulated luminaire's flux at the first reference (the epoch the drift correction uses)."""
+    """The simulated luminaire's flux at the epoch the drift correction uses (the gate's passing reading)."""
     with Store(db, create=False) as st:
         run = st.run(run_id)
         rf = run_flux(run, st.points(run_id))
@@ -56,8 +56,11 @@ def test_default_scan_is_within_1_percent_with_an_honest_uncertainty(tmp_path):
     assert set(out) >= {"run_id", "status", "points_planned", "points_done", "flux_lm", "flux_u_lm"}
     assert out["status"] == "complete" and out["points_done"] == out["points_planned"] == 452
     truth, rf = truth_at_epoch(db, out["run_id"])
+    assert out["sim_truth_flux_lm"] == pytest.approx(truth, rel=1e-9)  # the world's physics, stated
+    assert truth == pytest.approx(1000.0, rel=0.003) and out["stabilised"] and out["warnings"] == []
     assert out["flux_lm"] == pytest.approx(truth, rel=0.01)
-    assert abs(out["flux_lm"] - truth) <= 3 * out["flux_u_lm"]  # the stated uncertainty covers the error
+    assert abs(out["flux_lm"] - truth) <= 2 * out["flux_u_lm"]  # the stated uncertainty covers the error (k = 2)
+    assert "simulated truth" in runner.invoke(app, ["show", out["run_id"], "--db", str(db)]).stdout
     assert out["flux_u_lm"] < 0.01 * truth
     assert rf.method == "grid"
 
@@ -307,7 +310,9 @@ def test_resume_of_a_finished_run_and_of_a_changed_config(tmp_path):
 
 
 def test_runs_show_and_integrate_a_run(tmp_path):
-    gate = "[scan.stabilisation]\nenabled = true\nspacing_s = 5.0\nreadings = 3\nmax_spread_pct = 2.0\n"
+    gate = (
+        "[scan.stabilisation]\nenabled = true\nspacing_s = 5.0\nwindow_s = 10.0\nreadings = 3\nmax_spread_pct = 2.0\n"
+    )
     cfg = fast_config(tmp_path, gate)
     db = tmp_path / "runs.sqlite"
     r = runner.invoke(app, ["scan", "--sim", "--config", str(cfg), "--db", str(db), "--json"])
@@ -316,7 +321,8 @@ def test_runs_show_and_integrate_a_run(tmp_path):
     r = runner.invoke(app, ["show", run_id, "--db", str(db), "--json"])
     out = json.loads(r.stdout)
     assert out["status"] == "complete" and out["points_done"] == out["points_planned"]
-    assert out["event_counts"]["stabilisation"] == 1 and out["event_counts"]["reference"] >= 2
+    assert out["event_counts"]["stabilisation"] == 2 and out["event_counts"]["reference"] >= 2  # waiting, stable
+    assert out["stabilised"] and [g["verdict"] for g in out["stabilisation"]][-1] == "stable"
     assert out["rig_time_s"] > 0 and out["flux_lm"] > 0
     r = runner.invoke(app, ["integrate", run_id, "--db", str(db), "--json"])
     assert r.exit_code == 0, r.output

@@ -1,0 +1,97 @@
+"""What a run's numbers cannot show by themselves: the warnings that go with them.
+
+Each warning is ``{"code": …, "message": …}``, printed on stderr, listed in ``--json`` under
+``"warnings"`` and in the report. Codes:
+
+- ``unstabilised``: the luminaire was not shown to be stable before the scan (gate off or timed
+  out); its flux is normalised to the last reference and carries a stabilisation term;
+- ``uplight_not_measured`` / ``downlight_not_measured``: the intensity at the edge of the scanned γ
+  range is a material fraction (≥ 1 %) of the maximum, so light beyond it was not measured and the
+  flux is a lower bound;
+- ``near_field``: the photometric distance is below the configured multiple (EN 13032-1: 5) of the
+  largest luminous dimension; the expected bias is that of a uniform Lambertian disk of that
+  diameter on its axis, −r² / (r² + d²) (DESIGN §2);
+- ``fit_inadequate``: a fitted model does not describe the data (:mod:`rig.fit`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: the intensity at the edge of the scanned range, as a fraction of the maximum, that is "material"
+EDGE_FRACTION = 0.01
+LOWER_BOUND_CODES = ("uplight_not_measured", "downlight_not_measured")
+
+
+def warning(code: str, message: str) -> dict:
+    return {"code": code, "message": message}
+
+
+def run_warnings(cfg, run, model, gammas: np.ndarray, i_cd: np.ndarray) -> list[dict]:
+    """The warnings of a run, from its config, its stabilisation record and its intensities."""
+    out = []
+    st = cfg.scan.stabilisation
+    if not model.stabilised:
+        timed_out = any(g.verdict == "timeout" for g in run.gate)
+        why = (
+            f"the luminaire did not stabilise within {st.timeout_s:g} s"
+            if timed_out
+            else "the warm-up gate was off (scan.stabilisation.enabled = false)"
+        )
+        out.append(
+            warning(
+                "unstabilised",
+                f"{why}: the flux is not the stabilised luminaire's (IES LM-79, CIE S 025); it is normalised "
+                "to the run's last reference, and the budget carries a stabilisation term",
+            )
+        )
+    out += coverage_warnings(cfg.scan.gamma_span(), gammas, i_cd)
+    nf = near_field_warning(cfg)
+    if nf:
+        out.append(nf)
+    return out
+
+
+def coverage_warnings(span: tuple[float, float], gammas: np.ndarray, i_cd: np.ndarray) -> list[dict]:
+    """Light beyond the scanned γ range: the edge ring's largest intensity against the maximum."""
+    lo, hi = span
+    i_max = float(np.max(i_cd)) if i_cd.size else 0.0
+    if i_max <= 0:
+        return []
+    out = []
+    for edge, code, beyond, fix in (
+        (hi, "uplight_not_measured", f"above γ = {hi:g}°", 'coverage = "sphere"'),
+        (lo, "downlight_not_measured", f"below γ = {lo:g}°", "a γ range down to 0°"),
+    ):
+        if edge in (0.0, 180.0):
+            continue
+        ring = i_cd[np.abs(gammas - edge) < 1e-6]
+        if not ring.size:
+            continue
+        frac = float(np.max(ring)) / i_max
+        if frac >= EDGE_FRACTION:
+            out.append(
+                warning(
+                    code,
+                    f"the intensity at γ = {edge:g}° reaches {100 * frac:.0f} % of the maximum: light {beyond} was "
+                    f"not measured, so the flux is a lower bound; scan with {fix}",
+                )
+            )
+    return out
+
+
+def near_field_warning(cfg) -> dict | None:
+    """A warning when d < ratio · D (D the largest luminous dimension), with the expected bias."""
+    big = cfg.luminaire.largest_dimension_m()
+    d = cfg.arm.distance_m
+    ratio = cfg.arm.min_distance_ratio
+    if big <= 0 or d >= ratio * big:
+        return None
+    r = 0.5 * big
+    bias = -(r * r) / (r * r + d * d)
+    return warning(
+        "near_field",
+        f"the photometric distance {d:g} m is {d / big:.2g} × the largest luminous dimension {big:g} m, below "
+        f"the far-field minimum of {ratio:g} × (EN 13032-1): expect about {100 * bias:+.1f} % on the axis "
+        f"(a uniform Lambertian disk of that diameter); measure at {ratio * big:g} m or more",
+    )
