@@ -211,18 +211,18 @@ def _drift_u(m: DriftModel | list, dark: float = 0.0) -> float:
 def stabilisation_u(m: DriftModel, window_s: float) -> float:
     """Relative uncertainty of an unstabilised run's level: the luminaire had not been shown stable.
 
-    At least the largest drift the run saw relative to its epoch, and at least the change the
-    end of the run was heading for over one stabilisation window (the slope of a line through the
-    last half of the references, times the window): the light may still have been drifting.
+    At least the largest drift the run saw relative to its epoch, and at least the change its drift
+    rate would make over one stabilisation window: the slope of a least-squares line through all the
+    run's reference levels, times the window. A warming lamp decelerates, so the average rate over
+    the run bounds what it still had to drift; a short run of a drifting lamp gets a large term,
+    which is the honest answer when the rig never saw it settle.
     """
     if m.stabilised or m.epoch_lux is None or m.t.size < 2:
         return 0.0
     seen = float(np.max(np.abs(m.v / m.epoch_lux - 1.0)))
-    tail = slice(max(0, m.t.size - max(3, m.t.size // 2)), m.t.size)
-    t, v = m.t[tail], m.v[tail]
     heading = 0.0
-    if t.size >= 2 and np.ptp(t) > 0:
-        slope = float(np.polyfit(t - t.mean(), v, 1)[0])
+    if np.ptp(m.t) > 0:
+        slope = float(np.polyfit(m.t - m.t.mean(), m.v, 1)[0])
         heading = abs(slope) * window_s / m.epoch_lux
     return max(seen, heading)
 

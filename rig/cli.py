@@ -143,6 +143,10 @@ def _run_summary(run_id: str, db: str | None) -> dict:
     out = {"source": f"run {run_id}", **summary(dist)}
     out["flux_u_lm"] = rf.flux_u_lm
     out["flux_u_total_lm"] = rf.flux_u_total_lm
+    out["flux_is_lower_bound"] = rf.lower_bound
+    out["stabilised"] = rf.stabilised
+    out["warnings"] = rf.warnings
+    _print_warnings(rf.warnings)
     return out
 
 

@@ -266,7 +266,7 @@ class Engine:
             avg = self._averaged(n, with_power=True)
             reading = GateReading(avg.t, avg.lux, avg.lux_se, avg.n, avg.power_w, avg.power_se)
             readings.append(reading)
-            verdict = judge(readings, st.window_s, st.max_spread_pct, st.spacing_s)
+            verdict = judge(readings, st.window_s, st.max_spread_pct, st.spacing_s, st.readings)
             elapsed = self.clock.now() - t0
             timed_out = not verdict.stable and elapsed + st.spacing_s > st.timeout_s
             state = "stable" if verdict.stable else ("timeout" if timed_out else "waiting")
@@ -308,8 +308,7 @@ class Engine:
             while rest > 0:  # in steps, so that a stop request is seen within a second of wall time
                 if self.interrupts.stop_requested:
                     raise Interrupted
-                step = min(rest, max(1.0, self.clock.speedup) if math.isfinite(self.clock.speedup) else rest)
-                self.clock.idle(step)
+                self.clock.idle(min(rest, self.clock.speedup))  # ≤ 1 s of wall time a step
                 rest = started + st.spacing_s - self.clock.now()
 
     def _averaged(self, n: int, with_power: bool) -> _Average:
@@ -438,7 +437,7 @@ class Engine:
                 continue
             # the first reading must come from a measurement that started after the arm settled
             self.clock.sleep(ph.settle_s + ph.sample_interval_s)
-            samples, ranges = [], []
+            samples, ranges, seen = [], [], [rb]
             for k in range(ph.samples):
                 if k:
                     self.clock.sleep(ph.sample_interval_s)
@@ -446,9 +445,10 @@ class Engine:
                 samples.append(Sample(r.value if r.ok else None, r.ok, tuple(r.flags), r.t))
                 if r.range is not None and r.range not in ranges:
                     ranges.append(r.range)
-            after = g.positions()
-            if _near(after, (p.c, p.gamma), az_tol, el_tol):
-                rb = _mean_position(rb, after)  # where the arm was while it read: both read-backs
+                seen.append(g.positions())  # where the arm is during the readings
+            after = seen[-1]
+            if all(_near(q, (p.c, p.gamma), az_tol, el_tol) for q in seen[1:]):
+                rb = _median_position(seen)  # the encoder's noise is a tick at most: the median is robust
                 break
             self.event(
                 "retry",
@@ -513,10 +513,11 @@ class Engine:
         return self.dev.power.read_power()["power_w"]
 
 
-def _mean_position(a, b) -> tuple[float, float]:
-    """The mean of two read-back (C, γ) positions in degrees, C averaged across the 0/360 seam."""
-    dc = (b[0] - a[0] + 180.0) % 360.0 - 180.0
-    return (a[0] + 0.5 * dc, 0.5 * (a[1] + b[1]))
+def _median_position(seen: list[tuple[float, float]]) -> tuple[float, float]:
+    """The median of read-back (C, γ) positions in degrees, C taken across the 0/360 seam."""
+    c0 = seen[0][0]
+    dc = [(q[0] - c0 + 180.0) % 360.0 - 180.0 for q in seen]
+    return (c0 + statistics.median(dc), statistics.median(q[1] for q in seen))
 
 
 def _near(got, want, az_tol: float, el_tol: float) -> bool:

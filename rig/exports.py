@@ -90,11 +90,12 @@ def symmetrise(dist: Distribution, symmetry: str) -> tuple[Distribution, float]:
 def keywords(run: RunRow, rf: RunFlux) -> dict[str, str]:
     cfg = run.config
     meta = cfg.get("run", {})
-    return {
+    lum = cfg.get("luminaire", {})
+    out = {
         "TEST": run.run_id,
         "TESTLAB": meta.get("test_lab") or "goniorig",
         "ISSUEDATE": run.created[:10],
-        "MANUFAC": "unknown",
+        "MANUFAC": lum.get("manufacturer") or "unknown",
         "LUMINAIRE": meta.get("luminaire") or run.luminaire,
         "TESTDATE": run.created[:10],
         "_C0_REFERENCE": cfg["arm"]["c0_reference"],
@@ -102,7 +103,33 @@ def keywords(run: RunRow, rf: RunFlux) -> dict[str, str]:
         "_METER": f"{cfg['photometer']['driver']} (DIN 5032-7 class {cfg['photometer']['meter_class']})",
         "_INPUT_WATTS_SOURCE": "power meter" if rf.power_w else "none",
         "_SOFTWARE": run.software,
+        "_STABILISED": "yes (IES LM-79 / CIE S 025 gate)"
+        if rf.stabilised
+        else "NO: the luminaire was not shown stable",
     }
+    if lum.get("catalogue_number"):
+        out["LUMCAT"] = lum["catalogue_number"]
+    if rf.warnings:
+        out["_WARNINGS"] = "; ".join(f"{w['code']}: {w['message']}" for w in rf.warnings)
+    return out
+
+
+def luminous_dimensions(run: RunRow) -> dict:
+    """The luminous opening for the file headers: IES width/length/height in m (a round opening as
+    negative width and length = −diameter, LM-63), and the LDT header lines 16–21 in mm."""
+    lum = run.config.get("luminaire", {})
+    dia, length, width, height = (
+        float(lum.get(k, 0.0))
+        for k in ("luminous_diameter_m", "luminous_length_m", "luminous_width_m", "luminous_height_m")
+    )
+    if dia > 0:
+        ies = {"width": -dia, "length": -dia, "height": height, "units": 2}
+        ldt = {16: 1000 * dia, 17: 0.0}
+    else:
+        ies = {"width": width, "length": length, "height": height, "units": 2}
+        ldt = {16: 1000 * length, 17: 1000 * width}
+    ldt.update({k: 1000 * height for k in (18, 19, 20, 21)})
+    return {"ies": ies, "ldt": ldt}
 
 
 def export_run(
@@ -133,7 +160,11 @@ def export_run(
         dist, residual = symmetrise(dist, symmetry)
         info["symmetry"] = symmetry
         info["symmetry_residual"] = residual
-    dist = replace(dist, input_watts=rf.power_w, keywords=keywords(run, rf))
+    dims = luminous_dimensions(run)
+    extra = {**dist.extra, **dims["ies"]}
+    header = dict(extra.get("header") or {}) if isinstance(extra.get("header"), dict) else {}
+    extra["header"] = {**header, **dims["ldt"]}
+    dist = replace(dist, input_watts=rf.power_w, keywords=keywords(run, rf), extra=extra)
     info["resampled"] = resampled
     if fmt == "ldt":
         text = ldt_text(dist)

@@ -18,7 +18,8 @@ illuminance at 1 m, head on (E = I).
 Priors (proper, weakly informative; printed in the report):
 - Φ log-uniform on [1e-3, 1e7] lm; s log-uniform on [0.1, 2000] (the spot is sampled in log I₀ and
   log s, which leaves this prior unchanged: the Jacobian is 1);
-- tilt uniform on the disk |t| ≤ 30°;
+- tilt uniform on the disk |t| ≤ 30°; the reported tilt interval of a run also carries the angle
+  frame's own uncertainty, one encoder tick / √12 (the tilt is measured against that frame);
 - offset uniform on [−0.05, 0.2]·max E; gain normal(1, 0.03) truncated to [0.7, 1.3]; for a run, whose
   readings are normalised to its first drift reference, a gain is always fitted with a normal prior of
   that normalisation's relative uncertainty (combined with the 0.03 when ``gain`` is asked for);
@@ -71,6 +72,9 @@ class FitData:
     c_deg: np.ndarray | None = None
     gamma_deg: np.ndarray | None = None
     scale_u: float = 0.0  # relative uncertainty of the readings' common scale (e.g. a drift normalisation)
+    ring_deg: np.ndarray | None = None  # the planned γ ring of each point (default: gamma_deg)
+    angle_u_deg: float = 0.0  # standard uncertainty of the angle frame (a run: one encoder tick / √12)
+    reading_rel_u: float = 0.0  # typical relative standard error of a point's reading (0 for a file)
 
     def __post_init__(self) -> None:
         self.positions = np.asarray(self.positions, dtype=float)
@@ -123,9 +127,13 @@ class FitData:
     @classmethod
     def from_run(cls, run, points) -> FitData:
         """Good measurement points of a stored run, drift-corrected, with the configured geometry."""
-        from rig.analysis import _drift_u, drift_corrected, drift_model, stabilisation_u
+        from rig.analysis import _drift_u, drift_corrected, drift_model, good_points, stabilisation_u
 
         rows = drift_corrected(run, points)
+        good = good_points(points)
+        rings = np.array([p.target_gamma for p in good])
+        bright = [p for p in good if p.lux_mean > 0.1 * max(q.lux_mean for q in good)]
+        rel_u = [(p.lux_std or 0.0) / math.sqrt(max(p.n_ok, 1)) / p.lux_mean for p in bright]
         model = drift_model(run, points)
         window = run.config.get("scan", {}).get("stabilisation", {}).get("window_s", 1800.0)
         scale_u = math.hypot(_drift_u(model), stabilisation_u(model, window))
@@ -144,7 +152,16 @@ class FitData:
             scale_u=scale_u,
             c_deg=np.degrees(c),
             gamma_deg=np.degrees(g),
+            ring_deg=rings,
+            angle_u_deg=_encoder_u_deg(run.config),
+            reading_rel_u=float(np.median(rel_u)) if rel_u else 0.0,
         )
+
+
+def _encoder_u_deg(config: dict) -> float:
+    """The rig's angle frame is known to one encoder tick: 360° / (4096 · gear) / √12 (the coarser axis)."""
+    gears = [config.get("axes", {}).get(a, {}).get("gear_ratio", 1.0) for a in ("azimuth", "elevation")]
+    return max(360.0 / (4096 * g) for g in gears) / math.sqrt(12)
 
 
 @dataclass(frozen=True)
@@ -494,6 +511,17 @@ def sample(
     )
 
 
+def _widened(p: dict[str, float], u: float) -> dict[str, float]:
+    """An interval combined in quadrature with a systematic standard uncertainty u (Gaussian: the
+    68 % half-width grows by u, the 95 % one by 1.96 u, each in quadrature)."""
+    m = p["median"]
+    out = dict(p)
+    for lo, hi, z in (("lo68", "hi68", 1.0), ("lo95", "hi95", 1.96)):
+        out[lo] = m - math.hypot(m - p[lo], z * u)
+        out[hi] = m + math.hypot(p[hi] - m, z * u)
+    return out
+
+
 def interval(v: np.ndarray) -> dict[str, float]:
     q = np.percentile(v, [2.5, 16, 50, 84, 97.5])
     return {"median": float(q[2]), "lo68": float(q[1]), "hi68": float(q[3]), "lo95": float(q[0]), "hi95": float(q[4])}
@@ -586,6 +614,8 @@ def fit(
     post = Posterior(spec, data)
     chain = sample(post, seed=seed, max_steps=max_steps, chunk=chunk, previous=previous)
     params = {k: interval(v) for k, v in derived(post, chain.samples).items()}
+    if "tilt_deg" in params and data.angle_u_deg > 0:
+        params["tilt_deg"] = _widened(params["tilt_deg"], data.angle_u_deg)
     med = np.median(chain.samples, axis=0)[None, :]
     model = post.model_lux(med)[0]
     sig = post.sigma(med, model[None, :])[0]
@@ -743,10 +773,11 @@ def adequacy(r: FitResult, quad: dict, dist=None) -> dict:
     1. flux: the fitted flux in the measured (lower) hemisphere against the quadrature's, within
        twice their combined standard uncertainty;
     2. shape against γ: the posterior-predictive standardised residuals zᵢ = (Eᵢ − Ê_i)/σᵢ
-       (Ê the posterior-mean model over up to 200 draws) averaged over each γ ring; a ring whose
-       mean times √n exceeds 4 shows structure the model misses;
+       (Ê the posterior-mean model over up to 200 draws) averaged over each planned γ ring; a ring
+       whose mean times √n exceeds 4 shows structure the model misses;
     3. beam: the IES beam angle of the fitted model on the data's own grid against the beam angle
-       of the measured distribution, per plane pair, within max(0.3°, 3 × the posterior σ).
+       of the measured distribution, per plane pair, within max(0.3°, 3 × the posterior σ, Δγ/20,
+       3 × the beam angle's own noise from the readings' noise).
 
     Returns {"adequate", "reasons" (list of str), "checks" (the numbers)}.
     """
@@ -796,7 +827,7 @@ def _ring_structure(post: Posterior, samples: np.ndarray) -> list[dict]:
     med = np.median(samples, axis=0)[None, :]
     sig = post.sigma(med, mean[None, :])[0]
     z = (d.lux - mean) / sig
-    g = np.asarray(d.gamma_deg, dtype=float)
+    g = np.asarray(d.ring_deg if d.ring_deg is not None else d.gamma_deg, dtype=float)
     keys = np.round(g, 1) if np.unique(np.round(g, 1)).size <= 60 else np.floor(g / 10.0) * 10.0 + 5.0
     out = []
     for k in np.unique(keys):
@@ -819,7 +850,16 @@ def _beam_check(post: Posterior, r: FitResult, dist) -> dict:
     model_dist = Distribution(c_full, dist.gamma_deg, i, Symmetry.NONE)
     got, want = beam_angles(model_dist, "IES").beam, beam_angles(dist, "IES").beam
     p = r.params["beam_angle_deg"]
-    tol = max(BEAM_TOLERANCE_DEG, 3 * 0.5 * (p["hi68"] - p["lo68"]))
+    # the measured beam angle is read off a cubic through samples Δγ apart: it is resolved to about Δγ/20
+    dg = float(np.min(np.diff(dist.gamma_deg))) if dist.gamma_deg.size > 1 else 0.0
+    # … and moved by the readings' own noise f (their standard errors; a file's values are taken as
+    # exact): each edge by (ε_ref − ε_edge)/k, k = |d ln I/dγ| at the half-maximum angle θ½ of the
+    # model (s·tan θ½ per radian), so the full angle by √6 · f / k
+    f = r.data.reading_rel_u if r.data is not None else 0.0
+    s_med = r.params.get("s", {}).get("median", 1.0)
+    half = math.radians(0.5 * p["median"])
+    k = s_med * math.tan(half) * math.pi / 180.0 if 0 < half < math.pi / 2 else math.inf
+    tol = max(BEAM_TOLERANCE_DEG, 3 * 0.5 * (p["hi68"] - p["lo68"]), dg / 20.0, 3 * math.sqrt(6) * f / k)
     return {
         plane: {
             "model_deg": got[plane],

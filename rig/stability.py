@@ -94,13 +94,22 @@ def _change(t: np.ndarray, v: np.ndarray, se: np.ndarray, window_s: float) -> Ch
     return Change(spread, 100.0 * b * window_s / mean, 100.0 * u_b * window_s / mean)
 
 
-def judge(readings: list[GateReading], window_s: float, limit_pct: float, spacing_s: float) -> Verdict:
-    """Judge the readings so far (oldest first) by the criterion in the module docstring."""
+def judge(
+    readings: list[GateReading], window_s: float, limit_pct: float, spacing_s: float, min_readings: int = 3
+) -> Verdict:
+    """Judge the readings so far (oldest first) by the criterion in the module docstring.
+
+    The window is the last ``window_s``; when it holds fewer than ``min_readings`` (the readings
+    came further apart than planned, e.g. because each average took longer than the spacing), the
+    last ``min_readings`` readings are judged instead, their change still scaled to one window.
+    """
     if not readings:
         return Verdict(False, "no reading yet")
     t_last = readings[-1].t
     span = [r for r in readings if r.t >= t_last - window_s - 0.01 * spacing_s]
-    if t_last - span[0].t < window_s - 0.01 * spacing_s or len(span) < 3:
+    if len(span) < min_readings:
+        span = readings[-min_readings:]
+    if t_last - span[0].t < window_s - 0.01 * spacing_s or len(span) < min_readings:
         have = t_last - readings[0].t
         return Verdict(
             False,

@@ -192,6 +192,11 @@ def test_report_is_self_contained(run):
     assert "http://" not in html and "https://" not in html  # nothing to fetch
     for section in ("Zonal lumens", "CIE flux code", "model comparison", "Event log", "meter_class", "efficacy"):
         assert section.lower() in html.lower()
+    assert "Stabilisation record" in html and "The luminaire was stabilised" in html  # light and power judged
+    assert "PSIS-LOO" in html and "id='warnings'" not in html
+    show = json.loads(runner.invoke(app, ["show", run_id, "--db", str(db), "--json"]).stdout)
+    assert all(g["power_w"] > 0 for g in show["stabilisation"])  # with a power meter, power is judged too
+    assert show["stabilised"] is True
 
 
 def _chromium():
