@@ -12,9 +12,14 @@ from typing import Protocol, runtime_checkable
 
 
 class DeviceError(Exception):
-    """A device did not do what was asked (exit 1)."""
+    """A device did not do what was asked (exit 1).
+
+    ``role`` names the device's part in the rig ("positioner", "photometer", "power"); the rig's
+    device registry sets it on every error a device raises, and reconnection goes by it.
+    """
 
     exit_code = 1
+    role: str | None = None
 
 
 class PortError(DeviceError):
@@ -134,9 +139,33 @@ class Reading:
     range: str | None = None
 
 
+@dataclass(frozen=True)
+class OpenContext:
+    """What a driver's constructor-from-config needs besides its own section.
+
+    ``port`` overrides the section's port (the simulated rig points the same drivers at its
+    emulators); ``on_retry`` is called with a message for every retry the driver makes.
+    """
+
+    clock: Clock
+    port: str | None = None
+    on_retry: object = None
+
+
 @runtime_checkable
-class Gantry(Protocol):
-    """Two axes carrying the meter: azimuth C and elevation γ, in degrees."""
+class Device(Protocol):
+    """Every device: it says what it is, and it can be closed (idempotent)."""
+
+    def describe(self) -> dict: ...
+
+    def close(self) -> None: ...
+
+
+@runtime_checkable
+class Positioner(Device, Protocol):
+    """What carries the meter: two axes, azimuth C and elevation γ, in degrees."""
+
+    def home(self) -> dict[str, float]: ...
 
     def move_to(self, c_deg: float, gamma_deg: float) -> tuple[float, float]: ...
 
@@ -144,18 +173,20 @@ class Gantry(Protocol):
 
     def stop(self) -> None: ...
 
-    def torque(self, on: bool) -> None: ...
-
 
 @runtime_checkable
-class Photometer(Protocol):
-    """An illuminance meter."""
+class Photometer(Device, Protocol):
+    """An illuminance meter: ``read()`` never passes a flagged value as a number (see Reading)."""
 
     def read(self) -> Reading: ...
 
 
 @runtime_checkable
-class PowerMeter(Protocol):
-    """An electrical meter on the luminaire's supply."""
+class PowerMeter(Device, Protocol):
+    """An electrical meter on the luminaire's supply: V, A, W, PF, Hz, kWh."""
 
     def read_power(self) -> dict[str, float]: ...
+
+
+#: the name the first protocols used
+Gantry = Positioner

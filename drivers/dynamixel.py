@@ -390,6 +390,25 @@ class AxisConfig:
             if not self.ticks_in_range(self.raw_ticks(edge)):
                 raise ConfigError(f"{self.name}: soft limit {edge}° is beyond the servo's range in mode {self.mode}")
 
+    @classmethod
+    def from_section(cls, name: str, s) -> AxisConfig:
+        """From a config section with the rig's axis keys (``id``, ``velocity_rpm``, … ; see rig.toml)."""
+        return cls(
+            name=name,
+            servo_id=s.id,
+            zero_offset_deg=s.zero_offset_deg,
+            gear_ratio=s.gear_ratio,
+            direction=s.direction,
+            limits_deg=tuple(s.limits_deg),
+            mode=s.mode,
+            profile_velocity_rpm=s.velocity_rpm,
+            profile_acceleration_rpm2=s.acceleration_rpm2,
+            tolerance_deg=s.tolerance_deg,
+            dwell_s=s.dwell_s,
+            timeout_s=s.timeout_s,
+            home_deg=s.home_deg,
+        )
+
     def raw_ticks(self, deg: float) -> float:
         return CENTRE_TICK + self.direction * (deg - self.zero_offset_deg) * TICKS_PER_REV * self.gear_ratio / 360.0
 
@@ -523,11 +542,28 @@ class Gantry:
             a.torque(on)
 
     def stop(self) -> None:
+        """Stop every axis where it is, at once; also after an exchange was cut short by an interrupt."""
+        if self.bus.port is not None:
+            self.bus.port.is_using = False  # the SDK's in-flight flag of an exchange that never finished
         for a in self.axes.values():
             try:
                 a.stop()
             except HardwareFault:
                 pass  # a shut-down servo is already stopped
+
+    def close(self) -> None:
+        self.bus.close()
+
+    def describe(self) -> dict:
+        return {
+            "driver": "dynamixel",
+            "port": self.bus.port_name,
+            "baud": self.bus.baud,
+            "axes": {
+                n: {"id": a.cfg.servo_id, "mode": a.cfg.mode, "limits_deg": list(a.cfg.limits_deg)}
+                for n, a in self.axes.items()
+            },
+        }
 
     def move_axes(self, targets: dict[str, float]) -> dict[str, float]:
         """Check every target, send all goals in one SYNC WRITE, wait until all have settled."""
@@ -632,3 +668,20 @@ def default_azimuth() -> AxisConfig:
 def default_elevation() -> AxisConfig:
     """The default rig's elevation axis (γ): servo ID 2, position mode, γ = 90° at tick 2048 (nadir at 1024)."""
     return AxisConfig(name="elevation", servo_id=2, mode=3, zero_offset_deg=90.0, limits_deg=(0.0, 180.0))
+
+
+def open_from_config(axes, ctx) -> Gantry:
+    """The two-axis gantry of a rig's ``[axes]`` section (``azimuth`` and ``elevation`` on one bus):
+    opened, every servo pinged and configured. ``ctx``: a :class:`drivers.base.OpenContext`."""
+    az, el = axes.azimuth, axes.elevation
+    bus = DynamixelBus(ctx.port or az.port, baud=az.baud, retries=az.retries, clock=ctx.clock, on_retry=ctx.on_retry)
+    bus.open()
+    try:
+        g = Gantry.two_axis(bus, AxisConfig.from_section("azimuth", az), AxisConfig.from_section("elevation", el))
+        for axis in g.axes.values():
+            bus.ping(axis.cfg.servo_id)
+        g.configure()
+    except BaseException:
+        bus.close()
+        raise
+    return g

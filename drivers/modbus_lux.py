@@ -125,6 +125,12 @@ class ModbusLux:
         self.over_range = over_range
         self.clock = clock or Clock(1.0)
 
+    def close(self) -> None:
+        self.link.close()
+
+    def describe(self) -> dict:
+        return {"driver": "modbus-lux", "map": self.map.name, "port": self.link.port, "unit": self.unit}
+
     def read(self) -> Reading:
         m = self.map
         who = f"lux transmitter (unit {self.unit})"
@@ -147,3 +153,18 @@ class ModbusLux:
                 raise OverRange(f"{who}: over range", device=who, bits=("over range",))
             return Reading(float("nan"), ok=False, flags=("over_range",), t=t)
         return Reading(lux, ok=True, t=t)
+
+
+def open_from_config(section, ctx) -> ModbusLux:
+    """A lux transmitter from a rig's ``[photometer]`` section (driver "modbus-lux"), its link opened."""
+    from drivers.modbus_link import SerialSettings
+
+    regmap = PRESETS[section.map]
+    link = ModbusLink(
+        ctx.port or section.port,
+        SerialSettings(section.baud or regmap.baud, section.parity or regmap.parity),
+        timeout_s=section.timeout_s,
+        retries=section.retries,
+    ).open()
+    link.on_retry = ctx.on_retry
+    return ModbusLux(link, regmap, unit=section.unit, over_range=section.range_policy, clock=ctx.clock)

@@ -42,6 +42,17 @@ class SDM:
         self.model = model
         self.unit = unit
 
+    def close(self) -> None:
+        self.link.close()
+
+    def describe(self) -> dict:
+        return {
+            "driver": self.model,
+            "model": f"Eastron {self.model.upper()}",
+            "port": self.link.port,
+            "unit": self.unit,
+        }
+
     def read_power(self) -> dict[str, float]:
         """Voltage (V), current (A), active power (W), power factor, frequency (Hz), energy (kWh)."""
         a = self.link.read_registers(self.unit, 4, VOLTAGE, 32, "read voltage … power factor")
@@ -60,3 +71,16 @@ class SDM:
             "import_energy_kwh": at(b, FREQUENCY, IMPORT_ENERGY),
             "energy_kwh": at(c, TOTAL_ENERGY, TOTAL_ENERGY),
         }
+
+
+def open_from_config(section, ctx) -> SDM:
+    """An SDM meter from a rig's ``[power]`` section, its link opened."""
+    base = MODELS[section.driver]
+    link = ModbusLink(
+        ctx.port or section.port,
+        SerialSettings(section.baud or base.baud, section.parity or base.parity),
+        timeout_s=section.timeout_s,
+        retries=section.retries,
+    ).open()
+    link.on_retry = ctx.on_retry
+    return SDM(link, section.driver, unit=section.unit)

@@ -103,6 +103,9 @@ class T10A:
             self.ser.close()
             self.ser = None
 
+    def describe(self) -> dict:
+        return {"driver": "t10a", "model": "Konica Minolta T-10A", "port": self.cfg.port, "heads": list(self.cfg.heads)}
+
     def __enter__(self) -> T10A:
         return self.open()
 
@@ -208,3 +211,22 @@ class T10A:
                 return Reading(float("nan"), ok=False, flags=("no_value", *flags), t=self.clock.now(), range=rng)
             return Reading(float(value), ok=True, flags=flags, t=self.clock.now(), range=rng)
         raise AssertionError("unreachable")
+
+
+def open_from_config(section, ctx) -> T10A:
+    """A T-10A from a rig's ``[photometer]`` section (driver "t10a"), opened in PC mode."""
+    rng = 0 if section.range == "auto" else int(section.range)
+    meter = T10A(
+        T10AConfig(
+            ctx.port or section.port,
+            heads=(section.head,),
+            range=rng,
+            over_range=section.range_policy,
+            low_battery=section.low_battery,
+            timeout_s=section.timeout_s,
+            retries=section.retries,
+        ),
+        clock=ctx.clock,
+    )
+    meter.on_retry = ctx.on_retry
+    return meter.open()

@@ -214,15 +214,17 @@ def _axes(config: str | None, port: str | None, baud: int | None, az_id: int | N
     """(port, baud, azimuth AxisConfig, elevation AxisConfig) from the config (or the defaults) and overrides."""
     from dataclasses import replace
 
-    from drivers.dynamixel import _check_id
+    from drivers.dynamixel import AxisConfig, _check_id
     from rig import config as rc
-    from rig.devices import axis_config
 
     cfg = rc.load(config)[0] if config else rc.RigConfig()
     port = port or (cfg.axes.azimuth.port if config else None)
     if port is None:
         raise UsageError("give --port, or --config with the axes' port")
-    az, el = axis_config("azimuth", cfg.axes.azimuth), axis_config("elevation", cfg.axes.elevation)
+    az, el = (
+        AxisConfig.from_section("azimuth", cfg.axes.azimuth),
+        AxisConfig.from_section("elevation", cfg.axes.elevation),
+    )
     if az_id is not None:
         _check_id(az_id)
         az = replace(az, servo_id=az_id)
@@ -366,38 +368,38 @@ def _reading_line(row: dict) -> str:
 
 
 def _meter(photometer, power, port, baud, parity, unit, lux_map, head):
+    """The meter `rig read` asks for, built through the device registry from a config section."""
     from contextlib import contextmanager
 
-    from drivers.modbus_link import ModbusLink, SerialSettings
+    from drivers.base import Clock, OpenContext
+    from rig import config as rc
+    from rig.devices import PHOTOMETER, POWER, open_device
+
+    if photometer == "t10a":
+        from drivers.t10a import BAUD
+
+        if baud not in (None, BAUD):
+            raise UsageError(f"the T-10A talks at {BAUD} baud only")
+    if photometer == "modbus-lux":
+        from drivers.modbus_lux import PRESETS
+
+        if lux_map not in PRESETS:
+            raise UsageError(f"unknown lux register map '{lux_map}'; use one of {', '.join(PRESETS)}")
+    role = PHOTOMETER if photometer else POWER
+    section = {"driver": photometer or power, "port": port, "baud": baud, "parity": parity}
+    if photometer:
+        section.update({"unit": unit, "map": lux_map, "head": head})
+    else:
+        section["unit"] = 1 if unit is None else unit
+    cfg = rc.from_dict({role: {k: v for k, v in section.items() if v is not None}}, "rig read")
 
     @contextmanager
     def opened():
-        if photometer == "t10a":
-            from drivers.t10a import BAUD, T10A, T10AConfig
-
-            if baud not in (None, BAUD):
-                raise UsageError(f"the T-10A talks at {BAUD} baud only")
-            with T10A(T10AConfig(port, heads=(head,))) as meter:
-                yield lambda: _reading_row(meter.read())
-            return
-        if photometer == "modbus-lux":
-            from drivers.modbus_lux import PRESETS, ModbusLux
-
-            if lux_map not in PRESETS:
-                raise UsageError(f"unknown lux register map '{lux_map}'; use one of {', '.join(PRESETS)}")
-            regmap = PRESETS[lux_map]
-            settings = SerialSettings(baud or regmap.baud, parity or regmap.parity)
-            with ModbusLink(port, settings) as link:
-                meter = ModbusLux(link, regmap, unit=unit)
-                yield lambda: _reading_row(meter.read())
-            return
-        from drivers.sdm import MODELS, SDM
-
-        base = MODELS[power]
-        settings = SerialSettings(baud or base.baud, parity or base.parity)
-        with ModbusLink(port, settings) as link:
-            meter = SDM(link, power, unit=1 if unit is None else unit)
-            yield meter.read_power
+        dev = open_device(cfg, role, OpenContext(Clock(1.0)))
+        try:
+            yield (lambda: _reading_row(dev.read())) if photometer else dev.read_power
+        finally:
+            dev.close()
 
     return opened()
 

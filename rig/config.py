@@ -12,9 +12,9 @@ import json
 import re
 import tomllib
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, SerializeAsAny, ValidationError, field_validator, model_validator
 
 from rig.errors import UsageError
 
@@ -131,22 +131,53 @@ def _servo_reach(ax: AxisSection) -> tuple[float, float]:
 
 
 class PhotometerConfig(_Section):
-    driver: Literal["t10a", "modbus-lux"] = "t10a"
+    """``[photometer]``: what every photometer section has. The ``driver`` key picks the section's
+    class from the device registry (:mod:`rig.devices`): one class per driver, each with its own keys."""
+
+    driver: str = "t10a"
     port: str = "/dev/ttyUSB1"
-    baud: int | None = None
-    parity: Literal["N", "E", "O"] | None = None
-    unit: Annotated[int, Field(ge=0, le=247)] | None = None
-    map: Literal["s-light-01", "sen0644", "rs-gz-n01"] = "s-light-01"
-    head: Annotated[int, Field(ge=0, le=29)] = 0
-    range: Literal["auto", 1, 2, 3, 4, 5] = "auto"
     samples: Annotated[int, Field(ge=1, le=100)] = 3
     settle_s: Annotated[float, Field(ge=0, le=60)] = 0.1
     sample_interval_s: Annotated[float, Field(ge=0, le=60)] = 0.5
     range_policy: Literal["flag", "error"] = "flag"
-    low_battery: Literal["flag", "error"] = "flag"
     meter_class: Literal["L", "A", "B", "C"] = "B"
     timeout_s: Annotated[float, Field(gt=0, le=30)] = 1.0
     retries: Annotated[int, Field(ge=0, le=20)] = 3
+
+    #: keys that runs stored before sections were split carried for every driver, at these defaults
+    legacy: ClassVar[dict[str, object]] = {}
+
+    @model_validator(mode="before")
+    @classmethod
+    def _drop_legacy(cls, data):
+        """A stored run's section kept the other drivers' keys at their defaults: drop those, refuse others."""
+        if isinstance(data, dict):
+            data = dict(data)
+            for key, default in cls.legacy.items():
+                if key in data and data[key] == default:
+                    data.pop(key)
+        return data
+
+
+class T10AConfig(PhotometerConfig):
+    """Konica Minolta T-10A (``drivers.t10a``)."""
+
+    driver: Literal["t10a"] = "t10a"
+    head: Annotated[int, Field(ge=0, le=29)] = 0
+    range: Literal["auto", 1, 2, 3, 4, 5] = "auto"
+    low_battery: Literal["flag", "error"] = "flag"
+    legacy: ClassVar[dict[str, object]] = {"baud": None, "parity": None, "unit": None, "map": "s-light-01"}
+
+
+class ModbusLuxConfig(PhotometerConfig):
+    """An RS-485 Modbus lux transmitter (``drivers.modbus_lux``), RTU or TCP (port ``HOST:PORT``)."""
+
+    driver: Literal["modbus-lux"] = "modbus-lux"
+    baud: int | None = None
+    parity: Literal["N", "E", "O"] | None = None
+    unit: Annotated[int, Field(ge=0, le=247)] | None = None
+    map: Literal["s-light-01", "sen0644", "rs-gz-n01"] = "s-light-01"
+    legacy: ClassVar[dict[str, object]] = {"head": 0, "range": "auto", "low_battery": "flag"}
 
 
 class PowerConfig(_Section):
@@ -295,12 +326,32 @@ class RunMetaConfig(_Section):
 class RigConfig(_Section):
     arm: ArmConfig = Field(default_factory=ArmConfig)
     axes: AxesConfig = Field(default_factory=AxesConfig)
-    photometer: PhotometerConfig = Field(default_factory=PhotometerConfig)
+    photometer: SerializeAsAny[PhotometerConfig] = Field(default_factory=T10AConfig)
     power: PowerConfig | None = None
     scan: ScanConfig = Field(default_factory=ScanConfig)
     sim: SimConfig = Field(default_factory=SimConfig)
     run: RunMetaConfig = Field(default_factory=RunMetaConfig)
     luminaire: LuminaireConfig = Field(default_factory=LuminaireConfig)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _photometer_section(cls, data):
+        """The ``[photometer]`` section is validated by its driver's class (the device registry's)."""
+        if isinstance(data, dict) and isinstance(data.get("photometer"), dict):
+            from rig.devices import PHOTOMETER, drivers_for, section_class
+
+            raw = data["photometer"]
+            driver = raw.get("driver", "t10a")
+            klass = section_class(PHOTOMETER, driver) if isinstance(driver, str) else None
+            if klass is None:
+                raise _KeyError(
+                    "photometer.driver", f"must be one of {', '.join(drivers_for(PHOTOMETER))}, got {driver!r}"
+                )
+            try:
+                data = {**data, "photometer": klass.model_validate(raw)}
+            except ValidationError as exc:
+                raise _KeyError(*_prefixed(exc, "photometer")) from None
+        return data
 
     def as_dict(self) -> dict:
         return self.model_dump(mode="json")
@@ -312,17 +363,18 @@ class RigConfig(_Section):
     def hash_matches(self, stored_hash: str, stored: dict | None = None) -> bool:
         """Whether this config is the one a run stored with ``stored_hash``.
 
-        A run stored before a key existed hashed a config without it: then the hash is taken over
-        this config cut to the stored config's keys, and every key it lacks must be at its default.
+        A run stored by an older goniorig hashed its config in the older shape (keys added since,
+        sections split since): then the stored config must be intact (its own hash) and mean the
+        same as this one once both are read by today's schema.
         """
         if self.hash() == stored_hash:
             return True
-        if stored is None:
+        if stored is None or dict_hash(stored) != stored_hash:
             return False
-        mine, default = self.as_dict(), RigConfig().as_dict()
-        return dict_hash(_cut(mine, stored)) == stored_hash and _cut(mine, stored, outside=True) == _cut(
-            default, stored, outside=True
-        )
+        try:
+            return RigConfig.model_validate(stored).as_dict() == self.as_dict()
+        except (ValidationError, ValueError):
+            return False
 
 
 def dict_hash(data: dict) -> str:
@@ -331,19 +383,16 @@ def dict_hash(data: dict) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def _cut(data, like, outside: bool = False):
-    """``data`` restricted to the keys of ``like`` (or, with ``outside``, to the keys ``like`` lacks)."""
-    if not isinstance(data, dict) or not isinstance(like, dict):
-        return None if outside else data
-    out = {}
-    for k, v in data.items():
-        if k in like:
-            sub = _cut(v, like[k], outside)
-            if not outside or sub:
-                out[k] = sub
-        elif outside:
-            out[k] = v
-    return out
+def _prefixed(exc: ValidationError, prefix: str) -> tuple[str, str]:
+    """(key path, message) of a section's first validation error, its path under ``prefix``."""
+    first = exc.errors()[0]
+    loc = ".".join([prefix, *(str(p) for p in first["loc"])])
+    if first["type"] == "extra_forbidden":
+        return loc, "unknown key for this driver"
+    msg = first["msg"].removeprefix("Value error, ").replace("Input should be", "must be")
+    if first["type"] == "literal_error":
+        msg = f"{msg}, got {first['input']!r}"
+    return loc, msg
 
 
 class _KeyError(ValueError):
@@ -455,20 +504,20 @@ timeout_s = 15.0
 home_deg = 0.0
 retries = 3
 
-[photometer]
+[photometer]                        # each driver has its own keys (below: t10a)
 driver = "t10a"                     # t10a or modbus-lux
 port = "/dev/ttyUSB1"               # a Modbus lux transmitter may also be HOST:PORT (Modbus TCP)
-# baud = 9600                       # default: the device's
-# parity = "N"                      # Modbus only
-# unit = 1                          # Modbus only; default: the register map's
-map = "s-light-01"                  # Modbus register map: s-light-01, sen0644, rs-gz-n01
-head = 0                            # T-10A receptor head
-range = "auto"                      # T-10A: auto, or 1 to 5
+head = 0                            # t10a: receptor head
+range = "auto"                      # t10a: auto, or 1 to 5
+low_battery = "flag"                # t10a: flag the readings, or stop with an error
+# baud = 9600                       # modbus-lux: default, the map's
+# parity = "N"                      # modbus-lux
+# unit = 1                          # modbus-lux: default, the map's
+# map = "s-light-01"                # modbus-lux register map: s-light-01, sen0644, rs-gz-n01
 samples = 3                         # readings averaged per point
 settle_s = 0.1                      # wait after the arm has settled (meter response)
 sample_interval_s = 0.5             # the meter's measurement interval
 range_policy = "flag"               # over range: flag the reading, or stop with an error
-low_battery = "flag"
 meter_class = "B"                   # DIN 5032-7 class, for the uncertainty budget: L, A, B, C
 timeout_s = 1.0
 retries = 3

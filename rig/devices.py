@@ -1,67 +1,192 @@
-"""Open the rig's devices from its configuration: the gantry, the photometer and the power meter.
+"""The device registry: which driver builds which device of the rig, and the open devices of one rig.
 
-``ports`` overrides the configured port of a device ("dynamixel", "photometer", "power"); the
-simulated rig uses it to point the same drivers at its emulators without changing the stored
-configuration. Each device can be closed and re-opened, which the engine does when a device is lost.
+A device has a role — ``positioner`` (the gantry), ``photometer``, ``power`` — and a driver, named by
+its config section's ``driver`` key. Each driver module provides ``open_from_config(section, ctx)``
+(:class:`drivers.base.OpenContext`: the clock, a port override, the retry logger); registering a
+:class:`DeviceKind` is all the rig needs to know of it. The scan, the CLI and the simulated rig
+build devices the same way; a simulator registers the port-map key its emulator listens on.
+
+Every error a device raises carries its role (``DeviceError.role``), so the engine reconnects the
+device that failed, not the one an error message happens to name.
 """
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from drivers.base import Clock, Reading
-from drivers.dynamixel import AxisConfig, DynamixelBus, Gantry
-from drivers.modbus_link import ModbusLink, SerialSettings
-from rig.config import AxisSection, RigConfig
+from drivers.base import Clock, DeviceError, OpenContext, Reading
+from rig.config import ModbusLuxConfig, RigConfig, T10AConfig
+from rig.errors import UsageError
+
+POSITIONER, PHOTOMETER, POWER = "positioner", "photometer", "power"
+ROLES = (POSITIONER, PHOTOMETER, POWER)
 
 
-def axis_config(name: str, s: AxisSection) -> AxisConfig:
-    return AxisConfig(
-        name=name,
-        servo_id=s.id,
-        zero_offset_deg=s.zero_offset_deg,
-        gear_ratio=s.gear_ratio,
-        direction=s.direction,
-        limits_deg=tuple(s.limits_deg),
-        mode=s.mode,
-        profile_velocity_rpm=s.velocity_rpm,
-        profile_acceleration_rpm2=s.acceleration_rpm2,
-        tolerance_deg=s.tolerance_deg,
-        dwell_s=s.dwell_s,
-        timeout_s=s.timeout_s,
-        home_deg=s.home_deg,
-    )
+@dataclass(frozen=True)
+class DeviceKind:
+    """One driver for one role: how to open it from its config section, and where its emulator is.
+
+    ``opener`` is a callable ``(section, ctx) -> device``, or "module:function" imported when first
+    used (so that a rig without Modbus devices never imports pymodbus). ``sim_port`` is the key of
+    the simulated rig's port map (``rig sim serve``) that serves this driver's protocol.
+    """
+
+    role: str
+    driver: str
+    opener: Callable | str
+    sim_port: str | None = None
+    section: type | None = None  # the config section's class (photometers: a PhotometerConfig subclass)
+
+    def open(self, section, ctx: OpenContext):
+        fn = self.opener
+        if isinstance(fn, str):
+            module, _, name = fn.partition(":")
+            fn = getattr(importlib.import_module(module), name)
+        return fn(section, ctx)
+
+
+_REGISTRY: dict[tuple[str, str], DeviceKind] = {}
+
+
+def register(kind: DeviceKind) -> DeviceKind:
+    """Add (or replace) a driver for a role; returns it."""
+    if kind.role not in ROLES:
+        raise ValueError(f"role must be one of {', '.join(ROLES)}")
+    _REGISTRY[(kind.role, kind.driver)] = kind
+    return kind
+
+
+def unregister(role: str, driver: str) -> None:
+    _REGISTRY.pop((role, driver), None)
+
+
+def kind_of(role: str, driver: str) -> DeviceKind:
+    try:
+        return _REGISTRY[(role, driver)]
+    except KeyError:
+        known = ", ".join(sorted(d for r, d in _REGISTRY if r == role))
+        raise UsageError(f"no {role} driver '{driver}' is registered; known: {known}") from None
+
+
+def drivers_for(role: str) -> list[str]:
+    return sorted(d for r, d in _REGISTRY if r == role)
+
+
+def section_class(role: str, driver: str) -> type | None:
+    kind = _REGISTRY.get((role, driver))
+    return kind.section if kind is not None else None
+
+
+register(DeviceKind(POSITIONER, "dynamixel", "drivers.dynamixel:open_from_config", "dynamixel"))
+register(DeviceKind(PHOTOMETER, "t10a", "drivers.t10a:open_from_config", "t10a", T10AConfig))
+register(DeviceKind(PHOTOMETER, "modbus-lux", "drivers.modbus_lux:open_from_config", "lux_rtu", ModbusLuxConfig))
+register(DeviceKind(POWER, "sdm120", "drivers.sdm:open_from_config", "sdm_rtu"))
+register(DeviceKind(POWER, "sdm230", "drivers.sdm:open_from_config", "sdm_rtu"))
+
+
+def section_of(cfg: RigConfig, role: str):
+    """The config section of a role (None when the rig has no such device)."""
+    return {POSITIONER: cfg.axes, PHOTOMETER: cfg.photometer, POWER: cfg.power}[role]
+
+
+def driver_of(section) -> str:
+    return section.azimuth.driver if hasattr(section, "azimuth") else section.driver
+
+
+class Guarded:
+    """A device whose every DeviceError carries the device's role; other attributes pass through."""
+
+    def __init__(self, role: str, device):
+        self._role = role
+        self._device = device
+
+    @property
+    def device(self):
+        return self._device
+
+    def __getattr__(self, name):
+        attr = getattr(self._device, name)
+        if not callable(attr):
+            return attr
+        role = self._role
+
+        def call(*args, **kwargs):
+            try:
+                return attr(*args, **kwargs)
+            except DeviceError as exc:
+                if exc.role is None:
+                    exc.role = role
+                raise
+
+        return call
+
+
+def open_device(cfg: RigConfig, role: str, ctx: OpenContext) -> Guarded:
+    """Open the device of ``role`` that ``cfg`` describes, through its registered driver."""
+    section = section_of(cfg, role)
+    if section is None:
+        raise UsageError(f"the config has no {role} section")
+    try:
+        return Guarded(role, kind_of(role, driver_of(section)).open(section, ctx))
+    except DeviceError as exc:
+        if exc.role is None:
+            exc.role = role
+        raise
+
+
+def sim_ports(cfg: RigConfig, port_map: dict[str, str]) -> dict[str, str]:
+    """{role: port} pointing each configured device at the emulator of its driver."""
+    out = {}
+    for role in ROLES:
+        section = section_of(cfg, role)
+        if section is None:
+            continue
+        key = kind_of(role, driver_of(section)).sim_port
+        if key is None or key not in port_map:
+            raise UsageError(f"the simulated rig has no emulator for the {role} driver '{driver_of(section)}'")
+        out[role] = port_map[key]
+    return out
 
 
 @dataclass
 class Devices:
-    """The open devices of one rig, with what it takes to re-open each."""
+    """The open devices of one rig, with what it takes to re-open each.
+
+    ``ports`` overrides the configured port of a role ("positioner", "photometer", "power"); the
+    simulated rig uses it to point the same drivers at its emulators without changing the stored
+    configuration. Each device can be closed and re-opened, which the engine does when one is lost.
+    """
 
     cfg: RigConfig
     clock: Clock
     ports: dict[str, str] = field(default_factory=dict)
     on_retry: Callable[[str], None] | None = None
-    bus: DynamixelBus | None = None
-    gantry: Gantry | None = None
-    photometer: object | None = None
-    power: object | None = None
-    _closers: dict[str, Callable[[], None]] = field(default_factory=dict)
+    gantry: Guarded | None = None
+    photometer: Guarded | None = None
+    power: Guarded | None = None
 
     def open(self) -> Devices:
         try:
-            self.open_gantry()
-            self.open_photometer()
-            if self.cfg.power is not None:
-                self.open_power()
+            for role in ROLES:
+                if section_of(self.cfg, role) is not None:
+                    self._open(role)
         except BaseException:
             self.close()
             raise
         return self
 
+    def _open(self, role: str) -> None:
+        dev = open_device(self.cfg, role, OpenContext(self.clock, self.ports.get(role), self.on_retry))
+        setattr(self, "gantry" if role == POSITIONER else role, dev)
+
+    def _device(self, role: str):
+        return getattr(self, "gantry" if role == POSITIONER else role)
+
     def close(self) -> None:
-        for name in list(self._closers):
-            self._close(name)
+        for role in ROLES:
+            self._close(role)
 
     def __enter__(self) -> Devices:
         return self.open()
@@ -69,84 +194,29 @@ class Devices:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def _close(self, name: str) -> None:
-        closer = self._closers.pop(name, None)
-        if closer is not None:
-            try:
-                closer()
-            except Exception:  # noqa: BLE001 - closing must not hide the real error
-                pass
+    def _close(self, role: str) -> None:
+        dev = self._device(role)
+        if dev is None:
+            return
+        setattr(self, "gantry" if role == POSITIONER else role, None)
+        try:
+            dev.close()
+        except Exception:  # noqa: BLE001 - closing must not hide the real error
+            pass
 
-    def reopen(self, name: str) -> None:
-        """Close and open one device again ("gantry", "photometer" or "power")."""
-        self._close(name)
-        {"gantry": self.open_gantry, "photometer": self.open_photometer, "power": self.open_power}[name]()
+    def reopen(self, role: str) -> None:
+        """Close and open one device again, by role ("gantry" is the positioner's old name)."""
+        role = POSITIONER if role == "gantry" else role
+        self._close(role)
+        self._open(role)
 
-    def open_gantry(self) -> None:
-        a = self.cfg.axes
-        port = self.ports.get("dynamixel", a.azimuth.port)
-        bus = DynamixelBus(
-            port, baud=a.azimuth.baud, retries=a.azimuth.retries, clock=self.clock, on_retry=self.on_retry
-        ).open()
-        self._closers["gantry"] = bus.close
-        self.bus = bus
-        self.gantry = Gantry.two_axis(bus, axis_config("azimuth", a.azimuth), axis_config("elevation", a.elevation))
-        for axis in self.gantry.axes.values():
-            bus.ping(axis.cfg.servo_id)
-        self.gantry.configure()
-
-    def open_photometer(self) -> None:
-        ph = self.cfg.photometer
-        port = self.ports.get("photometer", ph.port)
-        if ph.driver == "t10a":
-            from drivers.t10a import T10A, T10AConfig
-
-            rng = 0 if ph.range == "auto" else int(ph.range)
-            meter = T10A(
-                T10AConfig(
-                    port,
-                    heads=(ph.head,),
-                    range=rng,
-                    over_range=ph.range_policy,
-                    low_battery=ph.low_battery,
-                    timeout_s=ph.timeout_s,
-                    retries=ph.retries,
-                ),
-                clock=self.clock,
-            )
-            meter.on_retry = self.on_retry
-            meter.open()
-            self._closers["photometer"] = meter.close
-            self.photometer = meter
-        else:
-            from drivers.modbus_lux import PRESETS, ModbusLux
-
-            regmap = PRESETS[ph.map]
-            link = self._modbus(
-                "photometer",
-                port,
-                SerialSettings(ph.baud or regmap.baud, ph.parity or regmap.parity),
-                ph.timeout_s,
-                ph.retries,
-            )
-            self.photometer = ModbusLux(link, regmap, unit=ph.unit, over_range=ph.range_policy, clock=self.clock)
-
-    def open_power(self) -> None:
-        from drivers.sdm import MODELS, SDM
-
-        pw = self.cfg.power
-        base = MODELS[pw.driver]
-        port = self.ports.get("power", pw.port)
-        link = self._modbus(
-            "power", port, SerialSettings(pw.baud or base.baud, pw.parity or base.parity), pw.timeout_s, pw.retries
-        )
-        self.power = SDM(link, pw.driver, unit=pw.unit)
-
-    def _modbus(self, name: str, port: str, settings: SerialSettings, timeout_s: float, retries: int) -> ModbusLink:
-        link = ModbusLink(port, settings, timeout_s=timeout_s, retries=retries).open()
-        link.on_retry = self.on_retry
-        self._closers[name] = link.close
-        return link
+    @property
+    def bus(self):
+        """The gantry's bus, when it has one (its retry count is reported)."""
+        return getattr(self.gantry, "bus", None) if self.gantry is not None else None
 
     def read_light(self) -> Reading:
         return self.photometer.read()
+
+    def describe(self) -> dict:
+        return {role: dev.describe() for role in ROLES if (dev := self._device(role)) is not None}

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 from drivers.base import DeviceError, HardwareFault, ProtocolError, SettleTimeout
 from rig.config import RigConfig
-from rig.devices import Devices
+from rig.devices import ROLES, Devices, section_of
 from rig.plan import DARK, REFERENCE, Plan, Point
 from rig.stability import GateReading, judge, readings_needed
 from rig.store import GateRow, PointRecord, Sample, Store
@@ -356,9 +356,6 @@ class Engine:
             self.event("fault", f"could not park: {exc}")
 
     def _stop_now(self) -> None:
-        bus = self.dev.bus
-        if bus is not None and bus.port is not None:
-            bus.port.is_using = False  # a transaction may have been cut short by the interrupt
         try:
             self.dev.gantry.stop()
         except Exception as exc:  # noqa: BLE001 - best effort while stopping
@@ -397,17 +394,11 @@ class Engine:
         raise AssertionError("unreachable")
 
     def _suspects(self, exc: Exception) -> list[str]:
-        text = str(exc)
-        if "T-10A" in text or "lux transmitter" in text:
-            return ["photometer"]
-        if "Modbus unit" in text:
-            names = []
-            if self.cfg.photometer.driver == "modbus-lux":
-                names.append("photometer")
-            if self.cfg.power is not None:
-                names.append("power")
-            return names
-        return ["gantry"]
+        """The devices to reconnect: the one whose role the error carries (every device, if none)."""
+        role = getattr(exc, "role", None)
+        if role is not None:
+            return [role]
+        return [r for r in ROLES if section_of(self.cfg, r) is not None]
 
     def _measure(self, p: Point) -> PointRecord:
         ph, sc = self.cfg.photometer, self.cfg.scan

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from rig import __version__
 from rig.analysis import RunFlux, run_flux
 from rig.config import RigConfig, dict_hash, from_dict
-from rig.devices import Devices
+from rig.devices import Devices, sim_ports
 from rig.engine import Display, Engine, Interrupts, Outcome
 from rig.errors import DataError, UsageError
 from rig.plan import Plan, build, summarize
@@ -97,12 +97,7 @@ def _sim_devices(cfg: RigConfig, stack: ExitStack, start: float):
         t10a_faults=T10AFaults(garbage=f.t10a / 2, drop=f.t10a / 2, seed=cfg.sim.seed),
         modbus_faults=ModbusFaults(exception=f.modbus / 3, drop=f.modbus / 3, garbage=f.modbus / 3, seed=cfg.sim.seed),
     )
-    ports = services.port_map()
-    return services, {
-        "dynamixel": ports["dynamixel"],
-        "photometer": ports["t10a"] if cfg.photometer.driver == "t10a" else ports["lux_rtu"],
-        "power": ports["sdm_rtu"],
-    }
+    return services, sim_ports(cfg, services.port_map())
 
 
 def execute(

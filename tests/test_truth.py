@@ -396,6 +396,8 @@ def test_a_config_stored_before_the_new_keys_still_matches_its_hash():
     for k in ("window_s", "se_fraction", "max_average"):
         del old["scan"]["stabilisation"][k]
     old["scan"]["stabilisation"]["enabled"] = False
+    # before the sections were split, every photometer section carried every driver's keys
+    old["photometer"].update({"baud": None, "parity": None, "unit": None, "map": "s-light-01"})
     again = from_dict(old)
     assert again.hash_matches(dict_hash(old), old)
     changed = from_dict({**old, "luminaire": {"manufacturer": "ACME"}})
@@ -533,3 +535,24 @@ def test_the_report_and_show_carry_the_warnings(tmp_path):
     for code in codes:
         assert f"data-code='{code}'" in html
     assert "unstabilised" in html and "stabilisation" in html
+
+
+def test_a_version_2_store_is_migrated_and_its_runs_open(tmp_path):
+    import sqlite3
+
+    from rig.store import SCHEMA_VERSION
+
+    db = tmp_path / "v2.sqlite"
+    cfg = sim_cfg(**{"scan.grid": "90x45"})
+    scan(tmp_path, cfg, name="v2.sqlite")
+    c = sqlite3.connect(db)
+    c.execute("DROP TABLE stability")
+    c.execute("UPDATE meta SET value='2' WHERE key='schema_version'")
+    c.commit()
+    c.close()
+    with Store(db, create=False) as st:
+        (run,) = st.runs()
+        assert run.gate == [] and run.points_done > 0
+        assert st.db.execute("SELECT value FROM meta WHERE key='schema_version'").fetchone()[0] == str(SCHEMA_VERSION)
+        rf = run_flux(run, st.points(run.run_id))
+    assert not rf.stabilised and "unstabilised" in [w["code"] for w in rf.warnings]  # honest about old runs
