@@ -675,9 +675,14 @@ def open_from_config(axes, ctx) -> Gantry:
     opened, every servo pinged and configured. ``ctx``: a :class:`drivers.base.OpenContext`."""
     az, el = axes.azimuth, axes.elevation
     bus = DynamixelBus(ctx.port or az.port, baud=az.baud, retries=az.retries, clock=ctx.clock, on_retry=ctx.on_retry)
+    return open_gantry(bus, AxisConfig.from_section("azimuth", az), AxisConfig.from_section("elevation", el))
+
+
+def open_gantry(bus: DynamixelBus, azimuth: AxisConfig, elevation: AxisConfig) -> Gantry:
+    """Open the bus, ping and configure both servos; the bus is closed again if any of it fails."""
     bus.open()
     try:
-        g = Gantry.two_axis(bus, AxisConfig.from_section("azimuth", az), AxisConfig.from_section("elevation", el))
+        g = Gantry.two_axis(bus, azimuth, elevation)
         for axis in g.axes.values():
             bus.ping(axis.cfg.servo_id)
         g.configure()

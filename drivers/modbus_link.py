@@ -153,3 +153,16 @@ def registers_to_uint(regs: list[int], word_order: str = "big") -> int:
     for w in words:
         value = (value << 16) | (w & 0xFFFF)
     return value
+
+
+def open_link(section, ctx, default: SerialSettings) -> ModbusLink:
+    """The opened link of a config section (``port``, ``baud``, ``parity``, ``timeout_s``, ``retries``),
+    the section's line settings over the device's ``default``; ``ctx`` an OpenContext."""
+    link = ModbusLink(
+        ctx.port or section.port,
+        SerialSettings(section.baud or default.baud, section.parity or default.parity),
+        timeout_s=section.timeout_s,
+        retries=section.retries,
+    ).open()
+    link.on_retry = ctx.on_retry
+    return link

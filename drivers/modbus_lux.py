@@ -157,14 +157,8 @@ class ModbusLux:
 
 def open_from_config(section, ctx) -> ModbusLux:
     """A lux transmitter from a rig's ``[photometer]`` section (driver "modbus-lux"), its link opened."""
-    from drivers.modbus_link import SerialSettings
+    from drivers.modbus_link import SerialSettings, open_link
 
     regmap = PRESETS[section.map]
-    link = ModbusLink(
-        ctx.port or section.port,
-        SerialSettings(section.baud or regmap.baud, section.parity or regmap.parity),
-        timeout_s=section.timeout_s,
-        retries=section.retries,
-    ).open()
-    link.on_retry = ctx.on_retry
+    link = open_link(section, ctx, SerialSettings(regmap.baud, regmap.parity))
     return ModbusLux(link, regmap, unit=section.unit, over_range=section.range_policy, clock=ctx.clock)

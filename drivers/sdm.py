@@ -75,12 +75,8 @@ class SDM:
 
 def open_from_config(section, ctx) -> SDM:
     """An SDM meter from a rig's ``[power]`` section, its link opened."""
+    from drivers.modbus_link import open_link
+
     base = MODELS[section.driver]
-    link = ModbusLink(
-        ctx.port or section.port,
-        SerialSettings(section.baud or base.baud, section.parity or base.parity),
-        timeout_s=section.timeout_s,
-        retries=section.retries,
-    ).open()
-    link.on_retry = ctx.on_retry
+    link = open_link(section, ctx, SerialSettings(base.baud, base.parity))
     return SDM(link, section.driver, unit=section.unit)

@@ -235,18 +235,10 @@ def _axes(config: str | None, port: str | None, baud: int | None, az_id: int | N
 
 
 def _gantry(port: str, baud: int, az, el):
-    from drivers.dynamixel import DynamixelBus, Gantry
+    from drivers.dynamixel import DynamixelBus, open_gantry
 
-    bus = DynamixelBus(port, baud=baud).open()
-    try:
-        g = Gantry.two_axis(bus, az, el)
-        for axis in g.axes.values():
-            bus.ping(axis.cfg.servo_id)
-        g.configure()
-    except BaseException:
-        bus.close()
-        raise
-    return bus, g
+    bus = DynamixelBus(port, baud=baud)
+    return bus, open_gantry(bus, az, el)
 
 
 @app.command()
