@@ -226,7 +226,11 @@ class World:
         self.luminaire = luminaire or WarnSpot(flux_lm=1000.0, s=8.0)
         self.config = config or WorldConfig()
         self.clock = clock or Clock(1.0)
-        self.rng = np.random.default_rng(seed)
+        # separate streams: the meter's noise must not depend on how often the encoders were polled
+        # (which depends on the machine's timing), so that a seed gives the same readings
+        enc, met = np.random.SeedSequence(seed).spawn(2)
+        self.rng = np.random.default_rng(enc)
+        self.meter_rng = np.random.default_rng(met)
         self.lock = threading.RLock()
         self.motion: dict[int, ServoMotion] = {}
         self.mech_by_id: dict[int, AxisMechanics] = {}
@@ -316,7 +320,7 @@ class World:
                 self._meter_value = v
             self._meter_t = t
             seen = self._meter_value
-            noisy = seen * (1 + self.rng.normal(0, mo.noise_rel)) + self.rng.normal(0, mo.noise_abs_lx)
+            noisy = seen * (1 + self.meter_rng.normal(0, mo.noise_rel)) + self.meter_rng.normal(0, mo.noise_abs_lx)
             shown = _round_sig(noisy, mo.significant_digits)
             return MeterSample(lux=shown, over_range=noisy > mo.max_lx, true_lux=self.true_illuminance(t), t=t)
 

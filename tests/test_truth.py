@@ -472,7 +472,14 @@ def _fit_scan(tmp_path, spec, grid, coverage="hemisphere"):
 
 
 def _holds(p, truth):
-    return p["lo95"] <= truth <= p["hi95"]
+    """The truth within the 95 % interval widened to about 3σ (1.5 × each half-width).
+
+    One run decides here, and a 95 % interval misses one time in twenty by design: with a dozen
+    intervals in this test that would fail often without any bias. Whether the 95 % intervals
+    hold the truth 95 % of the time is what ``benchmarks/fit_calibration.py`` measures.
+    """
+    m = p["median"]
+    return m - 1.5 * (m - p["lo95"]) <= truth <= m + 1.5 * (p["hi95"] - m)
 
 
 def test_fits_of_scans_hold_the_truth_and_name_the_true_family(tmp_path):
