@@ -128,12 +128,6 @@ def drift_model(run: RunRow | None, points: list[PointRecord]) -> DriftModel:
     return DriftModel(dark, t, v, se, None, None, 0.0, False, "none (no reference readings)")
 
 
-def corrections(points: list[PointRecord], run: RunRow | None = None):
-    """(dark lx, drift r(t), epoch rig s): the mean dark reading and the drift correction."""
-    m = drift_model(run, points)
-    return m.dark, m.at, m.epoch_s
-
-
 def _angles(p: PointRecord) -> tuple[float, float]:
     """The read-back (C, γ) of a point (deg), or its targets when no read-back was stored."""
     if p.c is None or p.gamma is None:
@@ -141,15 +135,17 @@ def _angles(p: PointRecord) -> tuple[float, float]:
     return p.c, p.gamma
 
 
-def drift_corrected(run: RunRow, points: list[PointRecord]) -> list[tuple[float, float, float]]:
+def drift_corrected(
+    run: RunRow, points: list[PointRecord], m: DriftModel | None = None
+) -> list[tuple[float, float, float]]:
     """(C, γ, E) of the good points at their read-back angles: dark subtracted, drift corrected, lx (≥ 0)."""
-    m = drift_model(run, points)
+    m = m or drift_model(run, points)
     return [
         (*_angles(p), max((p.lux_mean - m.dark) / m.at(0.5 * (p.t_start + p.t_end)), 0.0)) for p in good_points(points)
     ]
 
 
-def intensities(run: RunRow, points: list[PointRecord]):
+def intensities(run: RunRow, points: list[PointRecord], m: DriftModel | None = None):
     """(directions (n, 3), I (n,), u_I (n,), records, dark, drift u, epoch) of the good points, corrected.
 
     The meter's position follows from the read-back angles of each point (what was measured, not
@@ -157,7 +153,7 @@ def intensities(run: RunRow, points: list[PointRecord]):
     """
     cfg = run_config(run)
     good = good_points(points)
-    m = drift_model(run, points)
+    m = m or drift_model(run, points)
     d = cfg.arm.distance_m
     centre = np.asarray(cfg.arm.centre_offset_m, dtype=float)
     dirs, values, unc = [], [], []
@@ -187,15 +183,13 @@ def intensities(run: RunRow, points: list[PointRecord]):
     )
 
 
-def _drift_u(m: DriftModel | list, dark: float = 0.0) -> float:
+def _drift_u(m: DriftModel) -> float:
     """Relative uncertainty left after the drift correction.
 
     The normalisation to the epoch carries that reading's standard error; the linear
     interpolation between nodes errs where the drift curves, estimated by how far each inner
     node lies from the straight line through its neighbours (halved).
     """
-    if not isinstance(m, DriftModel):  # a list of points (the older call)
-        m = drift_model(None, m)
     if m.epoch_lux is None or not m.t.size:
         return 0.0
     se_epoch = m.epoch_se / m.epoch_lux
@@ -234,8 +228,8 @@ def run_flux(run: RunRow, points: list[PointRecord]) -> RunFlux:
     cfg = run_config(run)
     if not points:
         raise DataError(f"run {run.run_id} has no measured points yet")
-    dirs, i_cd, u_cd, good, dark, drift_rel, epoch = intensities(run, points)
     model = drift_model(run, points)
+    dirs, i_cd, u_cd, good, dark, drift_rel, epoch = intensities(run, points, model)
     measured = [p for p in points if p.kind == MEASURE]
     flagged = len(measured) - len(good)
     if len(good) < 4:
@@ -316,7 +310,7 @@ def _readback_grid(
     mirrored[outside] = 2 * nominal[outside] - rb[outside]
     values = i_cd
     for _ in range(3):
-        at_node = intensity_at(dist, nominal[:, 0], nominal[:, 1])
+        at_node = values  # the interpolant passes through its nodes
         at_rb = intensity_at(dist, mirrored[:, 0], mirrored[:, 1])
         shift = np.where(outside, at_rb - at_node, at_node - at_rb)
         values = np.maximum(i_cd + shift, 0.0)

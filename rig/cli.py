@@ -738,7 +738,7 @@ def fit_cmd(
         )
         if model != "auto":
             specs = {model: specs[model]} | {k: v for k, v in specs.items() if k != model}
-        specs, dropped = screen(data, specs)
+        specs, dropped, modes = screen(data, specs)
         if model != "auto" and model not in specs:
             raise DataError(
                 f"{source}: the {model} model is far from these data (its best log-likelihood is "
@@ -758,7 +758,7 @@ def fit_cmd(
                 from rig.store import load_chain
 
                 previous = load_chain(store, source, key)
-            results[name] = fit(data, spec, seed=seed, max_steps=max_steps, previous=previous)
+            results[name] = fit(data, spec, seed=seed, max_steps=max_steps, previous=previous, mode=modes.get(name))
             if store is not None and save:
                 from rig.store import save_chain
 

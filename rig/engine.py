@@ -85,17 +85,6 @@ class Display:
 
 
 @dataclass
-class _Average:
-    t: float
-    lux: float
-    lux_se: float
-    n: int
-    rel_scatter: float
-    power_w: float | None
-    power_se: float | None
-
-
-@dataclass
 class Outcome:
     status: str
     points_done: int
@@ -250,12 +239,12 @@ class Engine:
         session = self.store.sessions(self.run_id)
         ph = self.cfg.photometer
         self.clock.sleep(ph.settle_s + ph.sample_interval_s)
-        burst = self._averaged(10, with_power=False)
-        n = readings_needed(burst.rel_scatter, st.max_spread_pct, st.se_fraction, 10, st.max_average)
+        _, scatter = self._averaged(10, with_power=False)
+        n = readings_needed(scatter, st.max_spread_pct, st.se_fraction, 10, st.max_average)
         self.event(
             "stabilisation",
             f"waiting for the luminaire to stabilise: readings every {st.spacing_s:g} s, each the mean of {n} "
-            f"(meter scatter {100 * burst.rel_scatter:.3f} %); stable when the change over {st.window_s:g} s "
+            f"(meter scatter {100 * scatter:.3f} %); stable when the change over {st.window_s:g} s "
             f"is below {st.max_spread_pct:g} %" + (" for light and power" if self.dev.power is not None else ""),
             n=n,
         )
@@ -263,8 +252,7 @@ class Engine:
         readings: list[GateReading] = []
         while True:
             started = self.clock.now()
-            avg = self._averaged(n, with_power=True)
-            reading = GateReading(avg.t, avg.lux, avg.lux_se, avg.n, avg.power_w, avg.power_se)
+            reading, _ = self._averaged(n, with_power=True)
             readings.append(reading)
             verdict = judge(readings, st.window_s, st.max_spread_pct, st.spacing_s, st.readings)
             elapsed = self.clock.now() - t0
@@ -311,8 +299,9 @@ class Engine:
                 self.clock.idle(min(rest, self.clock.speedup))  # ≤ 1 s of wall time a step
                 rest = started + st.spacing_s - self.clock.now()
 
-    def _averaged(self, n: int, with_power: bool) -> _Average:
-        """The mean of n good meter readings (bad ones are retried, up to n more), and of power."""
+    def _averaged(self, n: int, with_power: bool) -> tuple[GateReading, float]:
+        """The mean of n good meter readings (bad ones are retried, up to n more), and of power;
+        with the readings' relative scatter."""
         ph = self.cfg.photometer
         values, times, tries = [], [], 0
         while len(values) < n and tries < 2 * n:
@@ -332,15 +321,15 @@ class Engine:
         powers = []
         if with_power and self.dev.power is not None:
             powers = [self.dev.power.read_power()["power_w"] for _ in range(3)]
-        return _Average(
+        reading = GateReading(
             t=statistics.fmean(times),
             lux=mean,
             lux_se=sd / math.sqrt(len(values)),
             n=len(values),
-            rel_scatter=sd / mean if mean > 0 else 0.0,
             power_w=statistics.fmean(powers) if powers else None,
             power_se=statistics.stdev(powers) / math.sqrt(len(powers)) if powers else None,
         )
+        return reading, (sd / mean if mean > 0 else 0.0)
 
     def _gate_display(self, text: str) -> None:
         try:

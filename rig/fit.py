@@ -129,12 +129,12 @@ class FitData:
         """Good measurement points of a stored run, drift-corrected, with the configured geometry."""
         from rig.analysis import _drift_u, drift_corrected, drift_model, good_points, stabilisation_u
 
-        rows = drift_corrected(run, points)
+        model = drift_model(run, points)
+        rows = drift_corrected(run, points, model)
         good = good_points(points)
         rings = np.array([p.target_gamma for p in good])
         bright = [p for p in good if p.lux_mean > 0.1 * max(q.lux_mean for q in good)]
         rel_u = [(p.lux_std or 0.0) / math.sqrt(max(p.n_ok, 1)) / p.lux_mean for p in bright]
-        model = drift_model(run, points)
         window = run.config.get("scan", {}).get("stabilisation", {}).get("window_s", 1800.0)
         scale_u = math.hypot(_drift_u(model), stabilisation_u(model, window))
         if not rows:
@@ -444,11 +444,13 @@ def sample(
     chunk: int = 100,
     nwalkers: int | None = None,
     previous: tuple[np.ndarray, np.ndarray] | None = None,
+    mode: np.ndarray | None = None,
 ) -> Chain:
     """Run emcee from the mode until converged or out of steps.
 
     ``previous`` (chain, log_prob) from a saved fit: the walkers continue from its last step, and the
-    chains are joined before τ, burn-in and thinning are worked out.
+    chains are joined before τ, burn-in and thinning are worked out. ``mode``: the posterior mode,
+    when it is already known (:func:`screen` finds it).
     """
     start = None if previous is None else previous[0][-1]
     t0 = time.perf_counter()
@@ -456,7 +458,7 @@ def sample(
     nwalkers = nwalkers or max(24, 4 * ndim)
     rng = np.random.default_rng(seed)
     if start is None:
-        mode = find_mode(post)
+        mode = find_mode(post) if mode is None else mode
         scale = np.maximum(np.abs(mode) * 1e-4, 1e-4)
         p0 = mode + scale * rng.standard_normal((nwalkers, ndim))
         for _ in range(100):
@@ -600,6 +602,11 @@ class FitResult:
         return self.chain.converged
 
 
+def _with_scale(spec: ModelSpec, data: FitData) -> ModelSpec:
+    """The readings share a scale known to data.scale_u (a run's drift normalisation): a gain with that prior."""
+    return replace(spec, scale_prior=data.scale_u) if data.scale_u > 0 and spec.scale_prior == 0 else spec
+
+
 def fit(
     data: FitData,
     spec: ModelSpec,
@@ -607,12 +614,10 @@ def fit(
     max_steps: int = 20_000,
     chunk: int = 100,
     previous: tuple[np.ndarray, np.ndarray] | None = None,
+    mode: np.ndarray | None = None,
 ) -> FitResult:
-    if data.scale_u > 0 and spec.scale_prior == 0:
-        # the readings share a scale known to scale_u (a run's drift normalisation): a gain with that prior
-        spec = replace(spec, scale_prior=data.scale_u)
-    post = Posterior(spec, data)
-    chain = sample(post, seed=seed, max_steps=max_steps, chunk=chunk, previous=previous)
+    post = Posterior(_with_scale(spec, data), data)
+    chain = sample(post, seed=seed, max_steps=max_steps, chunk=chunk, previous=previous, mode=mode)
     params = {k: interval(v) for k, v in derived(post, chain.samples).items()}
     if "tilt_deg" in params and data.angle_u_deg > 0:
         params["tilt_deg"] = _widened(params["tilt_deg"], data.angle_u_deg)
@@ -727,26 +732,26 @@ SCREEN_MARGIN = 50.0
 
 
 def screen(data: FitData, specs: dict[str, ModelSpec], margin: float = SCREEN_MARGIN):
-    """(kept specs, screened-out {name: reason}): models whose maximum log-likelihood (at the
-    posterior mode) lies more than ``margin`` below the best are not sampled.
+    """(kept specs, screened-out {name: reason}, the posterior mode of each kept model): models whose
+    maximum log-likelihood (at the posterior mode) lies more than ``margin`` below the best are not
+    sampled.
 
     Their elpd is below their maximum log-likelihood, so they trail the best by far more than any
     comparison's standard error; sampling them would only spend minutes on chains that cannot
-    converge on data they do not describe.
+    converge on data they do not describe. The modes found here start the kept models' samplers.
     """
-    best_ll = {}
+    best_ll, modes = {}, {}
     for name, spec in specs.items():
-        if data.scale_u > 0 and spec.scale_prior == 0:
-            spec = replace(spec, scale_prior=data.scale_u)
-        post = Posterior(spec, data)
+        post = Posterior(_with_scale(spec, data), data)
         try:
-            best_ll[name] = float(post.loglike(find_mode(post)[None, :])[0])
+            modes[name] = find_mode(post)
+            best_ll[name] = float(post.loglike(modes[name][None, :])[0])
         except DataError:
             best_ll[name] = -math.inf
     top = max(best_ll.values())
     kept = {n: s for n, s in specs.items() if best_ll[n] >= top - margin}
     out = {n: {"loglike_at_mode": best_ll[n], "below_best": top - best_ll[n]} for n in specs if n not in kept}
-    return kept, out
+    return kept, out, {n: modes.get(n) for n in kept}
 
 
 def fit_preferred(
@@ -754,8 +759,10 @@ def fit_preferred(
 ) -> tuple[str, dict[str, FitResult], dict]:
     """Fit the candidate models (:func:`candidate_specs`, screened by :func:`screen`) and compare
     them: (preferred, results, table); screened-out models appear in the table with ``screened``."""
-    kept, dropped = screen(data, candidate_specs(search))
-    results = {name: fit(data, spec, seed=seed, max_steps=max_steps) for name, spec in kept.items()}
+    kept, dropped, modes = screen(data, candidate_specs(search))
+    results = {
+        name: fit(data, spec, seed=seed, max_steps=max_steps, mode=modes.get(name)) for name, spec in kept.items()
+    }
     preferred, table = compare(results)
     table.update({n: {"screened": True, **v} for n, v in dropped.items()})
     return preferred, results, table

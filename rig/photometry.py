@@ -206,15 +206,14 @@ def flux(dist: Distribution) -> FluxResult:
         raise DataError("the distribution has no light: every intensity is zero")
     half = _half_indices(j)
     can_halve = half.size >= 3 and half.size < g.size
-    best = None
+    tried = {}  # mode: (change on halving γ, Φ, profile), for each admissible γ interpolant
     for mode in ("linear", "log"):
         phi, prof = _flux_of(g, j, mode)
         if mode == "log" and not prof.log_ok:
             continue
-        diff = abs(phi - _flux_of(g[half], j[half], mode)[0]) if can_halve else math.inf
-        if best is None or diff < best[0]:
-            best = (diff, mode, phi, prof)
-    diff, mode, phi, prof = best
+        tried[mode] = (abs(phi - _flux_of(g[half], j[half], mode)[0]) if can_halve else math.inf, phi, prof)
+    mode = min(tried, key=lambda m: tried[m][0])
+    diff, phi, prof = tried[mode]
     u_g = diff / _RICHARDSON if can_halve else None
     u = u_g
     if u_g is not None and c_full.size >= 8:
@@ -222,12 +221,12 @@ def flux(dist: Distribution) -> FluxResult:
         phi_c = _flux_of(g, c_integrated(c_full[sel], cd_full[sel]), mode)[0]
         u = math.hypot(u_g, abs(phi - phi_c) / _RICHARDSON)
     if u is not None:
-        u = math.hypot(u, _interpolant_spread(g, c_full, cd_full, j, mode, phi) / math.sqrt(3))
+        u = math.hypot(u, _interpolant_spread(g, c_full, cd_full, mode, tried) / math.sqrt(3))
     down = prof.integral(0.0, 90.0, _sin)
     return FluxResult(flux_lm=phi, u_lm=u, down_lm=down, up_lm=phi - down, mode=mode, profile=prof)
 
 
-def _interpolant_spread(g, c_full, cd_full, j, mode: str, phi: float) -> float:
+def _interpolant_spread(g, c_full, cd_full, mode: str, tried: dict) -> float:
     """The largest change of Φ (lm) when an admissible interpolant replaces the one used.
 
     Candidates: in γ the other cubic (of I, or of log I where I > 0); in C the periodic trapezoid
@@ -237,18 +236,13 @@ def _interpolant_spread(g, c_full, cd_full, j, mode: str, phi: float) -> float:
     stays admissible). So a coarse C spacing (e.g. 45° planes), where the two readings of the data
     differ, shows in the stated uncertainty, as this spread taken as a rectangular bound (/√3)
     combined with the halving terms, while a grid that resolves the distribution keeps it small.
+    ``tried``: {mode: (change on halving γ, Φ, profile)} of the γ interpolants :func:`flux` tried.
     """
+    change, phi, _ = tried[mode]
     spread = 0.0
-    half = _half_indices(j)
-    can_halve = 3 <= half.size < g.size
-
-    def halving(jj, m):
-        return abs(_flux_of(g, jj, m)[0] - _flux_of(g[half], jj[half], m)[0]) if can_halve else math.inf
-
-    other = "log" if mode == "linear" else "linear"
-    phi_o, prof_o = _flux_of(g, j, other)
-    if (other == "linear" or prof_o.log_ok) and halving(j, other) <= 3 * max(halving(j, mode), 1e-12 * phi):
-        spread = abs(phi_o - phi)
+    for other, (other_change, other_phi, _) in tried.items():
+        if other != mode and other_change <= 3 * max(change, 1e-12 * phi):
+            spread = abs(other_phi - phi)
     if c_full.size >= 3:
         widths = np.radians(np.diff(np.append(c_full, c_full[0] + 360.0)))
         w = 0.5 * (widths + np.roll(widths, 1))

@@ -89,7 +89,7 @@ def test_each_gate_reading_averages_enough_meter_readings():
 
 
 @pytest.mark.parametrize("seed", range(10))
-def test_the_gate_passes_a_stable_lamp(tmp_path, seed):
+def test_the_gate_passes_a_stable_lamp(tmp_path, seed, no_leaks):
     cfg = sim_cfg(**{"sim.warmup_flux_rel": 0.0, "sim.seed": seed, "scan.grid": "90x45"})
     result, run = scan(tmp_path, cfg)
     assert result.outcome.status == "complete"
@@ -110,7 +110,7 @@ def test_the_gate_waits_out_the_warm_up_and_the_flux_is_the_stabilised_lamps(tmp
     assert abs(rf.flux_lm - truth) <= 2 * rf.flux_u_lm
 
 
-def test_a_lamp_that_keeps_drifting_times_out(tmp_path):
+def test_a_lamp_that_keeps_drifting_times_out(tmp_path, no_leaks):
     cfg = sim_cfg(**{"sim.warmup_flux_rel": 0.5, "sim.warmup_tau_s": 1e5, "scan.stabilisation.timeout_s": 5400})
     from rig.engine import ScanFailed
 
@@ -147,7 +147,7 @@ class _StopDuringGate(Display):
             self.interrupts.stop_requested = True
 
 
-def test_a_stop_during_the_gate_leaves_the_run_interrupted_and_it_resumes(tmp_path):
+def test_a_stop_during_the_gate_leaves_the_run_interrupted_and_it_resumes(tmp_path, no_leaks):
     cfg = sim_cfg()
     ints = Interrupts()
     result, run = scan(tmp_path, cfg, interrupts=ints, display=_StopDuringGate(ints, 2))
