@@ -47,9 +47,11 @@ DISTANCE_U_M = 0.001
 
 @dataclass
 class RunFlux:
-    flux_lm: float
-    flux_u_lm: float
-    flux_u_total_lm: float
+    """A run's flux (lm) and budget; ``flux_lm`` (and its uncertainties) None for an incomplete run."""
+
+    flux_lm: float | None
+    flux_u_lm: float | None
+    flux_u_total_lm: float | None
     budget_lm: dict[str, float]
     points_used: int
     points_flagged: int
@@ -64,6 +66,26 @@ class RunFlux:
     epoch_source: str = ""
     warnings: list[dict] = field(default_factory=list)
     lower_bound: bool = False
+    null_reason: str | None = None  # why there is no total flux (an incomplete run); None when there is one
+    zone: dict | None = None  # an incomplete run's flux of its whole measured γ bands, labelled as such
+
+    @property
+    def complete(self) -> bool:
+        """Whether every planned measurement point is stored: only then is there a total flux."""
+        return self.null_reason is None
+
+
+def incomplete_reason(run: RunRow, points: list[PointRecord]) -> str | None:
+    """Why the run has no total flux yet (measurement points planned but not stored), or None."""
+    planned = {p["index"] for p in run.plan if p["kind"] == MEASURE}
+    stored = {p.index for p in points if p.kind == MEASURE}
+    missing = planned - stored
+    if not missing:
+        return None
+    return (
+        f"run {run.run_id} is incomplete ({len(planned) - len(missing)} of {len(planned)} measurement points "
+        f"stored, status {run.status}): a total flux needs every direction; rig resume {run.run_id} measures the rest"
+    )
 
 
 def run_config(run: RunRow) -> RigConfig:
@@ -98,11 +120,27 @@ class DriftModel:
     epoch_se: float
     stabilised: bool
     epoch_source: str
+    sessions: np.ndarray | None = None  # each node's session (-1: stored before sessions were recorded)
 
-    def at(self, t: float) -> float:
+    def at(self, t: float, session: int | None = None) -> float:
+        """r(t) for a point of ``session``: interpolated between that session's own nodes only, so drift
+        is never interpolated across a restart (the lamp may have cooled, the clock may have jumped); a
+        session with no node of its own uses every node (and the run says so, :meth:`orphans`)."""
         if self.epoch_lux is None or not self.t.size:
             return 1.0
-        return float(np.interp(t, self.t, self.v) / self.epoch_lux)
+        t_n, v_n = self.t, self.v
+        if session is not None and self.sessions is not None:
+            own = self.sessions == session
+            if own.any():
+                t_n, v_n = self.t[own], self.v[own]
+        return float(np.interp(t, t_n, v_n) / self.epoch_lux)
+
+    def orphans(self, points: list[PointRecord]) -> list[int]:
+        """Sessions with measurement points but no drift node of their own."""
+        if self.sessions is None or not self.t.size:
+            return []
+        have = set(self.sessions.tolist())
+        return sorted({p.session for p in points if p.kind == MEASURE and p.session is not None} - have)
 
 
 def drift_model(run: RunRow | None, points: list[PointRecord]) -> DriftModel:
@@ -110,23 +148,30 @@ def drift_model(run: RunRow | None, points: list[PointRecord]) -> DriftModel:
     darks = [p.lux_mean for p in points if p.kind == DARK and p.lux_mean is not None]
     dark = float(np.mean(darks)) if darks else 0.0
     nodes = [
-        (0.5 * (p.t_start + p.t_end), p.lux_mean - dark, (p.lux_std or 0.0) / math.sqrt(max(p.n_ok, 1)))
+        (
+            0.5 * (p.t_start + p.t_end),
+            p.lux_mean - dark,
+            (p.lux_std or 0.0) / math.sqrt(max(p.n_ok, 1)),
+            -1 if p.session is None else p.session,
+        )
         for p in points
         if p.kind == REFERENCE and p.lux_mean
     ]
     gate = [g for g in (run.gate if run is not None else []) if g.verdict == "stable"]
-    nodes += [(g.t, g.lux_mean - dark, g.lux_se) for g in gate]
+    legacy = all(p.session is None for p in points)  # stored before schema 5: one session's clock
+    nodes += [(g.t, g.lux_mean - dark, g.lux_se, -1 if legacy else g.session) for g in gate]
     nodes.sort()
     t = np.array([n[0] for n in nodes])
     v = np.array([n[1] for n in nodes])
     se = np.array([n[2] for n in nodes])
+    sessions = None if legacy else np.array([n[3] for n in nodes], dtype=int)
     if gate:
         e = gate[0]
-        return DriftModel(dark, t, v, se, e.t, e.lux_mean - dark, e.lux_se, True, "stabilisation gate")
+        return DriftModel(dark, t, v, se, e.t, e.lux_mean - dark, e.lux_se, True, "stabilisation gate", sessions)
     if nodes:
         last = nodes[-1]
-        return DriftModel(dark, t, v, se, last[0], last[1], last[2], False, "last reference (unstabilised)")
-    return DriftModel(dark, t, v, se, None, None, 0.0, False, "none (no reference readings)")
+        return DriftModel(dark, t, v, se, last[0], last[1], last[2], False, "last reference (unstabilised)", sessions)
+    return DriftModel(dark, t, v, se, None, None, 0.0, False, "none (no reference readings)", sessions)
 
 
 def _angles(p: PointRecord) -> tuple[float, float]:
@@ -142,7 +187,8 @@ def drift_corrected(
     """(C, γ, E) of the good points at their read-back angles: dark subtracted, drift corrected, lx (≥ 0)."""
     m = m or drift_model(run, points)
     return [
-        (*_angles(p), max((p.lux_mean - m.dark) / m.at(0.5 * (p.t_start + p.t_end)), 0.0)) for p in good_points(points)
+        (*_angles(p), max((p.lux_mean - m.dark) / m.at(0.5 * (p.t_start + p.t_end), p.session), 0.0))
+        for p in good_points(points)
     ]
 
 
@@ -165,7 +211,7 @@ def intensities(run: RunRow, points: list[PointRecord], m: DriftModel | None = N
         dist = float(np.linalg.norm(v))
         e_dir = v / dist
         cos_i = float(np.dot(e_dir, u))  # the meter faces the rig centre: its normal is −u
-        r = m.at(0.5 * (p.t_start + p.t_end))
+        r = m.at(0.5 * (p.t_start + p.t_end), p.session)
         e = (p.lux_mean - m.dark) / r
         se = (p.lux_std or 0.0) / math.sqrt(max(p.n_ok, 1)) / r
         dirs.append(e_dir)
@@ -237,6 +283,9 @@ def run_flux(run: RunRow, points: list[PointRecord]) -> RunFlux:
     coverage = "hemisphere" if hi <= 90.0 else ("upper" if lo >= 90.0 else "sphere")
     dc, dg = cfg.scan.steps()
     planned = [p for p in run.plan if p["kind"] == MEASURE]
+    missing = incomplete_reason(run, points)
+    if missing:
+        return _incomplete(run, cfg, points, model, (dirs, i_cd, u_cd, good, dark, drift_rel, epoch), missing)
     dist = grid = None
     offset = any(abs(x) > 0 for x in cfg.arm.centre_offset_m)
     if not offset and len(good) == len(planned):
@@ -264,7 +313,7 @@ def run_flux(run: RunRow, points: list[PointRecord]) -> RunFlux:
     total = math.sqrt(u_meas**2 + u_dist**2 + u_class**2)
     powers = [p.power_w for p in points if p.power_w is not None]
     gammas = np.array([p.target_gamma for p in good])
-    warnings = checks.run_warnings(cfg, run, model, gammas, i_cd)
+    warnings = checks.run_warnings(cfg, run, model, gammas, i_cd) + _orphan_warnings(model, points)
     return RunFlux(
         phi,
         u_meas,
@@ -284,6 +333,96 @@ def run_flux(run: RunRow, points: list[PointRecord]) -> RunFlux:
         warnings=warnings,
         lower_bound=any(w["code"] in checks.LOWER_BOUND_CODES for w in warnings),
     )
+
+
+def _orphan_warnings(model: DriftModel, points: list[PointRecord]) -> list[dict]:
+    orphans = model.orphans(points)
+    if not orphans:
+        return []
+    text = ", ".join(str(k) for k in orphans)
+    return [
+        {
+            "code": "drift_across_restart",
+            "message": f"session {text} took no reference or gate reading of its own: its drift correction is "
+            "interpolated across a restart (enable scan.stabilisation or scan.reference_every)",
+        }
+    ]
+
+
+def _incomplete(run: RunRow, cfg: RigConfig, points, model: DriftModel, measured, reason: str) -> RunFlux:
+    """An incomplete run: no total flux (null, with the reason) — only the flux of the γ bands whose
+    every planned point is stored and good, labelled as that zone's and nothing more."""
+    from rig import checks
+
+    dirs, i_cd, u_cd, good, dark, drift_rel, epoch = measured
+    measured_points = [p for p in points if p.kind == MEASURE]
+    warnings = checks.run_warnings(cfg, run, model, np.array([p.target_gamma for p in good]), i_cd)
+    warnings.insert(0, {"code": "incomplete_run", "message": reason})
+    powers = [p.power_w for p in points if p.power_w is not None]
+    return RunFlux(
+        None,
+        None,
+        None,
+        {},
+        len(good),
+        len(measured_points) - len(good),
+        "none",
+        dark,
+        drift_rel,
+        epoch,
+        None,
+        None,
+        float(np.mean(powers)) if powers else None,
+        stabilised=model.stabilised,
+        epoch_source=model.epoch_source,
+        warnings=warnings,
+        null_reason=reason,
+        zone=_zone_flux(run, cfg, good, dirs, i_cd, u_cd, drift_rel),
+    )
+
+
+def _zone_flux(run: RunRow, cfg: RigConfig, good, dirs, i_cd, u_cd, drift_rel: float) -> dict | None:
+    """The flux between the first and last γ ring of the widest band of consecutive whole rings (every
+    planned point of each stored and good), on the measured grid; None when no band of two rings
+    exists, or the photometric centre is offset (the grid then does not hold)."""
+    if any(abs(x) > 0 for x in cfg.arm.centre_offset_m):
+        return None
+    dc, dg = cfg.scan.steps()
+    ok = {p.index for p in good}
+    rings: dict[float, bool] = {}
+    for p in run.plan:
+        if p["kind"] == MEASURE:
+            g = round(float(p["gamma"]), 6)
+            rings[g] = rings.get(g, True) and p["index"] in ok
+    gammas = sorted(rings)
+    best: tuple[int, int] | None = None
+    start = None
+    for k, g in enumerate([*gammas, None]):
+        whole = g is not None and rings[g]
+        if whole and start is None:
+            start = k
+        if not whole and start is not None:
+            if k - start >= 2 and (best is None or k - start > best[1] - best[0]):
+                best = (start, k)
+            start = None
+    if best is None:
+        return None
+    lo, hi = gammas[best[0]], gammas[best[1] - 1]
+    sel = [k for k, p in enumerate(good) if lo - 1e-6 <= p.target_gamma <= hi + 1e-6]
+    band = [good[k] for k in sel]
+    try:
+        dist = _readback_grid(band, i_cd[sel], dc, dg, (lo, hi))
+        fr = flux(dist)
+    except DataError:
+        return None
+    weights = solid_angles(dirs, "sphere" if max(gammas) > 90 else "hemisphere")[sel]
+    u = math.sqrt(float(np.sum((weights * u_cd[sel]) ** 2)) + (fr.u_lm or 0.0) ** 2 + (drift_rel * fr.flux_lm) ** 2)
+    return {
+        "gamma_deg": [lo, hi],
+        "flux_lm": fr.flux_lm,
+        "flux_u_lm": u,
+        "label": f"flux of the measured zone γ {lo:g}–{hi:g}° only, not the luminaire's total",
+    }
 
 
 def _readback_grid(

@@ -366,9 +366,16 @@ class Run(_Measured):
         run, points, _ = self._load()
         return run_colour(run, points)
 
+    def complete_flux(self) -> RunFlux:
+        """The flux of a run that has every planned point, or DataError with why it has no total."""
+        rf = self.flux()
+        if not rf.complete:
+            raise DataError(rf.null_reason)
+        return rf
+
     def distribution(self) -> Distribution:
         """The measured grid as a distribution (with the run's mean input power, when measured)."""
-        rf = self.flux()
+        rf = self.complete_flux()
         if rf.distribution is None:
             raise DataError(f"run {self.run_id}: not every grid point is good; it cannot be drawn on its grid")
         return replace(rf.distribution, input_watts=rf.power_w) if rf.power_w else rf.distribution
@@ -383,7 +390,7 @@ class Run(_Measured):
         return FitData.from_run(run, points)
 
     def quadrature(self) -> dict:
-        rf = self.flux()
+        rf = self.complete_flux()
         down = rf.grid_result.down_lm if rf.grid_result is not None else rf.flux_lm
         return {"flux_lm": rf.flux_lm, "flux_u_lm": rf.flux_u_lm, "down_lm": down}
 
@@ -395,6 +402,16 @@ class Run(_Measured):
         from rig.photometry import summary
 
         rf = self.flux()
+        if not rf.complete:
+            return {
+                "source": f"run {self.run_id}",
+                "flux_lm": None,
+                "flux_u_lm": None,
+                "flux_null_reason": rf.null_reason,
+                "flux_zone": rf.zone,
+                "stabilised": rf.stabilised,
+                "warnings": rf.warnings,
+            }
         if rf.distribution is None:
             raise DataError(
                 f"run {self.run_id}: not every grid point is good, so only the total flux is known "
@@ -418,7 +435,9 @@ class Run(_Measured):
             "flux_lm": rf.flux_lm if rf else None,
             "flux_u_lm": rf.flux_u_lm if rf else None,
             "flux_u_total_lm": rf.flux_u_total_lm if rf else None,
-            "flux_is_lower_bound": rf.lower_bound if rf else None,
+            "flux_is_lower_bound": rf.lower_bound if rf and rf.complete else None,
+            "flux_null_reason": (rf.null_reason if rf else "the run has too few good points for a flux"),
+            "flux_zone": rf.zone if rf else None,
             "stabilised": rf.stabilised if rf else None,
             "epoch_s": rf.epoch_s if rf else None,
             "epoch_source": rf.epoch_source if rf else None,
@@ -445,6 +464,9 @@ class Run(_Measured):
         run, points, _ = self._load()  # one read of the store for the flux, its fields and the colour
         rf = self.flux_or_none(run, points)
         row = {**run.summary(), **self.flux_fields(rf, run, points), "rig_time_s": run.rig_time_s}
+        if self.outcome is not None and getattr(self.outcome, "parked", True) is False:
+            text = f"the arm could not be parked ({self.outcome.park_error}); check the rig before touching it"
+            row["warnings"] = [*row["warnings"], {"code": "not_parked", "message": text}]
         if row["colour"]:
             row["colour"] = {k: v for k, v in row["colour"].items() if k != "points"}  # `rig show` has them
         return row

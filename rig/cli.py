@@ -7,6 +7,7 @@ Exit codes: 0 done, 1 failed (device or data fault), 2 bad usage, config or inpu
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import math
@@ -262,21 +263,25 @@ def _scan_quietly(start, db, run_id, as_json: bool, out: str | None) -> None:
     import signal
 
     from rig.display import display_for_stderr
-    from rig.engine import ScanFailed
+    from rig.engine import STOP_SIGNALS, ScanFailed
 
-    quiet = {s: signal.signal(s, lambda *_: None) for s in (signal.SIGINT, signal.SIGTERM)}
+    quiet = {s: signal.signal(s, lambda *_: None) for s in STOP_SIGNALS}
     try:
         try:
             run = start(display_for_stderr())
         except ScanFailed as exc:
             failed = exc.run_id or run_id
             if failed:
-                _print_result(api.open_run(failed, db), as_json, out=None)
+                with contextlib.suppress(RigError):  # a store that cannot be read is named by the error itself
+                    _print_result(api.open_run(failed, db), as_json, out=None)
             raise
         _print_result(run, as_json, out)
     finally:
         for s, h in quiet.items():
             signal.signal(s, h)
+    if run.outcome.parked is False:
+        _err().print(f"rig: run {run.run_id}: the arm could not be parked: {run.outcome.park_error}", markup=False)
+        raise typer.Exit(1)
     if run.outcome.status == "interrupted":
         raise typer.Exit(130)
 

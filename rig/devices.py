@@ -22,6 +22,7 @@ from pydantic import Field
 from drivers.base import Clock, DeviceError, OpenContext, Photometer, Positioner, PowerMeter, Reading
 from rig.config import ModbusLuxConfig, PhotometerConfig, RigConfig, T10AConfig
 from rig.errors import UsageError
+from rig.portlock import PortLock
 
 POSITIONER, PHOTOMETER, POWER = "positioner", "photometer", "power"
 ROLES = (POSITIONER, PHOTOMETER, POWER)
@@ -173,6 +174,8 @@ class Devices:
     ``ports`` overrides the configured port of a role ("positioner", "photometer", "power"); the
     simulated rig uses it to point the same drivers at its emulators without changing the stored
     configuration. Each device can be closed and re-opened, which the engine does when one is lost.
+    A serial port is locked while its device is open (:mod:`rig.portlock`): a port another scan
+    holds is refused at open, naming it.
     """
 
     cfg: RigConfig
@@ -182,6 +185,7 @@ class Devices:
     gantry: Positioner | None = None  # each a Guarded driver: its errors carry its role
     photometer: Photometer | None = None
     power: PowerMeter | None = None
+    _locks: dict = field(default_factory=dict, repr=False)  # role → PortLock: one process per serial port
 
     def open(self) -> Devices:
         try:
@@ -194,7 +198,15 @@ class Devices:
         return self
 
     def _open(self, role: str) -> None:
-        dev = open_device(self.cfg, role, OpenContext(self.clock, self.ports.get(role), self.on_retry))
+        port = self.ports.get(role) or getattr(section_of(self.cfg, role), "port", None)
+        lock = PortLock(str(port), role).acquire() if port else None
+        try:
+            dev = open_device(self.cfg, role, OpenContext(self.clock, self.ports.get(role), self.on_retry))
+        except BaseException:
+            if lock is not None:
+                lock.release()
+            raise
+        self._locks[role] = lock
         setattr(self, "gantry" if role == POSITIONER else role, dev)
 
     def _device(self, role: str):
@@ -212,13 +224,15 @@ class Devices:
 
     def _close(self, role: str) -> None:
         dev = self._device(role)
-        if dev is None:
-            return
-        setattr(self, "gantry" if role == POSITIONER else role, None)
-        try:
-            dev.close()
-        except Exception:  # noqa: BLE001 - closing must not hide the real error
-            pass
+        lock = self._locks.pop(role, None)
+        if dev is not None:
+            setattr(self, "gantry" if role == POSITIONER else role, None)
+            try:
+                dev.close()
+            except Exception:  # noqa: BLE001 - closing must not hide the real error
+                pass
+        if lock is not None:
+            lock.release()
 
     def reopen(self, role: str) -> None:
         """Close and open one device again, by role ("gantry" is the positioner's old name)."""

@@ -14,15 +14,30 @@ Fault policy:
 - a hardware fault (servo overload, overheating, meter head off …) stops the scan safely: the
   faulted servo has cut its torque, the other axis holds; the run is marked ``failed``.
 
-Interruption: the first Ctrl-C (or any SIGTERM) lets the point in progress finish and commit, then
-parks the arm and marks the run ``interrupted`` (exit 130). A second Ctrl-C stops the motion at
-once; the point in progress is not stored. ``rig resume`` measures only the missing indices.
+- an I/O error on a port (the device unplugged: ``OSError``, ``termios.error``, pyserial's
+  ``SerialException``) is a lost device, handled as above;
+- a store that cannot be written (locked past its busy timeout, disk full, I/O error) is retried by
+  the store with back-off while the arm holds its position, each retry shown; then the arm is
+  parked and the run marked ``failed`` (where the store takes that write; otherwise it is listed as
+  ``stale``, and ``rig resume`` takes it over);
+- anything else that goes wrong after the run exists marks it ``failed``, with the cause as an event.
+A run that could not be parked says so (``Outcome.parked``; the CLI's exit code is then 1).
+
+Interruption: the first Ctrl-C (or any SIGTERM or SIGHUP: a closed SSH session) lets the point in
+progress finish and commit, then parks the arm and marks the run ``interrupted`` (exit 130). A
+second Ctrl-C stops the motion at once; the point in progress is not stored. ``rig resume``
+measures only the missing indices.
+
+Each session (the scan, each resume) numbers its points; the rig clock continues from the latest
+time the run stored, so a run's times never go backwards.
 """
 
 from __future__ import annotations
 
 import signal
+import termios
 import threading
+import traceback
 from collections.abc import Callable
 from contextlib import closing
 from dataclasses import dataclass, replace
@@ -34,14 +49,21 @@ from rig.display import Display
 from rig.errors import Interrupted, ScanFailed
 from rig.gate import stabilise
 from rig.plan import REFERENCE, Plan
-from rig.store import PointRecord, Store
+from rig.store import PointRecord, Store, StoreError
 from rig.strategies.base import Context, Strategy
 
 __all__ = ["Engine", "Executor", "Interrupted", "Interrupts", "Outcome", "ScanFailed", "Display"]
 
+#: the signals that ask a run to stop after its point (SIGHUP: the terminal or SSH session closed)
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+#: what a lost device raises: a protocol timeout or error after the driver's retries, or an I/O error
+#: on its port (pyserial's SerialException is an OSError; termios.error is not)
+LOST = (ProtocolError, TimeoutError, OSError, termios.error)
+
 
 class Interrupts:
-    """SIGINT/SIGTERM handling: the first asks to stop after the point; a second SIGINT stops now."""
+    """SIGINT/SIGTERM/SIGHUP handling: the first asks to stop after the point; a second SIGINT stops now."""
 
     def __init__(self) -> None:
         self.stop_requested = False
@@ -51,7 +73,7 @@ class Interrupts:
 
     def install(self) -> Interrupts:
         if threading.current_thread() is threading.main_thread():
-            self._old = {s: signal.signal(s, self._handler) for s in (signal.SIGINT, signal.SIGTERM)}
+            self._old = {s: signal.signal(s, self._handler) for s in STOP_SIGNALS}
         return self
 
     def uninstall(self) -> None:
@@ -73,6 +95,8 @@ class Outcome:
     points_done: int
     points_planned: int
     rig_time_s: float
+    parked: bool | None = True  # None: stopped where it was on request (a second Ctrl-C)
+    park_error: str | None = None
 
 
 class Executor:
@@ -111,12 +135,18 @@ class Executor:
         self.first_reference: float | None = None
         self.drift = 1.0
         self._power_count = 0
+        self.session: int | None = None
+        self.parked = False
+        self.park_error: str | None = None
+        self.store_broken = False  # after a StoreError, events go to the display only
 
     # ---------------------------------------------------------------- helpers
     def event(self, kind: str, message: str, **data) -> None:
-        self.store.event(self.run_id, kind, message, t=self.clock.now(), data=data or None)
         if kind in ("fault", "pause", "reconnect", "stabilisation", "interrupt"):
             self._safely(self.display.message, f"{kind}: {message}")
+        if self.store_broken:
+            return
+        self.store.event(self.run_id, kind, message, t=self.clock.now(), data=data or None)
 
     def retry_logged(self, message: str) -> None:
         """Drivers call this for every retry: it is logged as an event."""
@@ -144,6 +174,8 @@ class Executor:
             f"{len(todo)} of {len(self.plan.points)} points to measure ({self.strategy.name} strategy)",
             strategy=self.strategy.name,
         )
+        self.session = self.store.sessions(self.run_id)
+        self.store.on_write_retry = lambda message: self._safely(self.display.message, f"store: {message}")
         self._safely(self.display.start, len(self.plan.points), len(done))
         self.interrupts.install()
         try:
@@ -154,8 +186,9 @@ class Executor:
             self._finish(status)
         finally:
             self.interrupts.uninstall()
+            self.store.on_write_retry = None
             self._safely(self.display.stop)
-        return Outcome(status, len(done), len(self.plan.points), self.clock.now())
+        return Outcome(status, len(done), len(self.plan.points), self.clock.now(), self.parked, self.park_error)
 
     def _loop(self, todo, done: set[int]) -> str:
         """Measure the points; returns the status. Faults mark the run failed and raise ScanFailed."""
@@ -176,21 +209,46 @@ class Executor:
         except KeyboardInterrupt:
             self.interrupts.motion = False
             self._stop_now()
+            self.parked, self.park_error = None, "motion stopped where it was by a second Ctrl-C"
             self.event("interrupt", "second Ctrl-C: motion stopped at once; the point in progress was not stored")
             return "interrupted"
         except HardwareFault as exc:
-            self.interrupts.motion = False
-            self.event("fault", f"hardware fault, scan stopped: {exc}")
-            self._finish("failed")
-            failed = ScanFailed(str(exc))
-            failed.run_id = self.run_id
-            raise failed from None
+            self._fail(f"hardware fault, scan stopped: {exc}", str(exc), park=False)
         except ScanFailed as exc:
-            self.interrupts.motion = False
-            self.event("fault", str(exc))
+            self._fail(str(exc), str(exc), park=True)
+        except StoreError as exc:
+            self.store_broken = True
+            self._fail(f"store: {exc}", f"{exc}; the points stored so far are intact and the run is resumable")
+        except LOST as exc:
+            self._fail(f"device lost: {exc}", f"device lost and not recovered: {_describe(exc)}")
+        except DeviceError as exc:
+            self._fail(f"device fault: {exc}", str(exc))
+        except Exception as exc:  # noqa: BLE001 - whatever it was, the run ends in a stated state
+            self._fail(
+                f"unexpected {type(exc).__name__}: {exc}",
+                f"unexpected {type(exc).__name__}: {exc}",
+                trace=traceback.format_exc(limit=8),
+            )
+        raise AssertionError("unreachable")  # pragma: no cover
+
+    def _fail(self, event: str, message: str, park: bool = True, trace: str | None = None) -> None:
+        """End the run ``failed`` after a fault: park (unless a servo faulted: it has cut its torque and
+        the other axis holds), log the cause, mark the run, and raise ScanFailed naming it."""
+        self.interrupts.motion = False
+        if park:
+            self._park()
+        else:
+            self.park_error = "a servo faulted; its torque is off and the other axis holds"
+        self.event("fault", event, **({"traceback": trace} if trace else {}))
+        try:
             self._finish("failed")
-            exc.run_id = self.run_id
-            raise
+        except StoreError as exc:
+            self.store_broken = True
+            message += f" (the run could not be marked failed: {exc}; it is listed as stale)"
+        failed = ScanFailed(message + ("" if self.parked else f"; not parked: {self.park_error}"))
+        failed.run_id = self.run_id
+        failed.parked = self.parked
+        raise failed from None
 
     def _finish(self, status: str) -> None:
         self.store.set_status(self.run_id, status, rig_time_s=self.clock.now())
@@ -209,8 +267,10 @@ class Executor:
         try:
             c, g = self.cfg.scan.park_deg
             self.dev.gantry.move_to(c, g)
-        except DeviceError as exc:
-            self.event("fault", f"could not park: {exc}")
+            self.parked, self.park_error = True, None
+        except (DeviceError, *LOST) as exc:
+            self.parked, self.park_error = False, _describe(exc)
+            self.event("fault", f"could not park: {self.park_error}")
 
     def _stop_now(self) -> None:
         try:
@@ -239,22 +299,23 @@ class Executor:
                 return
             except HardwareFault:
                 raise
-            except (ProtocolError, TimeoutError) as exc:
+            except LOST as exc:
                 where = f"point {missing[0].index}" if len(missing) == 1 else f"points {missing[0].index}…"
                 if attempt >= sc.reconnect_attempts:
-                    raise ScanFailed(f"{where}: device lost and not recovered: {exc}") from None
+                    raise ScanFailed(f"{where}: device lost and not recovered: {_describe(exc)}") from None
                 wait = sc.reconnect_backoff_s * 2**attempt
                 self.event(
                     "pause",
-                    f"{where}: {exc}; reconnecting in {wait:g} s (attempt {attempt + 1}/{sc.reconnect_attempts})",
+                    f"{where}: {_describe(exc)}; reconnecting in {wait:g} s "
+                    f"(attempt {attempt + 1}/{sc.reconnect_attempts})",
                 )
                 self.clock.sleep(wait)
                 try:
                     for role in self._suspects(exc):
                         self.dev.reopen(role)
                     self.event("reconnect", f"reconnected; re-measuring {where}")
-                except DeviceError as again:
-                    self.event("fault", f"reconnect failed: {again}")
+                except Exception as again:  # noqa: BLE001 - a port that is gone fails in many ways
+                    self.event("fault", f"reconnect failed: {_describe(again)}")
 
     def _suspects(self, exc: Exception) -> list[str]:
         """The devices to reconnect: the one whose role the error carries (every device, if none)."""
@@ -273,7 +334,7 @@ class Executor:
                 lux=rec.lux_mean,
                 drift=self.drift,
             )
-        rec = replace(rec, power_w=self._power(), drift=self.drift)
+        rec = replace(rec, power_w=self._power(), drift=self.drift, session=self.session)
         self.store.record_point(self.run_id, rec)
         done.add(rec.index)
         self._safely(self.display.point, rec, len(done), len(self.plan.points), self.faults)
@@ -285,6 +346,12 @@ class Executor:
         if (self._power_count - 1) % self.cfg.power.every_points:
             return None
         return self.dev.power.read_power()["power_w"]
+
+
+def _describe(exc: BaseException) -> str:
+    """One line for an error, with its kind where the message alone says little (an I/O error)."""
+    text = str(exc) or type(exc).__name__
+    return text if isinstance(exc, (DeviceError, TimeoutError)) else f"{type(exc).__name__}: {text}"
 
 
 #: the name the executor had before the strategies were split out

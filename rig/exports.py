@@ -143,6 +143,12 @@ def export_run(
         raise DataError(f"run {run_id} has no measured points")
     rf = run_flux(run, points)
     info: dict = {"file": str(out), "format": fmt, "flux_lm": rf.flux_lm}
+    if not rf.complete:
+        if fmt not in ("csv", "json"):
+            raise DataError(
+                f"{rf.null_reason}; a {fmt} file needs the whole distribution (csv and json export the raw points)"
+            )
+        info["flux_null_reason"] = rf.null_reason
     if fmt in ("csv", "json"):
         write_atomic(out, _raw(run, points, rf, fmt).encode("utf-8"))
         return info
@@ -202,6 +208,8 @@ def _raw(run: RunRow, points, rf: RunFlux, fmt: str) -> str:
                     "software": run.software,
                     "flux_lm": rf.flux_lm,
                     "flux_u_lm": rf.flux_u_lm,
+                    "flux_null_reason": rf.null_reason,
+                    "flux_zone": rf.zone,
                 },
                 "config": run.config,
                 "points": rows,

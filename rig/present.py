@@ -26,6 +26,11 @@ def summary(r: dict) -> list:
     """``rig integrate``: total, down and up flux, peak, symmetry, flux code, efficacy; angles; zones."""
     u = r["flux_u_lm"]
     head = Table(title=f"{r['source']}", show_header=False, box=None)
+    if r["flux_lm"] is None:
+        head.add_row("total flux", f"— ({r['flux_null_reason']})")
+        if r.get("flux_zone"):
+            head.add_row("  measured", zone_text(r["flux_zone"]))
+        return [head]
     head.add_row("total flux", f"{r['flux_lm']:.1f} lm" + (f" ± {u:.2g} lm (discretisation)" if u is not None else ""))
     head.add_row("  down / up", f"{r['flux_down_lm']:.1f} lm / {r['flux_up_lm']:.1f} lm")
     head.add_row("max intensity", f"{r['max_cd']:.1f} cd")
@@ -75,12 +80,19 @@ def reading(row: dict) -> str:
 def flux(row: dict) -> str:
     """The flux of a run: the number, its uncertainty, whether a lower bound, the simulator's truth."""
     if row["flux_lm"] is None:
-        return "flux —"
+        return "no total flux" + (f" ({zone_text(row['flux_zone'])})" if row.get("flux_zone") else "")
     bound = " (a lower bound)" if row["flux_is_lower_bound"] else ""
     text = f"{row['flux_lm']:.1f} ± {row['flux_u_lm']:.1f} lm{bound}"
     if "sim_truth_flux_lm" in row:
         return f"measured {text}, simulated truth {row['sim_truth_flux_lm']:.1f} lm"
     return f"flux {text}"
+
+
+def zone_text(zone: dict) -> str:
+    """An incomplete run's (or partial file's) flux of its measured zone, labelled as only that."""
+    lo, hi = zone["gamma_deg"]
+    u = f" ± {zone['flux_u_lm']:.1f}" if zone.get("flux_u_lm") is not None else ""
+    return f"measured zone γ {lo:g}–{hi:g}°: {zone['flux_lm']:.1f}{u} lm, that zone only"
 
 
 def colour(c: dict) -> str:
@@ -136,6 +148,8 @@ def show(row: dict) -> list:
         f"run {row['run_id']}: {row['status']}, {row['points_done']}/{row['points_planned']} points "
         f"({row['points_flagged']} flagged), {row['rig_time_s'] / 60:.1f} min of rig time"
     ]
+    if row["flux_lm"] is None and row.get("flux_null_reason"):
+        out.append(f"{flux(row)}: {row['flux_null_reason']}")
     if row["flux_lm"] is not None:
         out.append(f"{flux(row)} (measurement), ± {row['flux_u_total_lm']:.1f} lm with distance and meter class")
         state = "stabilised" if row["stabilised"] else "UNSTABILISED"

@@ -60,6 +60,8 @@ def build(
     if not points:
         raise DataError(f"run {run_id} has no measured points")
     rf = run_flux(run, points)
+    if not rf.complete:
+        raise DataError(f"{rf.null_reason}; a report is made of a complete run")
     if rf.distribution is None:
         raise DataError(f"run {run_id}: not every grid point is good; the report needs the whole grid")
     dist = rf.distribution

@@ -13,7 +13,7 @@ from rig.analysis import RunFlux, run_flux
 from rig.config import RigConfig, dict_hash, from_dict
 from rig.devices import Devices
 from rig.display import Display
-from rig.engine import Engine, Interrupts, Outcome
+from rig.engine import Engine, Interrupts, Outcome, ScanFailed
 from rig.errors import DataError, UsageError
 from rig.plan import Plan, build, summarize
 from rig.store import Store
@@ -65,7 +65,18 @@ def execute(
         plan, start = plan_or_refuse(cfg, sim=sim), 0.0
     else:
         run = store.run(run_id)
-        plan, start = Plan.from_json(run.plan, cfg.scan.steps(), cfg.scan.coverage), run.rig_time_s
+        plan = Plan.from_json(run.plan, cfg.scan.steps(), cfg.scan.coverage)
+        store.acquire(run_id)  # one process measures a run: a live holder is named and refused
+        start = store.last_time(run_id)  # the clock continues: a run's times never go backwards
+    try:
+        return _execute(store, run_id, cfg, sim, plan, start, display, interrupts, source)
+    finally:
+        if run_id is not None:
+            store.release(run_id)
+
+
+def _execute(store, run_id, cfg, sim, plan, start, display, interrupts, source) -> ScanResult:
+    made = run_id is None
     with ExitStack() as stack:
         light = None
         if sim:
@@ -94,10 +105,21 @@ def execute(
         stack.enter_context(devices)
         if run_id is None:
             run_id = new_run(store, cfg, source or {"file": None, "overrides": {}, "sim": sim}, plan)
-        engine = Engine(cfg, plan, store, run_id, devices, interrupts=interrupts, display=display, light_switch=light)
-        for message in early:
-            engine.retry_logged(message)
-        outcome = engine.run()
+            stack.callback(store.release, run_id)
+        try:
+            engine = Engine(
+                cfg, plan, store, run_id, devices, interrupts=interrupts, display=display, light_switch=light
+            )
+            for message in early:
+                engine.retry_logged(message)
+            outcome = engine.run()
+        except (ScanFailed, KeyboardInterrupt):
+            raise
+        except Exception as exc:  # before the executor's own handling: the run still ends stated
+            _mark_failed(store, run_id, exc)
+            failed = ScanFailed(f"{'new run' if made else 'resume'} failed before measuring: {exc}")
+            failed.run_id = run_id
+            raise failed from None
         retries = _retry_count(devices)
         injected = None
         if sim:
@@ -105,6 +127,14 @@ def execute(
 
             injected = injected_counts(services)
     return ScanResult(run_id, outcome, flux_or_none(store, run_id), retries, injected)
+
+
+def _mark_failed(store: Store, run_id: str, exc: Exception) -> None:
+    import contextlib
+
+    with contextlib.suppress(Exception):
+        store.event(run_id, "fault", f"{type(exc).__name__}: {exc}")
+        store.set_status(run_id, "failed")
 
 
 def _retry_count(devices: Devices) -> int:

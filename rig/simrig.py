@@ -11,6 +11,7 @@ Luminaire SPEC (DESIGN §5): ``spot:flux=1000,s=8``, ``lambert:flux=500``, ``iso
 
 from __future__ import annotations
 
+import math
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 
@@ -57,11 +58,11 @@ def parse_luminaire(spec: str) -> Luminaire:
         )
     kw = _common(spec, args)
     try:
-        kw["flux_lm"] = float(args.get("flux", "1000"))
+        kw["flux_lm"] = _number("flux", args.get("flux", "1000"), 0.0, 1e7, "lm")
         if "s" in args:
-            kw["s"] = float(args["s"])
+            kw["s"] = _number("s", args["s"], 0.0, 1e4, "", low_ok=True)
         if "radius" in args:
-            kw["radius_m"] = float(args["radius"])
+            kw["radius_m"] = _number("radius", args["radius"], 0.0, 1.0, "m")
     except ValueError as exc:
         raise UsageError(f"luminaire '{spec}': {exc}") from None
     try:
@@ -70,21 +71,34 @@ def parse_luminaire(spec: str) -> Luminaire:
         raise UsageError(f"luminaire '{spec}': {exc}") from None
 
 
+def _number(key: str, text: str, lo: float, hi: float, unit: str, low_ok: bool = False) -> float:
+    """A SPEC value: a finite number in (lo, hi] (or [lo, hi] with ``low_ok``), else ValueError naming it."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"{key}={text} is not a number") from None
+    unit = f" {unit}" if unit else ""
+    if not math.isfinite(value) or value > hi or value < lo or (value == lo and not low_ok):
+        low = "≥" if low_ok else ">"
+        raise ValueError(f"{key}={text}: must be a finite number {low} {lo:g} and ≤ {hi:g}{unit}")
+    return value
+
+
 def _common(spec: str, args: dict[str, str]) -> dict:
     kw: dict = {}
     try:
         if "tilt" in args:
-            kw["tilt_deg"] = float(args["tilt"])
+            kw["tilt_deg"] = _number("tilt", args["tilt"], -90.0, 90.0, "°", low_ok=True)
         if "tilt_azimuth" in args:
-            kw["tilt_azimuth_deg"] = float(args["tilt_azimuth"])
+            kw["tilt_azimuth_deg"] = _number("tilt_azimuth", args["tilt_azimuth"], -360.0, 360.0, "°", low_ok=True)
         if "offset" in args:
-            parts = [float(x) for x in args["offset"].split("/")]
-            if len(parts) != 3:
+            texts = args["offset"].split("/")
+            if len(texts) != 3:
                 raise ValueError("offset takes X/Y/Z in metres")
-            kw["offset_m"] = tuple(parts)
+            kw["offset_m"] = tuple(_number("offset", x, -1.0, 1.0, "m", low_ok=True) for x in texts)
         for key, name in (("cct", "cct_k"), ("cct_edge", "cct_edge_k"), ("duv", "duv")):
             if key in args:
-                kw[name] = float(args[key])
+                kw[name] = _number(key, args[key], -1e9, 1e9, "", low_ok=True)
         for name in ("cct_k", "cct_edge_k"):
             if name in kw and not 1000.0 <= kw[name] <= 25000.0:
                 raise ValueError(f"{name.removesuffix('_k').replace('_', '-')} must be 1000–25000 K")

@@ -5,29 +5,40 @@ held off until it commits (their handlers run right after), so a process killed 
 loses at most the point in progress, and every planned index is stored at most once (the primary
 key (run, index) makes a second write an error, never a duplicate).
 
-Schema version 4 (a meter's further quantities, e.g. colour, per point and sample); an older file is
-migrated, a newer or foreign one refused with a clear message.
+Schema version 5 (each point's session; the hashes that let a reader check a run's config and plan;
+the run lease: the one process that measures a run); an older file is migrated, a newer, foreign or
+damaged one refused with a one-line message naming the file (exit 2) and left untouched.
+
+Every read checks what it reads: ``PRAGMA quick_check`` on open, the tables and the schema version,
+JSON columns that parse, numbers where numbers belong, and a run's config and plan against the
+hashes stored when it was created (:meth:`Store.run`; a mismatch names the keys that differ).
 """
 
 from __future__ import annotations
 
 import contextlib
 import datetime as _dt
+import hashlib
 import json
 import os
 import secrets
 import signal
+import socket
 import sqlite3
+import stat
 import threading
 import time
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from rig.errors import RigError, UsageError
+from rig.errors import DataError, RigError, UsageError
 
-SCHEMA_VERSION = 4
+SCHEMA_VERSION = 5
 STATUSES = ("running", "interrupted", "complete", "failed")
+BUSY_TIMEOUT_S = 5.0  # SQLite waits this long for another writer's lock before a write fails
+WRITE_RETRIES_S = (1.0, 2.0, 4.0, 8.0)  # then a failed write is tried again after each of these pauses
+LEASE_TIMEOUT_S = 300.0  # a lease on another host not renewed for this long is presumed dead
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -44,7 +55,8 @@ CREATE TABLE IF NOT EXISTS runs (
     luminaire TEXT NOT NULL DEFAULT '',
     operator TEXT NOT NULL DEFAULT '',
     software TEXT NOT NULL,
-    rig_time_s REAL NOT NULL DEFAULT 0
+    rig_time_s REAL NOT NULL DEFAULT 0,
+    plan_hash TEXT, config_digest TEXT, lease TEXT
 );
 CREATE TABLE IF NOT EXISTS points (
     run_id TEXT NOT NULL REFERENCES runs(run_id),
@@ -56,7 +68,7 @@ CREATE TABLE IF NOT EXISTS points (
     wall_end TEXT NOT NULL,
     lux_mean REAL, lux_std REAL, n_ok INTEGER NOT NULL, n_samples INTEGER NOT NULL,
     range TEXT, flags TEXT NOT NULL,
-    power_w REAL, drift REAL, extra TEXT,
+    power_w REAL, drift REAL, extra TEXT, session INTEGER,
     PRIMARY KEY (run_id, idx)
 );
 CREATE TABLE IF NOT EXISTS samples (
@@ -101,8 +113,57 @@ _SCHEMA += _STABILITY + ";\n"
 #: further quantities of a meter (a chroma meter's colour) per sample and per point (schema version 4)
 _EXTRA = ("ALTER TABLE points ADD COLUMN extra TEXT", "ALTER TABLE samples ADD COLUMN extra TEXT")
 
-#: migrations[n] brings a version-n file to version n+1 (one statement, or several in a tuple)
-_MIGRATIONS: dict[int, str | tuple[str, ...]] = {1: _FITS, 2: _STABILITY, 3: _EXTRA}
+
+def content_hash(data) -> str:
+    """SHA-256 of the canonical JSON of ``data`` (first 16 hex digits; :func:`rig.config.dict_hash`'s rule)."""
+    text = json.dumps(data, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def plan_hash(plan: list[dict]) -> str:
+    return content_hash({"plan": plan})
+
+
+def config_digest(config: dict, prefix: str = "") -> dict[str, str]:
+    """The hash of every leaf of a config mapping, keyed by its dotted path (to name what was edited)."""
+    out: dict[str, str] = {}
+    for key, value in config.items():
+        path = f"{prefix}{key}"
+        if isinstance(value, dict) and value:
+            out.update(config_digest(value, path + "."))
+        else:
+            out[path] = content_hash({"v": value})
+    return out
+
+
+def _fill_v5(db: sqlite3.Connection) -> None:
+    """Schema 5: the plan hash and config digest of every run stored before (its session stays unknown).
+
+    A digest is only taken from a config that still matches its hash: an edited one stays detectable.
+    """
+    for run_id, config, config_hash, plan in db.execute(
+        "SELECT run_id, config, config_hash, plan FROM runs"
+    ).fetchall():
+        try:
+            cfg, pl = json.loads(config), json.loads(plan)
+        except (TypeError, ValueError):
+            continue  # left for the reader to refuse, naming the damage
+        digest = json.dumps(config_digest(cfg)) if content_hash(cfg) == config_hash else None
+        db.execute("UPDATE runs SET plan_hash=?, config_digest=? WHERE run_id=?", (plan_hash(pl), digest, run_id))
+
+
+#: schema 5: sessions per point, the run's config/plan hashes and its lease
+_V5 = (
+    "ALTER TABLE runs ADD COLUMN plan_hash TEXT",
+    "ALTER TABLE runs ADD COLUMN config_digest TEXT",
+    "ALTER TABLE runs ADD COLUMN lease TEXT",
+    "ALTER TABLE points ADD COLUMN session INTEGER",
+    _fill_v5,
+)
+
+#: migrations[n] brings a version-n file to version n+1 (statements, or functions of the connection)
+_MIGRATIONS: dict[int, str | tuple] = {1: _FITS, 2: _STABILITY, 3: _EXTRA, 4: _V5}
+_TABLES = ("meta", "runs", "points", "samples", "events", "fits", "stability")
 
 
 @dataclass
@@ -136,6 +197,7 @@ class PointRecord:
     drift: float | None = None
     wall_end: str = ""
     extra: dict[str, float] | None = None  # means of the good samples' further quantities
+    session: int | None = None  # the session (1 = the scan, 2 = its first resume …); None if stored before schema 5
 
 
 @dataclass
@@ -156,6 +218,57 @@ class GateRow:
 
 
 @dataclass
+class Lease:
+    """The claim of the one process that measures a run: pid, host, when it began, when last renewed.
+
+    A holder on this host is alive while its pid is (a zombie is not); one on another host while it
+    has renewed within :data:`LEASE_TIMEOUT_S` (wall seconds).
+    """
+
+    pid: int
+    host: str
+    started: str
+    renewed: float
+
+    @classmethod
+    def mine(cls) -> Lease:
+        return cls(os.getpid(), socket.gethostname(), _now(), time.time())
+
+    @classmethod
+    def from_json(cls, text: str | None) -> Lease | None:
+        if not text:
+            return None
+        try:
+            d = json.loads(text)
+            return cls(int(d["pid"]), str(d["host"]), str(d["started"]), float(d["renewed"]))
+        except (TypeError, ValueError, KeyError):
+            return None  # an unreadable lease protects nothing
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self))
+
+    def alive(self) -> bool:
+        if self.host != socket.gethostname():
+            return time.time() - self.renewed < LEASE_TIMEOUT_S
+        if self.pid == os.getpid():
+            return True
+        try:
+            os.kill(self.pid, 0)
+        except ProcessLookupError:
+            return False
+        except PermissionError:
+            return True
+        try:
+            with open(f"/proc/{self.pid}/stat") as f:
+                return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+        except (OSError, IndexError):
+            return True
+
+    def describe(self) -> str:
+        return f"pid {self.pid} on {self.host} since {self.started}"
+
+
+@dataclass
 class RunRow:
     run_id: str
     created: str
@@ -172,11 +285,19 @@ class RunRow:
     software: str
     rig_time_s: float
     gate: list[GateRow] = field(default_factory=list)  # the stabilisation record
+    lease: Lease | None = None
+    problem: str | None = None  # what an integrity check found wrong (config or plan edited), else None
+
+    @property
+    def stale(self) -> bool:
+        """Marked running, but no live process measures it (killed, or its last write failed)."""
+        return self.status == "running" and (self.lease is None or not self.lease.alive())
 
     def summary(self) -> dict:
+        """The run's listing; ``status`` is ``stale`` for a run marked running that nobody measures."""
         return {
             "run_id": self.run_id,
-            "status": self.status,
+            "status": "stale" if self.stale else self.status,
             "created": self.created,
             "points_planned": self.points_planned,
             "points_done": self.points_done,
@@ -194,7 +315,7 @@ def _now() -> str:
 
 @contextlib.contextmanager
 def signals_held() -> Iterator[None]:
-    """Defer SIGINT and SIGTERM until the block is done, then deliver them to the handlers they had.
+    """Defer SIGINT, SIGTERM and SIGHUP until the block is done, then deliver them to the handlers they had.
 
     Python runs signal handlers in the main thread between bytecodes, so a signal mask alone
     cannot keep a KeyboardInterrupt out of a transaction; the handlers are swapped for recorders.
@@ -204,7 +325,8 @@ def signals_held() -> Iterator[None]:
         return
     received: list[tuple[int, object]] = []
     old = {
-        s: signal.signal(s, lambda sig, frame: received.append((sig, frame))) for s in (signal.SIGINT, signal.SIGTERM)
+        s: signal.signal(s, lambda sig, frame: received.append((sig, frame)))
+        for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
     }
     try:
         yield
@@ -221,56 +343,167 @@ def signals_held() -> Iterator[None]:
                 os.kill(os.getpid(), sig)
 
 
-class Store:
-    """A run database. ``commit_delay_s`` (debug only) sleeps inside each point's transaction."""
+class StoreError(RigError):
+    """The store failed to write (disk full, locked, I/O error) after its retries: the run stops (exit 1)."""
 
-    def __init__(self, path: str | Path, create: bool = True, commit_delay_s: float = 0.0):
+
+class RunBusy(UsageError):
+    """Another live process holds the run's lease (exit 2)."""
+
+
+class DamagedStore(UsageError):
+    """A run database that is damaged, foreign or unreadable: ``FILE: what is wrong`` (exit 2)."""
+
+
+def _reads(method):
+    """A read of the store: damage met on the way (a bad page, bad JSON, a missing column) is one line."""
+
+    def wrapper(self, *args, **kwargs):
+        try:
+            return method(self, *args, **kwargs)
+        except RigError:
+            raise
+        except sqlite3.DatabaseError as exc:
+            raise DamagedStore(f"{self.path}: damaged run database ({exc})") from None
+        except (ValueError, TypeError, KeyError) as exc:
+            raise DamagedStore(f"{self.path}: damaged run database (unreadable stored value: {exc})") from None
+
+    wrapper.__name__ = method.__name__
+    wrapper.__doc__ = method.__doc__
+    return wrapper
+
+
+class Store:
+    """A run database.
+
+    ``create`` False refuses a missing file (and writes nothing into an empty one); nothing is written
+    to a file that fails the checks on open. A failed write is retried (``write_retries_s``, each
+    pause reported to ``on_write_retry`` and kept in :attr:`write_log`) and then raises
+    :class:`StoreError`. ``commit_delay_s`` (debug only) sleeps inside each point's transaction.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        create: bool = True,
+        commit_delay_s: float = 0.0,
+        write_retries_s: tuple[float, ...] = WRITE_RETRIES_S,
+    ):
         self.path = Path(path)
         self.commit_delay_s = commit_delay_s
-        if not self.path.exists() and not create:
-            raise UsageError(f"{self.path}: no such run database")
-        if self.path.exists() and self.path.is_dir():
-            raise UsageError(f"{self.path}: is a directory, not a run database")
-        if self.path.exists():
-            self._check_header()
+        self.write_retries_s = write_retries_s
+        self.on_write_retry = None  # called with each retry's one-line message
+        self.write_log: list[str] = []
+        self._leases: dict[str, Lease] = {}
+        self._check_file(create)
         try:
-            self.db = sqlite3.connect(self.path, isolation_level=None, timeout=10.0)
+            self.db = sqlite3.connect(self.path, isolation_level=None, timeout=BUSY_TIMEOUT_S)
+        except sqlite3.Error as exc:
+            raise DamagedStore(f"{self.path}: cannot open the run database ({exc})") from None
+        try:
+            self._check_content(create)
             self.db.execute("PRAGMA journal_mode=WAL")
             self.db.execute("PRAGMA synchronous=FULL")
             self.db.execute("PRAGMA foreign_keys=ON")
             self._schema()
         except sqlite3.DatabaseError as exc:
-            raise UsageError(f"{self.path}: not a goniorig run database ({exc})") from None
+            self.db.close()
+            raise DamagedStore(f"{self.path}: not a readable goniorig run database ({exc})") from None
+        except BaseException:
+            self.db.close()
+            raise
 
-    def _check_header(self) -> None:
+    # ---------------------------------------------------------------- checks on open
+    def _check_file(self, create: bool) -> None:
+        """The path names a regular, readable, writable file (or nothing, when creating)."""
+        p = self.path
+        if not p.exists():
+            if p.is_symlink():
+                raise DamagedStore(f"{p}: a broken symbolic link, not a run database")
+            if not create:
+                raise UsageError(f"{p}: no such run database")
+            self._check_writable(p.parent if str(p.parent) else Path("."))
+            return
+        if p.is_dir():
+            raise DamagedStore(f"{p}: is a directory, not a run database")
         try:
-            with open(self.path, "rb") as f:
+            st = p.stat()
+        except OSError as exc:
+            raise DamagedStore(f"{p}: cannot read the run database: {exc.strerror}") from None
+        if not stat.S_ISREG(st.st_mode):
+            raise DamagedStore(f"{p}: not a regular file, so not a run database")
+        if st.st_size == 0 and not create:
+            raise DamagedStore(f"{p}: an empty file, not a run database (left as it is)")
+        try:
+            with open(p, "rb") as f:
                 head = f.read(16)
         except OSError as exc:
-            raise UsageError(f"{self.path}: cannot read the run database: {exc.strerror}") from None
+            raise DamagedStore(f"{p}: cannot read the run database: {exc.strerror}") from None
         if head and head != b"SQLite format 3\x00":
-            raise UsageError(f"{self.path}: not a goniorig run database (not an SQLite file)")
+            raise DamagedStore(f"{p}: not a goniorig run database (not an SQLite file)")
+        if 0 < st.st_size < 512:
+            raise DamagedStore(f"{p}: truncated ({st.st_size} bytes; an SQLite file has at least one 512-byte page)")
+        self._check_writable(p.parent, st)
 
-    def _schema(self) -> None:
+    def _check_writable(self, folder: Path, st: os.stat_result | None = None) -> None:
+        """SQLite writes its journal (-wal, -shm) beside the database: both must be writable (mode bits
+        are checked too, so a read-only file is refused also where root could write it)."""
+        p = self.path
+        if st is not None and (not os.access(p, os.W_OK) or not st.st_mode & 0o222):
+            raise DamagedStore(f"{p}: read-only; goniorig needs to write its run database (copy it somewhere writable)")
+        try:
+            fst = folder.stat()
+        except OSError as exc:
+            raise DamagedStore(f"{p}: its folder cannot be read: {exc.strerror}") from None
+        if not os.access(folder, os.W_OK | os.X_OK) or not fst.st_mode & 0o222:
+            raise DamagedStore(
+                f"{p}: its folder {folder} is read-only; SQLite keeps its journal beside the run database"
+            )
+
+    def _check_content(self, create: bool) -> None:
+        """Before anything is written: the file's pages are sound and it is a goniorig database."""
+        result = [r[0] for r in self.db.execute("PRAGMA quick_check")]
+        if result != ["ok"]:
+            raise DamagedStore(f"{self.path}: damaged run database (quick_check: {result[0]})")
         tables = {r[0] for r in self.db.execute("SELECT name FROM sqlite_master WHERE type='table'")}
-        if tables and "meta" not in tables:
-            raise UsageError(f"{self.path}: an SQLite file, but not a goniorig run database")
-        version = None
-        if "meta" in tables:
-            row = self.db.execute("SELECT value FROM meta WHERE key='schema_version'").fetchone()
-            version = int(row[0]) if row else None
-        if version is not None and version > SCHEMA_VERSION:
-            raise UsageError(
+        if not tables:
+            if not create:
+                raise DamagedStore(f"{self.path}: an empty SQLite file, not a run database (left as it is)")
+            return
+        if "meta" not in tables:
+            raise DamagedStore(f"{self.path}: an SQLite file, but not a goniorig run database")
+        row = self.db.execute("SELECT value FROM meta WHERE key='schema_version'").fetchone()
+        if row is None:
+            raise DamagedStore(f"{self.path}: damaged run database (no schema_version in its meta table)")
+        try:
+            version = int(row[0])
+        except (TypeError, ValueError):
+            version = None
+        if version is None or version < 1 or str(row[0]).strip() != str(version):
+            raise DamagedStore(f"{self.path}: damaged run database (schema_version {row[0]!r} is not a version)")
+        if version > SCHEMA_VERSION:
+            raise DamagedStore(
                 f"{self.path}: run database schema version {version} is newer than this goniorig "
                 f"understands ({SCHEMA_VERSION}); upgrade goniorig"
             )
+        need = {"meta", "runs", "points", "samples", "events"} | ({"fits"} if version >= 2 else set())
+        need |= {"stability"} if version >= 3 else set()
+        missing = sorted(need - tables)
+        if missing:
+            raise DamagedStore(f"{self.path}: damaged run database (table {', '.join(missing)} missing)")
+        self.version = version
+
+    def _schema(self) -> None:
+        version = getattr(self, "version", None)
         if version is not None and version < SCHEMA_VERSION:
             with self.transaction():
                 for v in range(version, SCHEMA_VERSION):
                     steps = _MIGRATIONS[v]
-                    for stmt in (steps,) if isinstance(steps, str) else steps:
-                        if not self._has_column(stmt):
-                            self.db.execute(stmt)
+                    for step in (steps,) if isinstance(steps, str) else steps:
+                        if callable(step):
+                            step(self.db)
+                        elif not self._has_column(step):
+                            self.db.execute(step)
                 self.db.execute("UPDATE meta SET value=? WHERE key='schema_version'", (str(SCHEMA_VERSION),))
             return
         if version is None:
@@ -288,6 +521,9 @@ class Store:
         return any(r[1] == words[5] for r in self.db.execute(f"PRAGMA table_info({words[2]})"))
 
     def close(self) -> None:
+        for run_id in list(self._leases):
+            with contextlib.suppress(RigError, sqlite3.Error):
+                self.release(run_id)
         self.db.close()
 
     def __enter__(self) -> Store:
@@ -303,9 +539,92 @@ class Store:
             try:
                 yield self.db
             except BaseException:
-                self.db.execute("ROLLBACK")
+                if self.db.in_transaction:
+                    with contextlib.suppress(sqlite3.Error):
+                        self.db.execute("ROLLBACK")
                 raise
             self.db.execute("COMMIT")
+
+    def _write(self, fn):
+        """Run ``fn(db)`` in one transaction; a failed write (locked, disk full, I/O error) is retried
+        after each pause of ``write_retries_s``, each retry reported; then StoreError."""
+        last: Exception | None = None
+        for k, pause in enumerate((0.0, *self.write_retries_s)):
+            if pause:
+                message = f"{self.path}: write failed ({last}); retry {k}/{len(self.write_retries_s)} in {pause:g} s"
+                self.write_log.append(message)
+                if self.on_write_retry is not None:
+                    with contextlib.suppress(Exception):
+                        self.on_write_retry(message)
+                time.sleep(pause)
+            try:
+                with self.transaction() as db:
+                    out = fn(db)
+                    for run_id in self._leases:
+                        self._renew(db, run_id)
+                    return out
+            except sqlite3.IntegrityError:
+                raise
+            except sqlite3.OperationalError as exc:
+                last = exc
+            except sqlite3.DatabaseError as exc:
+                raise StoreError(f"{self.path}: cannot write the run database ({exc})") from None
+        waited = sum(self.write_retries_s)
+        raise StoreError(
+            f"{self.path}: cannot write the run database ({last}), "
+            f"{len(self.write_retries_s)} retries over {waited:g} s"
+        ) from None
+
+    # ---------------------------------------------------------------- the lease
+    def acquire(self, run_id: str) -> None:
+        """Take the run's lease, or RunBusy naming the live holder; a dead holder's is taken over (an event)."""
+        mine = Lease.mine()
+
+        def take(db):
+            row = db.execute("SELECT lease FROM runs WHERE run_id=?", (run_id,)).fetchone()
+            if row is None:
+                raise UsageError(f"no run '{run_id}' in {self.path}")
+            old = Lease.from_json(row[0])
+            held = self._leases.get(run_id)
+            if old is not None and held is not None and (old.pid, old.started) == (held.pid, held.started):
+                return  # this store holds it already (it made the run)
+            if old is not None and old.alive():
+                raise RunBusy(f"run {run_id} is being measured by {old.describe()}")
+            db.execute("UPDATE runs SET lease=? WHERE run_id=?", (mine.to_json(), run_id))
+            if old is not None:
+                db.execute(
+                    "INSERT INTO events (run_id, wall, t, kind, message, data) VALUES (?,?,?,?,?,?)",
+                    (
+                        run_id,
+                        _now(),
+                        None,
+                        "lease",
+                        f"took over the lease of {old.describe()}: its holder is gone",
+                        json.dumps(asdict(old)),
+                    ),
+                )
+
+        self._write(take)
+        self._leases.setdefault(run_id, mine)
+
+    def release(self, run_id: str) -> None:
+        """Give the run's lease up (if this store holds it)."""
+        mine = self._leases.pop(run_id, None)
+        if mine is None:
+            return
+
+        def drop(db):
+            row = db.execute("SELECT lease FROM runs WHERE run_id=?", (run_id,)).fetchone()
+            held = Lease.from_json(row[0]) if row else None
+            if held is not None and (held.pid, held.host, held.started) == (mine.pid, mine.host, mine.started):
+                db.execute("UPDATE runs SET lease=NULL WHERE run_id=?", (run_id,))
+
+        self._write(drop)
+
+    def _renew(self, db: sqlite3.Connection, run_id: str) -> None:
+        lease = self._leases[run_id]
+        lease.renewed = time.time()
+        db.execute("UPDATE runs SET lease=? WHERE run_id=?", (lease.to_json(), run_id))
 
     # ---------------------------------------------------------------- runs
     def create_run(
@@ -318,12 +637,16 @@ class Store:
         operator: str,
         software: str,
     ) -> str:
+        """A new run, its lease held by this process, with the hashes that let every reader check it."""
         run_id = _dt.datetime.now().strftime("r%Y%m%d-%H%M%S-") + secrets.token_hex(2)
         now = _now()
-        with self.transaction() as db:
+        mine = Lease.mine()
+
+        def insert(db):
             db.execute(
                 "INSERT INTO runs (run_id, created, updated, status, config, config_hash, config_source, plan, "
-                "points_planned, luminaire, operator, software) VALUES (?,?,?,?,?,?,?,?,?,?,?,?)",
+                "points_planned, luminaire, operator, software, plan_hash, config_digest, lease) "
+                "VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
                 (
                     run_id,
                     now,
@@ -337,62 +660,111 @@ class Store:
                     luminaire,
                     operator,
                     software,
+                    plan_hash(plan),
+                    json.dumps(config_digest(config)),
+                    mine.to_json(),
                 ),
             )
+
+        self._write(insert)
+        self._leases[run_id] = mine
         return run_id
 
     def set_status(self, run_id: str, status: str, rig_time_s: float | None = None) -> None:
         if status not in STATUSES:
             raise ValueError(status)
-        with self.transaction() as db:
+
+        def update(db):
             if rig_time_s is None:
                 db.execute("UPDATE runs SET status=?, updated=? WHERE run_id=?", (status, _now(), run_id))
             else:
                 db.execute(
-                    "UPDATE runs SET status=?, updated=?, rig_time_s=? WHERE run_id=?",
+                    "UPDATE runs SET status=?, updated=?, rig_time_s=MAX(rig_time_s, ?) WHERE run_id=?",
                     (status, _now(), rig_time_s, run_id),
                 )
 
-    def run(self, run_id: str) -> RunRow:
+        self._write(update)
+
+    @_reads
+    def run(self, run_id: str, check: bool = True) -> RunRow:
+        """The stored run. ``check`` (the default) refuses one whose config or plan no longer matches
+        the hash stored when it was made (DataError, exit 2, naming what differs)."""
         row = self.db.execute(
             "SELECT run_id, created, updated, status, config, config_hash, config_source, plan, points_planned, "
-            "luminaire, operator, software, rig_time_s FROM runs WHERE run_id=?",
+            "luminaire, operator, software, rig_time_s, plan_hash, config_digest, lease FROM runs WHERE run_id=?",
             (run_id,),
         ).fetchone()
         if row is None:
             raise UsageError(f"no run '{run_id}' in {self.path}")
         done = self.db.execute("SELECT COUNT(*) FROM points WHERE run_id=?", (run_id,)).fetchone()[0]
-        return RunRow(
+        config, source, plan = (
+            self._json(run_id, name, row[k]) for name, k in (("config", 4), ("config_source", 6), ("plan", 7))
+        )
+        if not isinstance(config, dict) or not isinstance(source, dict) or not isinstance(plan, list):
+            raise DamagedStore(f"{self.path}: run {run_id}: its config, source or plan has the wrong shape")
+        for name, k, kind in (("points_planned", 8, int), ("rig_time_s", 12, (int, float))):
+            if not isinstance(row[k], kind) or isinstance(row[k], bool):
+                raise DamagedStore(f"{self.path}: run {run_id}: {name} holds {row[k]!r}, not a number")
+        if row[3] not in STATUSES:
+            raise DamagedStore(f"{self.path}: run {run_id}: unknown status {row[3]!r}")
+        run = RunRow(
             row[0],
             row[1],
             row[2],
             row[3],
-            json.loads(row[4]),
+            config,
             row[5],
-            json.loads(row[6]),
-            json.loads(row[7]),
+            source,
+            plan,
             row[8],
             done,
             row[9],
             row[10],
             row[11],
-            row[12],
+            float(row[12]),
             self.gate_readings(run_id),
+            Lease.from_json(row[15]),
+            _integrity(run_id, config, row[5], plan, row[13], row[14]),
         )
+        if check and run.problem:
+            raise DataError(run.problem)
+        return run
 
+    def _json(self, run_id: str, name: str, text):
+        try:
+            return json.loads(text)
+        except (TypeError, ValueError):
+            raise DamagedStore(f"{self.path}: run {run_id}: column {name} holds bad JSON") from None
+
+    @_reads
     def runs(self) -> list[RunRow]:
+        """Every run, unchecked (a listing shows an edited run with its problem rather than refusing all)."""
         ids = [r[0] for r in self.db.execute("SELECT run_id FROM runs ORDER BY created, run_id")]
-        return [self.run(i) for i in ids]
+        return [self.run(i, check=False) for i in ids]
+
+    def last_time(self, run_id: str) -> float:
+        """The latest rig time (s) the run has stored (points, gate readings, events, its own): where a
+        resumed session's clock starts, so a run's times never go backwards."""
+        q = (
+            "SELECT MAX(t) FROM (SELECT rig_time_s AS t FROM runs WHERE run_id=:r "
+            "UNION ALL SELECT MAX(t_end) FROM points WHERE run_id=:r "
+            "UNION ALL SELECT MAX(t) FROM stability WHERE run_id=:r "
+            "UNION ALL SELECT MAX(t) FROM events WHERE run_id=:r)"
+        )
+        value = self.db.execute(q, {"r": run_id}).fetchone()[0]
+        return float(value) if isinstance(value, (int, float)) else 0.0
 
     # ---------------------------------------------------------------- points
     def record_point(self, run_id: str, rec: PointRecord) -> None:
-        """Write a point and its samples in one transaction."""
+        """Write a point and its samples in one transaction, with the run's rig time (persisted with
+        every point, so a killed run resumes its clock from its last committed point)."""
         rec.wall_end = rec.wall_end or _now()
-        with self.transaction() as db:
+
+        def insert(db):
             db.execute(
                 "INSERT INTO points (run_id, idx, kind, target_c, target_gamma, c, gamma, t_start, t_end, wall_end, "
-                "lux_mean, lux_std, n_ok, n_samples, range, flags, power_w, drift, extra) "
-                "VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
+                "lux_mean, lux_std, n_ok, n_samples, range, flags, power_w, drift, extra, session) "
+                "VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
                 (
                     run_id,
                     rec.index,
@@ -413,6 +785,7 @@ class Store:
                     rec.power_w,
                     rec.drift,
                     _json_or_none(rec.extra),
+                    rec.session,
                 ),
             )
             db.executemany(
@@ -424,52 +797,71 @@ class Store:
             )
             if self.commit_delay_s:
                 time.sleep(self.commit_delay_s)
-            db.execute("UPDATE runs SET updated=? WHERE run_id=?", (rec.wall_end, run_id))
+            db.execute(
+                "UPDATE runs SET updated=?, rig_time_s=MAX(rig_time_s, ?) WHERE run_id=?",
+                (rec.wall_end, rec.t_end, run_id),
+            )
 
+        self._write(insert)
+
+    @_reads
     def points(self, run_id: str) -> list[PointRecord]:
         rows = self.db.execute(
             "SELECT idx, kind, target_c, target_gamma, c, gamma, t_start, t_end, lux_mean, lux_std, n_ok, range, "
-            "flags, power_w, drift, wall_end, extra FROM points WHERE run_id=? ORDER BY idx",
+            "flags, power_w, drift, wall_end, extra, session FROM points WHERE run_id=? ORDER BY idx",
             (run_id,),
         ).fetchall()
         samples: dict[int, list[Sample]] = {}
         for idx, lux, ok, flags, t, extra in self.db.execute(
             "SELECT idx, lux, ok, flags, t, extra FROM samples WHERE run_id=? ORDER BY idx, k", (run_id,)
         ):
+            _numbers(self.path, run_id, idx, {"sample lux": lux, "sample t": t}, required=("sample t",))
             samples.setdefault(idx, []).append(
                 Sample(lux, bool(ok), tuple(json.loads(flags)), t, json.loads(extra) if extra else None)
             )
-        return [
-            PointRecord(
+        out = []
+        for r in rows:
+            _numbers(
+                self.path,
+                run_id,
                 r[0],
-                r[1],
-                r[2],
-                r[3],
-                r[4],
-                r[5],
-                r[6],
-                r[7],
-                r[8],
-                r[9],
-                r[10],
-                samples.get(r[0], []),
-                r[11],
-                tuple(json.loads(r[12])),
-                r[13],
-                r[14],
-                r[15],
-                json.loads(r[16]) if r[16] else None,
+                dict(zip(_POINT_NUMBERS, (r[k] for k in _POINT_NUMBER_COLS), strict=True)),
+                required=("idx", "target_c", "target_gamma", "t_start", "t_end", "n_ok"),
             )
-            for r in rows
-        ]
+            out.append(
+                PointRecord(
+                    r[0],
+                    r[1],
+                    r[2],
+                    r[3],
+                    r[4],
+                    r[5],
+                    r[6],
+                    r[7],
+                    r[8],
+                    r[9],
+                    r[10],
+                    samples.get(r[0], []),
+                    r[11],
+                    tuple(json.loads(r[12])),
+                    r[13],
+                    r[14],
+                    r[15],
+                    json.loads(r[16]) if r[16] else None,
+                    r[17],
+                )
+            )
+        return out
 
+    @_reads
     def done_indices(self, run_id: str) -> set[int]:
         return {r[0] for r in self.db.execute("SELECT idx FROM points WHERE run_id=?", (run_id,))}
 
     # ---------------------------------------------------------------- stabilisation record
     def record_gate(self, run_id: str, row: GateRow) -> None:
         """Append one averaged reading of the warm-up gate (its own transaction)."""
-        with self.transaction() as db:
+
+        def insert(db):
             k = db.execute("SELECT COUNT(*) FROM stability WHERE run_id=?", (run_id,)).fetchone()[0]
             db.execute(
                 "INSERT INTO stability (run_id, k, session, t, lux_mean, lux_se, n, power_w, power_se, "
@@ -490,15 +882,28 @@ class Store:
                     row.verdict,
                 ),
             )
+            db.execute("UPDATE runs SET rig_time_s=MAX(rig_time_s, ?) WHERE run_id=?", (row.t, run_id))
 
+        self._write(insert)
+
+    @_reads
     def gate_readings(self, run_id: str) -> list[GateRow]:
         rows = self.db.execute(
             "SELECT session, t, lux_mean, lux_se, n, power_w, power_se, change_pct, change_u_pct, spread_pct, "
             "verdict FROM stability WHERE run_id=? ORDER BY k",
             (run_id,),
-        )
+        ).fetchall()
+        for r in rows:
+            _numbers(
+                self.path,
+                run_id,
+                None,
+                dict(zip(("session", "t", "lux_mean", "lux_se", "n"), r[:5], strict=True)),
+                required=("session", "t", "lux_mean", "lux_se", "n"),
+            )
         return [GateRow(*r) for r in rows]
 
+    @_reads
     def sessions(self, run_id: str) -> int:
         """How many times the run has been started or resumed."""
         return self.db.execute(
@@ -507,17 +912,83 @@ class Store:
 
     # ---------------------------------------------------------------- events
     def event(self, run_id: str, kind: str, message: str, t: float | None = None, data: dict | None = None) -> None:
-        with self.transaction() as db:
-            db.execute(
+        self._write(
+            lambda db: db.execute(
                 "INSERT INTO events (run_id, wall, t, kind, message, data) VALUES (?,?,?,?,?,?)",
                 (run_id, _now(), t, kind, message, json.dumps(data) if data else None),
             )
+        )
 
+    @_reads
     def events(self, run_id: str) -> list[dict]:
         rows = self.db.execute("SELECT wall, t, kind, message, data FROM events WHERE run_id=? ORDER BY id", (run_id,))
         return [
             {"wall": w, "t": t, "kind": k, "message": m, "data": json.loads(d) if d else None} for w, t, k, m, d in rows
         ]
+
+
+_POINT_NUMBERS = (
+    "idx",
+    "target_c",
+    "target_gamma",
+    "c",
+    "gamma",
+    "t_start",
+    "t_end",
+    "lux_mean",
+    "lux_std",
+    "n_ok",
+    "power_w",
+    "drift",
+    "session",
+)
+_POINT_NUMBER_COLS = (0, 2, 3, 4, 5, 6, 7, 8, 9, 10, 13, 14, 17)
+
+
+def _numbers(path: Path, run_id: str, idx, values: dict, required: tuple[str, ...] = ()) -> None:
+    """DamagedStore unless every value is a number (None only where it may be): text in a numeric
+    column (SQLite keeps what it cannot convert) would otherwise surface as nonsense far away."""
+    for name, v in values.items():
+        if v is None and name not in required:
+            continue
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            where = f"point {idx}" if idx is not None else "gate reading"
+            raise DamagedStore(f"{path}: run {run_id} {where}: {name} holds {v!r}, not a number")
+
+
+def _integrity(run_id: str, config: dict, config_hash: str, plan: list, stored_plan_hash, digest_text) -> str | None:
+    """What no longer matches the hashes stored with the run, or None: the config (naming the keys
+    whose values changed, where the run kept a digest of each) and the plan."""
+    problems = []
+    if content_hash(config) != config_hash:
+        try:
+            digest = json.loads(digest_text) if digest_text else None
+        except ValueError:
+            digest = None
+        now = config_digest(config)
+        keys = (
+            sorted(k for k in set(now) | set(digest) if now.get(k) != digest.get(k)) if isinstance(digest, dict) else []
+        )
+        if keys:
+            values = [f"{k} (now {_leaf(config, k)!r})" if k in now else f"{k} (removed)" for k in keys[:4]]
+            more = f" and {len(keys) - 4} more" if len(keys) > 4 else ""
+            problems.append(f"its config was edited after the run was made: {', '.join(values)}{more}")
+        else:
+            problems.append("its stored config does not match its hash (the database was edited)")
+    if stored_plan_hash is not None and plan_hash(plan) != stored_plan_hash:
+        problems.append("its stored plan does not match its hash (the database was edited)")
+    if not problems:
+        return None
+    return f"run {run_id}: " + "; ".join(problems) + "; refusing to compute from it"
+
+
+def _leaf(config: dict, dotted: str):
+    node = config
+    for part in dotted.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return None
+        node = node[part]
+    return node
 
 
 def save_chain(store: Store, run_id: str, spec: dict, chain, log_prob) -> None:
@@ -562,7 +1033,3 @@ def record_dict(rec: PointRecord) -> dict:
     d = asdict(rec)
     d["flags"] = list(rec.flags)
     return d
-
-
-class StoreError(RigError):
-    """The store failed (disk full, locked…): the run must stop (exit 1)."""

@@ -12,7 +12,7 @@ from rig.cli import app
 from rig.config import EXAMPLE, RigConfig, from_dict, load, parse_grid
 from rig.errors import UsageError
 from rig.plan import DARK, MEASURE, REFERENCE, build, grid_directions, summarize
-from rig.store import SCHEMA_VERSION, PointRecord, Sample, Store, signals_held
+from rig.store import SCHEMA_VERSION, PointRecord, Sample, Store, content_hash, signals_held
 
 runner = CliRunner()
 
@@ -133,7 +133,9 @@ def _rec(i, kind="measure"):
 
 def test_store_round_trip_and_exactly_once(tmp_path):
     with Store(tmp_path / "r.sqlite") as st:
-        rid = st.create_run({"a": 1}, "h", {"file": None}, [{"index": 0}, {"index": 1}], "lum", "op", "v")
+        rid = st.create_run(
+            {"a": 1}, content_hash({"a": 1}), {"file": None}, [{"index": 0}, {"index": 1}], "lum", "op", "v"
+        )
         st.record_point(rid, _rec(0))
         with pytest.raises(sqlite3.IntegrityError):
             st.record_point(rid, _rec(0))
@@ -202,7 +204,7 @@ def test_a_version_1_database_is_migrated(tmp_path):
     c.execute("UPDATE meta SET value='1' WHERE key='schema_version'")
     c.execute(
         "INSERT INTO runs (run_id, created, updated, status, config, config_hash, config_source, plan, "
-        "points_planned, software) VALUES ('r-old', 'x', 'x', 'complete', '{}', 'h', '{}', '[]', 0, 'v')"
+        "points_planned, software) VALUES ('r-old', 'x', 'x', 'complete', '{}', '44136fa355b3678a', '{}', '[]', 0, 'v')"
     )
     c.commit()
     c.close()
