@@ -84,7 +84,8 @@ def incomplete_reason(run: RunRow, points: list[PointRecord]) -> str | None:
         return None
     return (
         f"run {run.run_id} is incomplete ({len(planned) - len(missing)} of {len(planned)} measurement points "
-        f"stored, status {run.status}): a total flux needs every direction; rig resume {run.run_id} measures the rest"
+        f"stored, status {run.summary()['status']}): a total flux needs every direction; "
+        f"rig resume {run.run_id} measures the rest"
     )
 
 

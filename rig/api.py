@@ -32,13 +32,24 @@ from rig.store import Store, default_db
 __all__ = [*_PACKAGE_NAMES, "check_model", "check_plot", "is_file"]
 
 
+#: the most intensities an export's grid may hold (1° × 1° over the sphere: 65,341)
+MAX_EXPORT_VALUES = 200_000
+
+
 def open_store(db: str | Path | None = None, create: bool = True) -> Store:
     """The run database ``db`` (default: $RIG_DB or ./rig-runs.sqlite).
 
-    GONIORIG_DEBUG_COMMIT_DELAY_S (tests only) sleeps inside each point's transaction.
+    GONIORIG_DEBUG_COMMIT_DELAY_S (tests only) sleeps inside each point's transaction;
+    GONIORIG_DEBUG_WRITE_RETRIES_S (tests only, e.g. "0.1,0.2") replaces the pauses between write retries.
     """
+    from rig.store import WRITE_RETRIES_S
+
     delay = float(os.environ.get("GONIORIG_DEBUG_COMMIT_DELAY_S", "0"))
-    return Store(str(db) if db is not None else default_db(), create=create, commit_delay_s=delay)
+    retries = os.environ.get("GONIORIG_DEBUG_WRITE_RETRIES_S")
+    pauses = tuple(float(x) for x in retries.split(",")) if retries else WRITE_RETRIES_S
+    return Store(
+        str(db) if db is not None else default_db(), create=create, commit_delay_s=delay, write_retries_s=pauses
+    )
 
 
 def is_file(source: str | Path) -> bool:
@@ -46,7 +57,10 @@ def is_file(source: str | Path) -> bool:
     from rig.formats import READERS
 
     path = Path(source)
-    return path.suffix.lower() in READERS or path.exists()
+    try:
+        return path.suffix.lower() in READERS or path.exists()
+    except (OSError, ValueError):  # a name too long for the file system (or with a NUL) names no file
+        return False
 
 
 # ------------------------------------------------------------------------------------------ fitting
@@ -123,6 +137,7 @@ class _Measured:
         seed: int = 0,
         max_steps: int = 20_000,
         save: bool = False,
+        progress=None,
     ) -> FitOutcome:
         """Fit Warn-spot, Lambertian and isotropic models with emcee (see ``rig fit``).
 
@@ -130,7 +145,7 @@ class _Measured:
         and reports the preferred one (PSIS-LOO); a named model is reported as asked.
         """
         check_model(model)
-        return _fit(self, model, tilt, offset, gain, fixed_noise, seed, max_steps, save)
+        return _fit(self, model, tilt, offset, gain, fixed_noise, seed, max_steps, save, progress)
 
     def plot(self, kind: str, out: str | Path, *, height_m: float = 3.0, units: str = "", seed: int = 0) -> Path:
         """Draw one diagram (``kind`` one of :data:`rig.diagrams.KINDS`) into F.png or F.svg; returns its path."""
@@ -162,7 +177,7 @@ class _Measured:
         return Path(out)
 
 
-def _fit(src: _Measured, model, tilt, offset, gain, fixed_noise, seed, max_steps, save) -> FitOutcome:
+def _fit(src: _Measured, model, tilt, offset, gain, fixed_noise, seed, max_steps, save, progress=None) -> FitOutcome:
     from rig.checks import warning
     from rig.fit import PRIORS_TEXT, adequacy, candidate_specs, compare, fit, result_dict, screen
 
@@ -187,7 +202,10 @@ def _fit(src: _Measured, model, tilt, offset, gain, fixed_noise, seed, max_steps
     for name, spec in specs.items():
         key = {k: getattr(spec, k) for k in ("model", "tilt", "offset", "gain", "noise")} | {"seed": seed}
         previous = chains.load(key) if chains else None
-        results[name] = fit(data, spec, seed=seed, max_steps=max_steps, previous=previous, mode=modes.get(name))
+        step = (lambda *a, _name=name: progress(_name, *a)) if progress is not None else None
+        results[name] = fit(
+            data, spec, seed=seed, max_steps=max_steps, previous=previous, mode=modes.get(name), progress=step
+        )
         if chains:
             chains.save(key, results[name])
     preferred, table = compare(results)
@@ -201,6 +219,7 @@ def _fit(src: _Measured, model, tilt, offset, gain, fixed_noise, seed, max_steps
         "comparison": table,
         "quadrature": quad,
         "priors": PRIORS_TEXT,
+        "subsampled": getattr(data, "subsampled", None),
     }
     ad = adequacy(results[chosen], quad, src.grid_distribution())
     out["adequate"] = out["model_adequate"] = ad["adequate"]
@@ -281,8 +300,11 @@ class PhotometricFile(_Measured):
         return FitData.from_distribution(self._dist, str(self.path))
 
     def quadrature(self) -> dict:
-        from rig.photometry import flux
+        from rig.photometry import coverage_gap, flux
 
+        gap = coverage_gap(self._dist)
+        if gap is not None:
+            raise DataError(f"{self.path}: {gap}")
         q = flux(self._dist)
         return {"flux_lm": q.flux_lm, "flux_u_lm": q.u_lm or 0.0, "down_lm": q.down_lm}
 
@@ -501,13 +523,22 @@ class Run(_Measured):
                 grid = parse_grid(grid)
             except ValueError as exc:
                 raise UsageError(f"--grid: {exc}") from None
+        if grid is not None:
+            n = (round(360.0 / grid[0]) + 1) * (round(180.0 / grid[1]) + 1)
+            if n > MAX_EXPORT_VALUES:
+                raise UsageError(
+                    f"--grid {grid[0]:g}x{grid[1]:g} gives {n:,} intensities; an export holds at most "
+                    f"{MAX_EXPORT_VALUES:,} (e.g. 1x1)"
+                )
         with open_store(self.db, create=False) as store:
             return export_run(store, self.run_id, fmt, out, grid=grid, symmetry=symmetry)
 
     def report(self, out_dir: str | Path, *, seed: int = 0, height_m: float = 3.0, max_steps: int = 20_000) -> Path:
         """Write the self-contained HTML report into ``out_dir``; returns its path."""
         from rig import report
+        from rig.files import check_destination
 
+        check_destination(out_dir, folder=True)  # before the fits, not after them
         with open_store(self.db, create=False) as store:
             return report.build(store, self.run_id, out_dir, seed=seed, height_m=height_m, max_steps=max_steps)
 
@@ -524,8 +555,16 @@ class Run(_Measured):
         return files
 
 
+def check_run_id(run_id: str) -> None:
+    """UsageError for what cannot be a run id: empty, over 200 characters, or not printable."""
+    if not run_id or len(run_id) > 200 or not run_id.isprintable():
+        shown = ascii(run_id[:40]) + ("…" if len(run_id) > 40 else "")
+        raise UsageError(f"{shown} is not a run id (empty, too long, or not printable); see 'rig runs'")
+
+
 def open_run(run_id: str, db: str | Path | None = None) -> Run:
     """A stored run (DataError if the database or the run does not exist)."""
+    check_run_id(run_id)
     db = str(db) if db is not None else default_db()
     with open_store(db, create=False) as store:
         store.run(run_id)
@@ -634,6 +673,7 @@ def resume(run_id: str, *, config: str | Path | None = None, db: str | Path | No
     """Measure the points an interrupted or failed run is missing (its config must not have changed)."""
     from rig.runner import execute, resume_config
 
+    check_run_id(run_id)
     db = str(db) if db is not None else default_db()
     with open_store(db, create=False) as store:
         cfg, sim = resume_config(store, run_id, str(config) if config else None)

@@ -74,6 +74,33 @@ def _print_warnings(warnings: list[dict]) -> None:
         _err().print(f"rig: warning: {w['message']} [{w['code']}]", markup=False)
 
 
+class _FitProgress:
+    """One line on a terminal's stderr, rewritten after each chunk: model, steps, τ and ETA."""
+
+    def __init__(self) -> None:
+        self.console = _err()
+        self.width = 0
+
+    def __call__(self, name: str, steps: int, max_steps: int, tau: float, eta_s: float) -> None:
+        t = f"τ {tau:.0f}" if tau == tau else "τ —"
+        text = f"fit {name}: step {steps}/{max_steps}, {t}, ETA {eta_s:.0f} s"
+        self.width = max(self.width, len(text))
+        self.console.file.write("\r" + text.ljust(self.width))
+        self.console.file.flush()
+
+    def done(self) -> None:
+        if self.width:
+            self.console.file.write("\r" + " " * self.width + "\r")
+            self.console.file.flush()
+
+
+def _fit_progress() -> _FitProgress | None:
+    """Progress for ``rig fit`` when stderr is a terminal (never in a pipe or a log)."""
+    import sys
+
+    return _FitProgress() if sys.stderr.isatty() else None
+
+
 def _version(value: bool):
     if value:
         typer.echo(f"rig {__version__}")
@@ -243,6 +270,10 @@ def scan(
     if dry_run:
         return _print_dry_run(cfg, as_json)
     plan_or_refuse(cfg, sim=sim)
+    if out:
+        from rig.files import check_destination
+
+        check_destination(out, folder=True)  # before the first move, not after the scan
     _scan_quietly(
         lambda display: api.scan(
             config, sim=sim, luminaire=luminaire, grid=grid, seed=seed, mode=mode, db=db, display=display
@@ -366,9 +397,22 @@ def fit_cmd(
     """Fit Warn-spot, Lambertian and isotropic models with emcee; flux, s and beam angle with intervals."""
     api.check_model(model)  # before the source is read
     src = _source(source, db)
-    out = src.fit(
-        model, tilt=tilt, offset=offset, gain=gain, fixed_noise=fixed_noise, seed=seed, max_steps=max_steps, save=save
-    ).summary
+    progress = _fit_progress()
+    try:
+        out = src.fit(
+            model,
+            tilt=tilt,
+            offset=offset,
+            gain=gain,
+            fixed_noise=fixed_noise,
+            seed=seed,
+            max_steps=max_steps,
+            save=save,
+            progress=progress,
+        ).summary
+    finally:
+        if progress is not None:
+            progress.done()
     _print_warnings(out["warnings"])
     if as_json:
         return _echo_json(out)
@@ -490,6 +534,10 @@ def sim_serve(
     from rig.simrig import serve
 
     cfg = rc.load(config)[0] if config else rc.RigConfig()
+    if luminaire is not None:
+        from rig.simrig import parse_luminaire
+
+        parse_luminaire(luminaire)  # a bad SPEC is refused before anything starts
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
 

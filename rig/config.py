@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import re
 import tomllib
 from pathlib import Path
@@ -17,21 +18,52 @@ from typing import Annotated, ClassVar, Literal
 from pydantic import BaseModel, ConfigDict, Field, SerializeAsAny, ValidationError, field_validator, model_validator
 
 from rig.errors import UsageError
+from rig.tomlpos import line_of
 
 _GRID = re.compile(r"^\s*(\d+(?:\.\d+)?)\s*[xX×]\s*(\d+(?:\.\d+)?)\s*$")
 
 
 class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    """Every section: unknown keys are errors, and every number is finite (no key here means infinity)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_bool_numbers(cls, data):
+        """``true`` is not a number: pydantic would take it as 1 for a number key."""
+        if isinstance(data, dict):
+            for name, value in data.items():
+                f = cls.model_fields.get(name)
+                if isinstance(value, bool) and f is not None and f.annotation is not bool:
+                    raise _FieldError(name, f"must be a number, not {str(value).lower()}")
+        return data
+
+
+#: the photometric distance's physical bounds (m): a meter nearer than 5 cm is inside most luminaires
+DISTANCE_BOUNDS_M = (0.05, 100.0)
 
 
 class ArmConfig(_Section):
-    distance_m: Annotated[float, Field(gt=0, le=100)] = 1.0
+    distance_m: Annotated[float, Field(ge=DISTANCE_BOUNDS_M[0], le=DISTANCE_BOUNDS_M[1])] = 1.0
     c0_reference: str = "C0 along the luminaire's length, towards its mains lead"
     centre_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     # far field: the distance must be at least this multiple of the largest luminous dimension
     # (EN 13032-1: 5; narrow beams may need 10 or more)
     min_distance_ratio: Annotated[float, Field(ge=1, le=1000, allow_inf_nan=False)] = 5.0
+
+    @model_validator(mode="after")
+    def _centre(self) -> ArmConfig:
+        """The photometric centre stays well inside the sphere the meter sweeps: an offset of half the
+        distance or more would put the meter's path through (or behind) the luminaire, and the
+        intensity conversion I = E d² / cos θᵢ would lose its meaning."""
+        off = math.hypot(*self.centre_offset_m)
+        if off >= 0.5 * self.distance_m:
+            raise _KeyError(
+                "arm.centre_offset_m",
+                f"offset {off:g} m from the rig centre must be below half the distance ({0.5 * self.distance_m:g} m)",
+            )
+        return self
 
 
 class AxisSection(_Section):
@@ -39,17 +71,17 @@ class AxisSection(_Section):
     port: str = "/dev/ttyUSB0"
     baud: int = 1_000_000
     id: Annotated[int, Field(ge=0, le=252)] = 1
-    gear_ratio: Annotated[float, Field(gt=0)] = 1.0
-    zero_offset_deg: float = 0.0
+    gear_ratio: Annotated[float, Field(gt=0, le=1000)] = 1.0
+    zero_offset_deg: Annotated[float, Field(ge=-3600, le=3600)] = 0.0
     direction: Literal[1, -1] = 1
     mode: Literal[3, 4] = 3
     limits_deg: tuple[float, float] = (0.0, 180.0)
     velocity_rpm: Annotated[float, Field(gt=0, le=100)] = 30.0
-    acceleration_rpm2: Annotated[float, Field(ge=0)] = 30_000.0
+    acceleration_rpm2: Annotated[float, Field(ge=0, le=7_000_000)] = 30_000.0  # 32767 × 214.577 rev/min²
     tolerance_deg: Annotated[float, Field(gt=0, le=5)] = 0.2
     dwell_s: Annotated[float, Field(ge=0, le=60)] = 0.05
-    timeout_s: Annotated[float, Field(gt=0)] = 15.0
-    home_deg: float = 0.0
+    timeout_s: Annotated[float, Field(gt=0, le=3600)] = 15.0
+    home_deg: float = 0.0  # within limits_deg (checked with the axes)
     retries: Annotated[int, Field(ge=0, le=20)] = 3
 
     @field_validator("baud")
@@ -115,6 +147,10 @@ class AxesConfig(_Section):
                         f"{reach[0]:g}° to {reach[1]:g}° (mode {ax.mode}, zero offset "
                         f"{ax.zero_offset_deg:g}°, gear {ax.gear_ratio:g})",
                     )
+            if not lo - 1e-9 <= ax.home_deg <= hi + 1e-9:
+                raise _KeyError(
+                    f"axes.{name}.home_deg", f"{ax.home_deg:g}° is outside the soft limits {lo:g}° to {hi:g}°"
+                )
         a, e = self.azimuth, self.elevation
         if (a.port, a.baud) != (e.port, e.baud):
             raise _KeyError("axes.elevation.port", "both axes must share one Dynamixel bus (same port and baud)")
@@ -186,7 +222,7 @@ class PowerConfig(_Section):
     baud: int | None = None
     parity: Literal["N", "E", "O"] | None = None
     unit: Annotated[int, Field(ge=0, le=247)] = 1
-    every_points: Annotated[int, Field(ge=1)] = 1
+    every_points: Annotated[int, Field(ge=1, le=1_000_000)] = 1
     timeout_s: Annotated[float, Field(gt=0, le=30)] = 1.0
     retries: Annotated[int, Field(ge=0, le=20)] = 2
 
@@ -221,12 +257,12 @@ class ScanConfig(_Section):
     gamma_range_deg: tuple[float, float] | None = None
     order: Literal["serpentine", "raster"] = "serpentine"
     dark_points: Annotated[int, Field(ge=0, le=100)] = 0
-    reference_every: Annotated[int, Field(ge=0)] = 25
+    reference_every: Annotated[int, Field(ge=0, le=1_000_000)] = 25
     reference_deg: tuple[float, float] = (0.0, 0.0)
     park_deg: tuple[float, float] = (0.0, 0.0)
     point_retries: Annotated[int, Field(ge=0, le=10)] = 2
     reconnect_attempts: Annotated[int, Field(ge=0, le=20)] = 4
-    reconnect_backoff_s: Annotated[float, Field(ge=0)] = 1.0
+    reconnect_backoff_s: Annotated[float, Field(ge=0, le=600)] = 1.0
     stabilisation: StabilisationConfig = Field(default_factory=StabilisationConfig)
     mode: str = "step"  # the point strategy (rig.strategies): how a point is measured
 
@@ -248,6 +284,14 @@ class ScanConfig(_Section):
     @model_validator(mode="after")
     def _grid_fits(self) -> ScanConfig:
         dc, dg = parse_grid(self.grid)
+        lo, hi = self.gamma_span()
+        n = round(360.0 / dc) * (round((hi - lo) / dg) + 1)
+        if n > MAX_PLAN_POINTS:
+            raise _KeyError(
+                "scan.grid",
+                f"{self.grid} gives about {n:,} points; a plan holds at most {MAX_PLAN_POINTS:,} (1° × 1° over the "
+                "sphere is 65,160)",
+            )
         if abs(360.0 / dc - round(360.0 / dc)) > 1e-9:
             raise _KeyError("scan.grid", f"ΔC = {dc:g}° must divide 360° (e.g. 5, 7.5, 10, 15, 22.5, 30, 45, 90)")
         lo, hi = self.gamma_span()
@@ -273,6 +317,10 @@ class ScanConfig(_Section):
         return 0.0, 90.0 if self.coverage == "hemisphere" else 180.0
 
 
+#: the most points a plan may hold (a 1° × 1° grid over the whole sphere has 65,160)
+MAX_PLAN_POINTS = 100_000
+
+
 def parse_grid(text: str) -> tuple[float, float]:
     """(ΔC, Δγ) in degrees from "CxG", e.g. "15x5"."""
     m = _GRID.match(str(text))
@@ -295,13 +343,26 @@ class SimConfig(_Section):
     speedup: Annotated[float, Field(gt=0, le=10_000)] = 100.0
     seed: int = 0
     noise_rel: Annotated[float, Field(ge=0, le=0.5)] = 0.005
-    noise_abs_lx: Annotated[float, Field(ge=0)] = 0.01
-    ambient_lx: Annotated[float, Field(ge=0)] = 0.05
+    noise_abs_lx: Annotated[float, Field(ge=0, le=10_000)] = 0.01
+    ambient_lx: Annotated[float, Field(ge=0, le=200_000)] = 0.05  # full sunlight is about 100 klx
     warmup_flux_rel: Annotated[float, Field(ge=-0.5, le=0.5)] = 0.03
-    warmup_tau_s: Annotated[float, Field(gt=0)] = 600.0
-    power_w: Annotated[float, Field(gt=0)] = 12.0
+    warmup_tau_s: Annotated[float, Field(gt=0, le=1e6)] = 600.0
+    power_w: Annotated[float, Field(gt=0, le=100_000)] = 12.0
     backlash_deg: Annotated[float, Field(ge=0, le=5)] = 0.0
     faults: SimFaultsConfig = Field(default_factory=SimFaultsConfig)
+
+    @field_validator("luminaire")
+    @classmethod
+    def _luminaire(cls, v: str) -> str:
+        """A model SPEC is checked here (its values too); a ``file:`` SPEC when the scan reads the file."""
+        if not v.strip().lower().startswith("file:"):
+            from rig.simrig import parse_luminaire
+
+            try:
+                parse_luminaire(v)
+            except UsageError as exc:
+                raise ValueError(str(exc)) from None
+        return v
 
 
 class LuminaireConfig(_Section):
@@ -363,6 +424,19 @@ class RigConfig(_Section):
                 raise _KeyError(*_prefixed(exc, "photometer")) from None
         return data
 
+    @model_validator(mode="after")
+    def _stops_within_limits(self) -> RigConfig:
+        """Where the arm parks and where it takes references lie within both axes' soft limits."""
+        for key in ("park_deg", "reference_deg"):
+            c, g = getattr(self.scan, key)
+            for value, ax, name in ((c, self.axes.azimuth, "C"), (g, self.axes.elevation, "γ")):
+                lo, hi = ax.limits_deg
+                if not lo - 1e-9 <= value <= hi + 1e-9:
+                    raise _KeyError(
+                        f"scan.{key}", f"{name} = {value:g}° is outside that axis's soft limits {lo:g}° to {hi:g}°"
+                    )
+        return self
+
     def as_dict(self) -> dict:
         return self.model_dump(mode="json")
 
@@ -414,6 +488,26 @@ class _KeyError(ValueError):
         self.message = message
 
 
+class _FieldError(ValueError):
+    """A section-level error about one of its keys, named relative to the section."""
+
+    def __init__(self, name: str, message: str):
+        super().__init__(message)
+        self.name = name
+        self.message = message
+
+
+def _error_path(exc: ValidationError) -> str:
+    """The dotted key path of a validation error's first problem."""
+    first = exc.errors()[0]
+    ctx_err = first.get("ctx", {}).get("error")
+    if isinstance(ctx_err, _KeyError):
+        return ctx_err.path
+    if isinstance(ctx_err, _FieldError):
+        return ".".join([*(str(p) for p in first["loc"]), ctx_err.name])
+    return ".".join(str(p) for p in first["loc"] if not isinstance(p, int))
+
+
 def _format(exc: ValidationError, source: str) -> str:
     errors = exc.errors()
     first = errors[0]
@@ -422,6 +516,8 @@ def _format(exc: ValidationError, source: str) -> str:
     ctx_err = first.get("ctx", {}).get("error")
     if isinstance(ctx_err, _KeyError):
         text = str(ctx_err)
+    elif isinstance(ctx_err, _FieldError):
+        text = f"{_error_path(exc)}: {ctx_err.message}"
     elif first["type"] == "extra_forbidden":
         text = f"{loc}: unknown key"
     elif first["type"] == "literal_error":
@@ -433,28 +529,62 @@ def _format(exc: ValidationError, source: str) -> str:
     return f"{source}: {text}{more}"
 
 
-def from_dict(data: dict, source: str = "config") -> RigConfig:
-    """Validate a mapping; UsageError with ``SOURCE: KEY.PATH: message`` on the first problem."""
+def from_dict(data: dict, source: str = "config", text: str | None = None) -> RigConfig:
+    """Validate a mapping; UsageError with ``SOURCE: KEY.PATH: message`` on the first problem, or
+    ``SOURCE:LINE: KEY.PATH: message`` when the TOML ``text`` it came from is given."""
     try:
         return RigConfig.model_validate(data)
     except ValidationError as exc:
-        raise UsageError(_format(exc, source)) from None
+        line = line_of(text, _error_path(exc)) if text is not None else None
+        raise UsageError(_format(exc, f"{source}:{line}" if line else source)) from None
+
+
+#: config files larger than this are refused before they are read
+MAX_CONFIG_BYTES = 16 * 1024 * 1024
 
 
 def load(path: str | Path) -> tuple[RigConfig, dict]:
     """Read and validate a TOML file; returns (config, the raw mapping)."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise UsageError(f"{p}: config file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UsageError(f"{p}: cannot read the config: {exc}") from None
+    text = _read_config(p)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise UsageError(f"{p}: TOML syntax error: {exc}") from None
-    return from_dict(data, str(p)), data
+        m = re.search(r"\(at line (\d+), column \d+\)", str(exc))
+        where = f"{p}:{m.group(1)}" if m else str(p)
+        msg = re.sub(r"\s*\(at line \d+, column \d+\)", "", str(exc)) if m else str(exc)
+        raise UsageError(f"{where}: TOML syntax error: {msg}") from None
+    return from_dict(data, str(p), text), data
+
+
+def _read_config(p: Path) -> str:
+    """A config file's text: a regular file of at most 16 MiB (at most that much is read, so a device
+    or FIFO cannot hang it), UTF-8 with or without a byte-order mark."""
+    import os
+    import stat
+
+    try:
+        st = os.stat(p)
+    except FileNotFoundError:
+        raise UsageError(f"{p}: config file not found") from None
+    except OSError as exc:
+        raise UsageError(f"{p}: cannot read the config: {exc.strerror or exc}") from None
+    if not stat.S_ISREG(st.st_mode):
+        kind = "a directory" if stat.S_ISDIR(st.st_mode) else "not a regular file"
+        raise UsageError(f"{p}: {kind}, not a config file")
+    if st.st_size > MAX_CONFIG_BYTES:
+        raise UsageError(f"{p}: config is {st.st_size} bytes; files over 16 MiB are refused")
+    try:
+        with open(p, "rb") as f:
+            raw = f.read(MAX_CONFIG_BYTES + 1)
+    except OSError as exc:
+        raise UsageError(f"{p}: cannot read the config: {exc.strerror or exc}") from None
+    if len(raw) > MAX_CONFIG_BYTES:
+        raise UsageError(f"{p}: config is over 16 MiB; refused")
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise UsageError(f"{p}: not UTF-8 text (byte {exc.start}): not a config file") from None
 
 
 def merge(data: dict, overrides: dict) -> dict:

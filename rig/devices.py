@@ -185,7 +185,7 @@ class Devices:
     gantry: Positioner | None = None  # each a Guarded driver: its errors carry its role
     photometer: Photometer | None = None
     power: PowerMeter | None = None
-    _locks: dict = field(default_factory=dict, repr=False)  # role → PortLock: one process per serial port
+    _locks: dict = field(default_factory=dict, repr=False)  # role → [PortLock]: one process per serial port
 
     def open(self) -> Devices:
         try:
@@ -198,16 +198,23 @@ class Devices:
         return self
 
     def _open(self, role: str) -> None:
-        port = self.ports.get(role) or getattr(section_of(self.cfg, role), "port", None)
-        lock = PortLock(str(port), role).acquire() if port else None
+        locks = [PortLock(port, role).acquire() for port in self._port_names(role)]
         try:
             dev = open_device(self.cfg, role, OpenContext(self.clock, self.ports.get(role), self.on_retry))
         except BaseException:
-            if lock is not None:
+            for lock in locks:
                 lock.release()
             raise
-        self._locks[role] = lock
+        self._locks[role] = locks
         setattr(self, "gantry" if role == POSITIONER else role, dev)
+
+    def _port_names(self, role: str) -> list[str]:
+        """The serial ports a role's device opens (both axes' for the positioner, usually one bus)."""
+        if role in self.ports:
+            return [self.ports[role]]
+        section = section_of(self.cfg, role)
+        parts = (section.azimuth, section.elevation) if hasattr(section, "azimuth") else (section,)
+        return sorted({str(p.port) for p in parts if getattr(p, "port", None)})
 
     def _device(self, role: str):
         return getattr(self, "gantry" if role == POSITIONER else role)
@@ -224,14 +231,14 @@ class Devices:
 
     def _close(self, role: str) -> None:
         dev = self._device(role)
-        lock = self._locks.pop(role, None)
+        locks = self._locks.pop(role, [])
         if dev is not None:
             setattr(self, "gantry" if role == POSITIONER else role, None)
             try:
                 dev.close()
             except Exception:  # noqa: BLE001 - closing must not hide the real error
                 pass
-        if lock is not None:
+        for lock in locks:
             lock.release()
 
     def reopen(self, role: str) -> None:

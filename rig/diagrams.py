@@ -26,7 +26,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rig.distribution import Distribution  # noqa: E402
-from rig.errors import UsageError  # noqa: E402
+from rig.errors import DataError, UsageError  # noqa: E402
 from rig.photometry import beam_angles, flux, intensity_at, plane_pair_profile  # noqa: E402
 
 KINDS = ("polar", "cartesian", "isocandela", "isolux", "fit", "corner", "cct")
@@ -34,10 +34,12 @@ _PLANES = {"C0–C180": (0.0, 180.0, "-"), "C90–C270": (90.0, 270.0, "--")}
 
 
 def check_out(path: str | Path) -> Path:
+    from rig.files import check_destination
+
     p = Path(path)
     if p.suffix.lower() not in (".png", ".svg"):
         raise UsageError(f"{p}: unsupported image type '{p.suffix or '(none)'}'; use .png or .svg")
-    return p
+    return check_destination(p)
 
 
 def _save(fig, out: Path) -> None:
@@ -57,10 +59,23 @@ def _plane_profile(dist: Distribution, c_a: float, c_b: float) -> tuple[np.ndarr
     return fine, np.maximum(prof(fine), 0.0)
 
 
+def _scale(dist: Distribution, units: str) -> tuple[float | None, float]:
+    """(total flux, the factor to the drawn units); cd/klm needs a total flux, which a distribution
+    that does not cover its hemisphere lacks (DataError, suggesting cd)."""
+    from rig.photometry import coverage_gap
+
+    gap = coverage_gap(dist)
+    if gap is not None:
+        if units == "cd/klm":
+            raise DataError(f"{gap}; draw it in cd (--units cd)")
+        return None, 1.0
+    phi = flux(dist).flux_lm
+    return phi, 1000.0 / phi if units == "cd/klm" else 1.0
+
+
 def polar(dist: Distribution, out: str | Path, units: str = "cd/klm", title: str = "") -> dict:
     out = check_out(out)
-    phi = flux(dist).flux_lm
-    scale = 1000.0 / phi if units == "cd/klm" else 1.0
+    phi, scale = _scale(dist, units)
     beams = beam_angles(dist, "IES").beam
     fig = plt.figure(figsize=(6.4, 6.8))
     ax = fig.add_subplot(projection="polar")
@@ -90,8 +105,7 @@ def polar(dist: Distribution, out: str | Path, units: str = "cd/klm", title: str
 
 def cartesian(dist: Distribution, out: str | Path, units: str = "cd", title: str = "") -> dict:
     out = check_out(out)
-    phi = flux(dist).flux_lm
-    scale = 1000.0 / phi if units == "cd/klm" else 1.0
+    phi, scale = _scale(dist, units)
     fig, ax = plt.subplots(figsize=(7.2, 4.4))
     peak = 0.0
     for label, (ca, cb, style) in _PLANES.items():

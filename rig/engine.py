@@ -268,8 +268,8 @@ class Executor:
             c, g = self.cfg.scan.park_deg
             self.dev.gantry.move_to(c, g)
             self.parked, self.park_error = True, None
-        except (DeviceError, *LOST) as exc:
-            self.parked, self.park_error = False, _describe(exc)
+        except Exception as exc:  # noqa: BLE001 - a lost or closed positioner cannot park, and says so
+            self.parked, self.park_error = False, _describe(exc) if self.dev.gantry is not None else "not connected"
             self.event("fault", f"could not park: {self.park_error}")
 
     def _stop_now(self) -> None:
@@ -286,10 +286,34 @@ class Executor:
 
     # ---------------------------------------------------------------- one group
     def _measure_group(self, group, done: set[int]) -> None:
-        """Measure one group, committing each record; reconnect and measure again what is missing."""
+        """Measure one group, committing each record; reconnect and measure again what is missing.
+
+        A lost device is reopened after a back-off (doubling each attempt); the group is measured
+        again only once every suspect device has reopened. After ``scan.reconnect_attempts`` the
+        run fails (ScanFailed).
+        """
         sc = self.cfg.scan
+        lost: list[str] = []  # the roles to reopen before measuring again
+        why = ""
+        where = ""
         for attempt in range(sc.reconnect_attempts + 1):
             missing = [p for p in group if p.index not in done]
+            where = f"point {missing[0].index}" if len(missing) == 1 else f"points {missing[0].index}…"
+            if lost:
+                wait = sc.reconnect_backoff_s * 2 ** (attempt - 1)
+                self.event(
+                    "pause", f"{where}: {why}; reconnecting in {wait:g} s (attempt {attempt}/{sc.reconnect_attempts})"
+                )
+                self.clock.sleep(wait)
+                try:
+                    for role in lost:
+                        self.dev.reopen(role)
+                except Exception as again:  # noqa: BLE001 - a port that is gone fails in many ways
+                    why = _describe(again)
+                    self.event("fault", f"reconnect failed: {why}")
+                    continue
+                self.event("reconnect", f"reconnected; re-measuring {where}")
+                lost = []
             try:
                 with closing(iter(self.strategy.measure(self.ctx, missing))) as records:
                     for rec in records:
@@ -300,22 +324,8 @@ class Executor:
             except HardwareFault:
                 raise
             except LOST as exc:
-                where = f"point {missing[0].index}" if len(missing) == 1 else f"points {missing[0].index}…"
-                if attempt >= sc.reconnect_attempts:
-                    raise ScanFailed(f"{where}: device lost and not recovered: {_describe(exc)}") from None
-                wait = sc.reconnect_backoff_s * 2**attempt
-                self.event(
-                    "pause",
-                    f"{where}: {_describe(exc)}; reconnecting in {wait:g} s "
-                    f"(attempt {attempt + 1}/{sc.reconnect_attempts})",
-                )
-                self.clock.sleep(wait)
-                try:
-                    for role in self._suspects(exc):
-                        self.dev.reopen(role)
-                    self.event("reconnect", f"reconnected; re-measuring {where}")
-                except Exception as again:  # noqa: BLE001 - a port that is gone fails in many ways
-                    self.event("fault", f"reconnect failed: {_describe(again)}")
+                lost, why = self._suspects(exc), _describe(exc)
+        raise ScanFailed(f"{where}: device lost and not recovered: {why}")
 
     def _suspects(self, exc: Exception) -> list[str]:
         """The devices to reconnect: the one whose role the error carries (every device, if none)."""
@@ -350,6 +360,8 @@ class Executor:
 
 def _describe(exc: BaseException) -> str:
     """One line for an error, with its kind where the message alone says little (an I/O error)."""
+    if isinstance(exc, termios.error | OSError) and not isinstance(exc, DeviceError) and len(exc.args) >= 2:
+        return f"I/O error on a port ({exc.args[1]}): the device is unplugged or gone"
     text = str(exc) or type(exc).__name__
     return text if isinstance(exc, (DeviceError, TimeoutError)) else f"{type(exc).__name__}: {text}"
 

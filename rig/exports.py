@@ -19,7 +19,7 @@ import numpy as np
 from rig.analysis import RunFlux, intensities, run_flux
 from rig.distribution import Distribution, Symmetry
 from rig.errors import DataError, UsageError
-from rig.files import write_atomic
+from rig.files import check_destination, write_atomic
 from rig.formats import WRITERS
 from rig.photometry import intensity_at
 from rig.store import RunRow, Store
@@ -137,6 +137,7 @@ def export_run(
     out = Path(out)
     if out.suffix.lower() != SUFFIXES[fmt]:
         raise UsageError(f"{out}: a {fmt} export needs the extension {SUFFIXES[fmt]}")
+    check_destination(out)
     run = store.run(run_id)
     points = store.points(run_id)
     if not points:

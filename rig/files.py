@@ -16,6 +16,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import BinaryIO
 
+from rig.errors import UsageError
+
 
 def write_atomic(path: str | Path, data: bytes | Callable[[BinaryIO], None]) -> None:
     """Write ``data`` (bytes, or a function writing to a binary file) to ``path`` atomically."""
@@ -35,3 +37,38 @@ def write_atomic(path: str | Path, data: bytes | Callable[[BinaryIO], None]) -> 
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+
+
+#: folders whose files are the kernel's or devices, never a place for an export
+_SYSTEM = ("/proc", "/sys", "/dev")
+
+
+def check_destination(path: str | Path, folder: bool = False) -> Path:
+    """UsageError unless ``path`` can be written, checked before any work: a file (or, with
+    ``folder``, a folder that exists or can be made) whose parent folder exists and is writable, not a
+    directory (or, for a folder, not a file), not under /proc, /sys or /dev. An existing regular file
+    is replaced atomically; anything else there is refused."""
+    p = Path(path)
+    text = str(p)
+    if len(text) > 4096 or any(len(part) > 255 for part in p.parts):
+        raise UsageError(f"{text[:80]}…: path too long")
+    real = os.path.realpath(p)
+    if any(real == s or real.startswith(s + "/") for s in _SYSTEM):
+        raise UsageError(f"{p}: a system folder ({real.split('/')[1]}), not a place to write")
+    if folder:
+        if p.exists() and not p.is_dir():
+            raise UsageError(f"{p}: exists and is not a folder")
+        probe = p if p.exists() else next((a for a in p.absolute().parents if a.exists()), Path("/"))
+        if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
+            raise UsageError(f"{p}: cannot write there ({probe} is not a writable folder)")
+        return p
+    if p.is_dir():
+        raise UsageError(f"{p}: is a directory; name a file")
+    if p.exists() and not p.is_file():
+        raise UsageError(f"{p}: exists and is not a regular file; refusing to replace it")
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise UsageError(f"{p}: the folder {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UsageError(f"{p}: the folder {parent} is not writable")
+    return p

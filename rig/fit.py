@@ -59,6 +59,10 @@ PRIORS_TEXT = {
 }
 
 
+#: a file's grid with more directions than this is thinned before a fit (see FitData.from_distribution)
+MAX_FIT_POINTS = 4000
+
+
 @dataclass
 class FitData:
     """What is fitted: meter positions p (n, 3) in m, normals n (n, 3), illuminance E (n,) in lx."""
@@ -74,6 +78,7 @@ class FitData:
     ring_deg: np.ndarray | None = None  # the planned γ ring of each point (default: gamma_deg)
     angle_u_deg: float = 0.0  # standard uncertainty of the angle frame (a run: one encoder tick / √12)
     reading_rel_u: float = 0.0  # typical relative standard error of a point's reading (0 for a file)
+    subsampled: dict | None = None  # how a large file's grid was thinned for the fit (from_distribution)
 
     def __post_init__(self) -> None:
         self.positions = np.asarray(self.positions, dtype=float)
@@ -103,10 +108,33 @@ class FitData:
 
     @classmethod
     def from_distribution(cls, dist, source: str = "file") -> FitData:
-        """A photometric file as illuminance at 1 m, head on (each direction once)."""
+        """A photometric file as illuminance at 1 m, head on (each direction once).
+
+        A grid of more than :data:`MAX_FIT_POINTS` directions is thinned first, by one documented rule:
+        every k-th C plane and every m-th γ angle (the first and last γ always kept), with the
+        smallest k then m that bring it within the limit. The fit says so (``subsampled``); the
+        quadrature it is checked against still uses every value.
+        """
         from rig.geometry import direction
 
         c_full, cd_full = dist.expanded()
+        g_all = np.asarray(dist.gamma_deg, dtype=float)
+        note = None
+        k = m = 1
+        while (c_full[::k].size * g_all[::m].size) > MAX_FIT_POINTS:
+            if c_full[::k].size >= g_all[::m].size:
+                k += 1
+            else:
+                m += 1
+        if k > 1 or m > 1:
+            g_keep = sorted(set(range(0, g_all.size, m)) | {g_all.size - 1})
+            note = {
+                "from_points": int(c_full.size * g_all.size),
+                "to_points": int(c_full[::k].size * len(g_keep)),
+                "rule": f"every {k}. C plane and every {m}. γ angle (ends kept), to at most {MAX_FIT_POINTS}",
+            }
+            c_full, cd_full = c_full[::k], cd_full[::k][:, g_keep]
+            dist = type(dist)(c_deg=dist.c_deg, gamma_deg=g_all[g_keep], cd=dist.cd[:, g_keep], symmetry=dist.symmetry)
         cs, gs, vals = [], [], []
         for j, g in enumerate(dist.gamma_deg):
             if g in (0.0, 180.0):
@@ -121,7 +149,7 @@ class FitData:
         if not cs:
             raise DataError(f"{source}: no usable angles")
         u = direction(np.array(cs), np.array(gs))
-        return cls(u, -u, np.array(vals), source=source, c_deg=np.array(cs), gamma_deg=np.array(gs))
+        return cls(u, -u, np.array(vals), source=source, c_deg=np.array(cs), gamma_deg=np.array(gs), subsampled=note)
 
     @classmethod
     def from_run(cls, run, points) -> FitData:
@@ -422,12 +450,15 @@ def sample(
     nwalkers: int | None = None,
     previous: tuple[np.ndarray, np.ndarray] | None = None,
     mode: np.ndarray | None = None,
+    progress=None,
 ) -> Chain:
     """Run emcee from the mode until converged or out of steps.
 
     ``previous`` (chain, log_prob) from a saved fit: the walkers continue from its last step, and the
     chains are joined before τ, burn-in and thinning are worked out. ``mode``: the posterior mode,
-    when it is already known (:func:`screen` finds it).
+    when it is already known (:func:`screen` finds it). ``progress(steps, max_steps, tau, eta_s)``
+    is called after each chunk: τ the largest autocorrelation time so far (NaN until known), ``eta_s``
+    the estimated seconds until 50 τ steps (the convergence rule), capped by ``max_steps``.
     """
     start = None if previous is None else previous[0][-1]
     t0 = time.perf_counter()
@@ -459,6 +490,11 @@ def sample(
         state = sampler.run_mcmc(state, n, progress=False)
         steps += n
         tau = sampler.get_autocorr_time(tol=0)
+        if progress is not None:
+            t_max = float(np.max(tau)) if np.all(np.isfinite(tau)) else float("nan")
+            need = min(max_steps, 50 * t_max) if math.isfinite(t_max) else max_steps
+            per_step = (time.perf_counter() - t0) / steps
+            progress(steps, max_steps, t_max, max(0.0, need - steps) * per_step)
         if np.all(np.isfinite(tau)) and steps > 50 * np.max(tau) and np.all(np.abs(old_tau - tau) / tau < 0.01):
             converged = True
             break
@@ -592,9 +628,10 @@ def fit(
     chunk: int = 100,
     previous: tuple[np.ndarray, np.ndarray] | None = None,
     mode: np.ndarray | None = None,
+    progress=None,
 ) -> FitResult:
     post = Posterior(_with_scale(spec, data), data)
-    chain = sample(post, seed=seed, max_steps=max_steps, chunk=chunk, previous=previous, mode=mode)
+    chain = sample(post, seed=seed, max_steps=max_steps, chunk=chunk, previous=previous, mode=mode, progress=progress)
     params = {k: interval(v) for k, v in derived(post, chain.samples).items()}
     if "tilt_deg" in params and data.angle_u_deg > 0:
         params["tilt_deg"] = _widened(params["tilt_deg"], data.angle_u_deg)

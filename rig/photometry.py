@@ -449,8 +449,30 @@ def _edge(a: np.ndarray, v: np.ndarray, threshold: float) -> tuple[float | None,
 # ---------------------------------------------------------------- summary
 
 
+def coverage_gap(dist: Distribution) -> str | None:
+    """Why the distribution's γ range cannot give a total flux, or None: a total needs γ from 0 to 90°
+    (a downlight, nothing emitted above), 90 to 180° (an uplight) or 0 to 180°."""
+    lo, hi = float(dist.gamma_deg[0]), float(dist.gamma_deg[-1])
+    if (abs(lo) < 1e-9 and (abs(hi - 90) < 1e-9 or abs(hi - 180) < 1e-9)) or (
+        abs(lo - 90) < 1e-9 and abs(hi - 180) < 1e-9
+    ):
+        return None
+    return (
+        f"the vertical angles cover only γ {lo:g}–{hi:g}°: a total flux needs 0–90°, 90–180° or 0–180°, "
+        "so none is stated"
+    )
+
+
 def summary(dist: Distribution) -> dict:
-    """Everything ``rig integrate`` reports, as a JSON-ready dict (see the README for the keys)."""
+    """Everything ``rig integrate`` reports, as a JSON-ready dict (see the README for the keys).
+
+    A distribution that does not cover its hemisphere (:func:`coverage_gap`) has no total flux: the
+    flux keys are null, ``flux_null_reason`` says why, and ``flux_zone`` states the flux of the γ range
+    it does cover, labelled as that zone's only.
+    """
+    gap = coverage_gap(dist)
+    if gap is not None:
+        return _partial_summary(dist, gap)
     fr = flux(dist)
     ies = beam_angles(dist, "IES", fr.mode)
     cie = beam_angles(dist, "CIE", fr.mode)
@@ -471,10 +493,38 @@ def summary(dist: Distribution) -> dict:
         "zonal_lm": zonal_lumens(fr),
         "cie_flux_code": cie_flux_code(fr, dist.lamp_lumens),
         "efficacy_lm_per_w": efficacy(fr.flux_lm, dist.input_watts),
+        **_described(dist, fr),
+        "flux_null_reason": None,
+        "flux_zone": None,
+    }
+
+
+def _described(dist: Distribution, fr: FluxResult) -> dict:
+    """What a summary says of the file itself: its lamp and power data, symmetry, grid, interpolant."""
+    return {
         "input_watts": dist.input_watts,
         "lamp_lumens": dist.lamp_lumens,
         "symmetry": str(dist.symmetry),
         "interpolation": fr.mode,
         "n_c": int(dist.c_deg.size),
         "n_gamma": int(dist.gamma_deg.size),
+    }
+
+
+def _partial_summary(dist: Distribution, gap: str) -> dict:
+    fr = flux(dist)
+    lo, hi = float(dist.gamma_deg[0]), float(dist.gamma_deg[-1])
+    nulls = ("flux_lm", "flux_u_lm", "flux_down_lm", "flux_up_lm", "zonal_lm", "cie_flux_code", "efficacy_lm_per_w")
+    return {
+        **dict.fromkeys(nulls),
+        "flux_null_reason": gap,
+        "flux_zone": {
+            "gamma_deg": [lo, hi],
+            "flux_lm": fr.flux_lm,
+            "flux_u_lm": fr.u_lm,
+            "label": f"flux of the measured zone γ {lo:g}–{hi:g}° only, not the luminaire's total",
+        },
+        "max_cd": float(np.max(dist.cd)),
+        **_described(dist, fr),
+        "warnings": [{"code": "partial_coverage", "message": gap}],
     }

@@ -117,7 +117,7 @@ def _execute(store, run_id, cfg, sim, plan, start, display, interrupts, source) 
             raise
         except Exception as exc:  # before the executor's own handling: the run still ends stated
             _mark_failed(store, run_id, exc)
-            failed = ScanFailed(f"{'new run' if made else 'resume'} failed before measuring: {exc}")
+            failed = ScanFailed(f"run {run_id} failed ({'scan' if made else 'resume'}): {type(exc).__name__}: {exc}")
             failed.run_id = run_id
             raise failed from None
         retries = _retry_count(devices)

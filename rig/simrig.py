@@ -88,7 +88,7 @@ def _common(spec: str, args: dict[str, str]) -> dict:
     kw: dict = {}
     try:
         if "tilt" in args:
-            kw["tilt_deg"] = _number("tilt", args["tilt"], -90.0, 90.0, "°", low_ok=True)
+            kw["tilt_deg"] = _number("tilt", args["tilt"], -180.0, 180.0, "°", low_ok=True)
         if "tilt_azimuth" in args:
             kw["tilt_azimuth_deg"] = _number("tilt_azimuth", args["tilt_azimuth"], -360.0, 360.0, "°", low_ok=True)
         if "offset" in args:
@@ -115,6 +115,11 @@ def _from_file(rest: str) -> Luminaire:
     path, _, opts = rest.partition(",")
     args = dict(p.split("=", 1) for p in opts.split(",") if "=" in p)
     dist = read_distribution(path)
+    from rig.photometry import coverage_gap
+
+    gap = coverage_gap(dist)
+    if gap is not None:
+        raise UsageError(f"luminaire 'file:{path}': {gap}; the simulator needs the whole distribution")
     c, cd = dist.expanded()
     return Tabulated(c_deg=c, gamma_deg=dist.gamma_deg, cd=cd, **_common(rest, args))
 
@@ -253,7 +258,7 @@ def injected(services) -> dict:
 def serve(cfg, luminaire: str | None, speedup: float, seed: int | None, started, stop) -> None:
     """``rig sim serve``: start the emulators of the rig ``cfg`` describes, call ``started(port_map)``,
     and run until the ``stop`` event is set; everything is closed on return."""
-    lum = parse_luminaire(luminaire or cfg.sim.luminaire)
+    lum = parse_luminaire(luminaire if luminaire is not None else cfg.sim.luminaire)
     with ExitStack() as stack:
         services = start_sim(
             lum, stack, speedup=speedup, seed=cfg.sim.seed if seed is None else seed, config=world_config(cfg)

@@ -302,6 +302,7 @@ class RunRow:
             "points_planned": self.points_planned,
             "points_done": self.points_done,
             "luminaire": self.luminaire,
+            "problem": self.problem,
         }
 
 
@@ -364,7 +365,7 @@ def _reads(method):
         except RigError:
             raise
         except sqlite3.DatabaseError as exc:
-            raise DamagedStore(f"{self.path}: damaged run database ({exc})") from None
+            raise DamagedStore(f"{self.path}: damaged run database ({' '.join(str(exc).split())})") from None
         except (ValueError, TypeError, KeyError) as exc:
             raise DamagedStore(f"{self.path}: damaged run database (unreadable stored value: {exc})") from None
 
@@ -464,7 +465,8 @@ class Store:
         """Before anything is written: the file's pages are sound and it is a goniorig database."""
         result = [r[0] for r in self.db.execute("PRAGMA quick_check")]
         if result != ["ok"]:
-            raise DamagedStore(f"{self.path}: damaged run database (quick_check: {result[0]})")
+            first = " ".join(str(result[0]).replace("*** in database main ***", "").split())
+            raise DamagedStore(f"{self.path}: damaged run database (quick_check: {first})")
         tables = {r[0] for r in self.db.execute("SELECT name FROM sqlite_master WHERE type='table'")}
         if not tables:
             if not create:
@@ -567,6 +569,7 @@ class Store:
                 raise
             except sqlite3.OperationalError as exc:
                 last = exc
+                self._checkpoint()
             except sqlite3.DatabaseError as exc:
                 raise StoreError(f"{self.path}: cannot write the run database ({exc})") from None
         waited = sum(self.write_retries_s)
@@ -574,6 +577,12 @@ class Store:
             f"{self.path}: cannot write the run database ({last}), "
             f"{len(self.write_retries_s)} retries over {waited:g} s"
         ) from None
+
+    def _checkpoint(self) -> None:
+        """After a failed write: move the write-ahead log into the database and empty it, when the
+        lock allows. A WAL that hit a size limit or filled the disk then has room again."""
+        with contextlib.suppress(sqlite3.Error):
+            self.db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
 
     # ---------------------------------------------------------------- the lease
     def acquire(self, run_id: str) -> None:
@@ -608,10 +617,20 @@ class Store:
         self._leases.setdefault(run_id, mine)
 
     def release(self, run_id: str) -> None:
-        """Give the run's lease up (if this store holds it)."""
+        """Give the run's lease up (if this store holds it). Best effort, without retries: a lease that
+        cannot be cleared dies with its process anyway (its pid is gone)."""
         mine = self._leases.pop(run_id, None)
         if mine is None:
             return
+        retries, self.write_retries_s = self.write_retries_s, ()
+        try:
+            self._release(run_id, mine)
+        except (StoreError, sqlite3.Error):
+            pass
+        finally:
+            self.write_retries_s = retries
+
+    def _release(self, run_id: str, mine: Lease) -> None:
 
         def drop(db):
             row = db.execute("SELECT lease FROM runs WHERE run_id=?", (run_id,)).fetchone()

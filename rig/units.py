@@ -48,10 +48,10 @@ _UNITS: tuple[tuple[Unit, tuple[str, ...]], ...] = (
     (Unit("lambert", "luminance", 1e4 / math.pi), ("la",)),
     (Unit("footlambert", "luminance", 1.0 / (math.pi * FOOT_M**2)), ("foot-lambert", "fl", "ftl")),
     (Unit("glim", "luminance", 1e-3 / (math.pi * FOOT_M**2)), ()),
-    (Unit("cd/ft2", "luminance", 1.0 / FOOT_M**2), ("cd/ft^2",)),
+    (Unit("cd/ft2", "luminance", 1.0 / FOOT_M**2), ("cd/ft^2", "cd/ft²")),
     (Unit("lux", "illuminance", 1.0), ("lx", "lm/m2", "lm/m^2")),
     (Unit("phot", "illuminance", 1e4), ("ph", "lm/cm2")),
-    (Unit("footcandle", "illuminance", 1.0 / FOOT_M**2), ("foot-candle", "fc", "lm/ft2")),
+    (Unit("footcandle", "illuminance", 1.0 / FOOT_M**2), ("foot-candle", "fc", "lm/ft2", "lm/ft²")),
     (Unit("candela", "intensity", 1.0), ("cd", "lm/sr")),
     (Unit("lumen", "flux", 1.0), ("lm",)),
     (Unit("watt555", "flux", LUMENS_PER_WATT_555NM), ("w555", "watt@555nm", "w@555nm")),
@@ -87,4 +87,7 @@ def convert(value: float, src: str, dst: str) -> float:
             f"cannot convert {a.name} ({a.dimension}) to {b.name} ({b.dimension}); "
             f"{a.dimension} units: {', '.join(units_of(a.dimension))}"
         )
-    return value * a.to_si / b.to_si
+    out = value * a.to_si / b.to_si
+    if not math.isfinite(out):
+        raise UsageError(f"{value:g} {a.name} is {'too large' if out else 'too small'} to express in {b.name}")
+    return out

@@ -11,6 +11,16 @@ from pathlib import Path
 
 RIG = [sys.executable, "-m", "rig"]
 
+#: a small, fast simulated scan (55 points at 200× speed, the lamp already warm)
+FAST = """
+[scan]
+grid = "45x15"
+reference_every = 10
+[sim]
+speedup = 200
+warmup_flux_rel = 0.0
+"""
+
 
 def start(*args, env: dict | None = None, **kw) -> subprocess.Popen:
     """``python -m rig ARGS`` with text stdout/stderr pipes."""

@@ -81,3 +81,36 @@ def test_the_package_exports_the_api_lazily_and_is_typed():
     assert r.stdout.split() == ["False", "False"]  # `import rig` stays light
     for pkg in ("rig", "drivers", "sim"):
         assert resources.files(pkg).joinpath("py.typed").is_file()
+
+
+def test_a_large_file_is_thinned_for_the_fit_by_its_stated_rule():
+    """A 1° × 0.5° asymmetric grid (360 × 181 = 65,160 directions) is thinned to at most 4,000 by
+    every k-th C plane and m-th γ (ends kept); the fit data say how, and keep the pole and the edge."""
+    from analytic import spot
+
+    from rig.distribution import Symmetry
+    from rig.fit import MAX_FIT_POINTS, FitData
+
+    dist = spot(8.0, Symmetry.NONE, step=0.5)
+    data = FitData.from_distribution(dist, "big.ies")
+    note = data.subsampled
+    assert note is not None and note["from_points"] > MAX_FIT_POINTS >= note["to_points"]
+    assert data.lux.size <= MAX_FIT_POINTS
+    assert data.gamma_deg.min() == 0.0 and data.gamma_deg.max() == dist.gamma_deg[-1]
+    small = FitData.from_distribution(spot(8.0, Symmetry.AXIAL, step=5.0), "small.ies")
+    assert small.subsampled is None
+
+
+def test_fit_progress_reports_steps_tau_and_eta(tmp_path):
+    from analytic import spot
+
+    from rig.formats import WRITERS
+
+    p = tmp_path / "spot.ies"
+    p.write_text(WRITERS["ies"].text(spot(8.0), False))
+    seen = []
+    rig.read_file(p).fit("spot", max_steps=600, progress=lambda *a: seen.append(a))
+    assert seen and all(name == "spot" for name, *_ in seen)
+    steps = [s for _, s, *_ in seen]
+    assert steps == sorted(steps) and steps[-1] <= 600
+    assert all(eta >= 0 for *_, eta in seen) and all(m == 600 for _, _, m, _, _ in seen)

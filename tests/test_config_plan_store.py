@@ -42,7 +42,7 @@ def test_config_example_and_check_commands(tmp_path):
         ({"scan": {"grid": "fine"}}, "scan.grid: grid 'fine' must read CxG"),
         ({"photometer": {"driver": "lx-1"}}, "photometer.driver: must be one of t10a, modbus-lux, cl200a, got 'lx-1'"),
         ({"photometer": {"samples": 0}}, "photometer.samples: must be greater than or equal to 1"),
-        ({"arm": {"distance_m": 0}}, "arm.distance_m: must be greater than 0"),
+        ({"arm": {"distance_m": 0}}, "arm.distance_m: must be greater than or equal to 0.05"),
         ({"axes": {"elevation": {"id": 1}}}, "both axes use servo ID 1"),
         ({"axes": {"elevation": {"port": "/dev/ttyUSB9"}}}, "both axes must share one Dynamixel bus"),
     ],
@@ -59,7 +59,7 @@ def test_load_errors(tmp_path):
         load(tmp_path / "nope.toml")
     bad = tmp_path / "bad.toml"
     bad.write_text("[arm\ndistance_m = 1\n")
-    with pytest.raises(UsageError, match=r"bad\.toml: TOML syntax error: .*line 1"):
+    with pytest.raises(UsageError, match=r"bad\.toml:1: TOML syntax error: "):
         load(bad)
 
 

@@ -11,6 +11,7 @@ import sys
 import time
 
 import pytest
+from procs import FAST
 from typer.testing import CliRunner
 
 from rig.analysis import run_flux
@@ -21,15 +22,6 @@ from rig.store import Store
 
 runner = CliRunner()
 RIG = [sys.executable, "-m", "rig"]
-
-FAST = """
-[scan]
-grid = "45x15"
-reference_every = 10
-[sim]
-speedup = 200
-warmup_flux_rel = 0.0
-"""
 
 
 def fast_config(tmp_path, extra=""):

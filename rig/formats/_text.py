@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 import os
 import re
+import stat
+import sys
 import unicodedata
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,20 +20,31 @@ _CONTROL_OK = {9, 10, 12, 13}  # tab, LF, FF, CR (a DOS EOF 0x1a is allowed only
 
 
 def read_lines(path: str | Path) -> list[str]:
-    """The file's lines (no line ends), refusing missing, huge and binary files with a ParseError."""
+    """The file's lines (no line ends), refusing missing, huge and binary files with a ParseError.
+
+    Only a regular file is read (a FIFO would block, a device never end), and at most
+    :data:`MAX_BYTES` + 1 bytes of it, whatever its size claims.
+    """
     p = Path(path)
     try:
-        size = os.stat(p).st_size
-    except OSError as exc:
-        raise ParseError(str(p), None, f"cannot read: {exc.strerror or exc}") from None
-    if p.is_dir():
+        st = os.stat(p)
+    except (OSError, ValueError) as exc:
+        raise ParseError(_short(str(p), 200), None, f"cannot read: {getattr(exc, 'strerror', None) or exc}") from None
+    if stat.S_ISDIR(st.st_mode):
         raise ParseError(str(p), None, "is a directory, not a photometric file")
-    if size > MAX_BYTES:
-        raise ParseError(str(p), None, f"file is {size} bytes; files over {MAX_BYTES // (1024 * 1024)} MiB are refused")
+    if not stat.S_ISREG(st.st_mode):
+        raise ParseError(str(p), None, "not a regular file (a device, FIFO or socket), not a photometric file")
+    if st.st_size > MAX_BYTES:
+        raise ParseError(
+            str(p), None, f"file is {st.st_size} bytes; files over {MAX_BYTES // (1024 * 1024)} MiB are refused"
+        )
     try:
-        raw = p.read_bytes()
+        with open(p, "rb") as f:
+            raw = f.read(MAX_BYTES + 1)
     except OSError as exc:
         raise ParseError(str(p), None, f"cannot read: {exc.strerror or exc}") from None
+    if len(raw) > MAX_BYTES:
+        raise ParseError(str(p), None, f"file is over {MAX_BYTES // (1024 * 1024)} MiB; refused")
     if raw.startswith(b"\xef\xbb\xbf"):
         raw = raw[3:]
     raw = raw.rstrip(b"\x1a\r\n")
@@ -65,15 +78,41 @@ def tokens(lines: list[str], first_line: int) -> list[Token]:
     return out
 
 
+#: a number as LM-63 and EULUMDAT write them: sign, digits with one decimal point, an exponent —
+#: not Python's wider float syntax (``1_000``, ``inf``, ``nan``, ``0x1p3``)
+_NUMBER = re.compile(r"^[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?$")
+
+
 def number(path: str, tok: Token, what: str) -> float:
-    """The token as a finite float, or a ParseError naming its line and what was expected."""
-    try:
-        v = float(tok.text)
-    except ValueError:
-        raise ParseError(path, tok.line, f"expected a number for {what}, got '{_short(tok.text)}'") from None
+    """The token as a finite, normal float, or a ParseError naming its line and what was expected."""
+    if not _NUMBER.match(tok.text):
+        raise ParseError(path, tok.line, f"expected a number for {what}, got '{_short(tok.text)}'")
+    v = float(tok.text)
     if not math.isfinite(v):
         raise ParseError(path, tok.line, f"{what} is not a finite number: '{_short(tok.text)}'")
+    if v != 0 and abs(v) < sys.float_info.min:
+        raise ParseError(path, tok.line, f"{what} {_short(tok.text)} is too small to compute with (denormal)")
     return v
+
+
+#: no luminaire draws more (W); a larger input wattage is a wrong field, not a lamp
+MAX_WATTS = 1e6
+
+#: the brightest luminaires (searchlights) reach about 1e9 cd
+MAX_CD = 1e10
+MIN_PEAK_CD = 1e-6
+
+
+def check_intensities(path: str, cd, line: int | None, how: str) -> None:
+    """The intensities (cd) after scaling (``how`` says by what): finite, at most :data:`MAX_CD`,
+    and a peak of at least :data:`MIN_PEAK_CD` unless all are zero; else a ParseError."""
+    import numpy as np
+
+    peak = float(np.max(cd)) if np.size(cd) else 0.0
+    if not np.all(np.isfinite(cd)) or peak > MAX_CD:
+        raise ParseError(path, line, f"intensities × {how} exceed {MAX_CD:g} cd: the scale is wrong")
+    if 0 < peak < MIN_PEAK_CD:
+        raise ParseError(path, line, f"the largest intensity is {peak:.3g} cd (× {how}): below 1 µcd, not a luminaire")
 
 
 def integer(path: str, tok: Token, what: str) -> int:

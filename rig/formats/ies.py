@@ -18,10 +18,12 @@ import numpy as np
 from rig.distribution import Distribution, Symmetry
 from rig.errors import DataError, ParseError
 from rig.formats._text import (
+    MAX_WATTS,
     Token,
     angle_decimals,
     ascii_text,
     check_angles,
+    check_intensities,
     decimals_for,
     fmt,
     integer,
@@ -140,6 +142,12 @@ def read_ies(path: str | Path) -> Distribution:
         raise ParseError(path, line1, f"units type must be 1 (feet) or 2 (meters), got {units}")
     if watts < 0:
         raise ParseError(path, toks.line, f"input watts must not be negative, got {watts:g}")
+    if watts > MAX_WATTS:
+        raise ParseError(path, toks.line, f"input watts {watts:g} is beyond any luminaire (at most {MAX_WATTS:g} W)")
+    if not 0 < ballast <= 10:
+        raise ParseError(path, toks.line, f"ballast factor must be positive and at most 10, got {ballast:g}")
+    if lumens > 1e8 or mult > 1e8:
+        raise ParseError(path, line1, f"lumens per lamp ({lumens:g}) and multiplier ({mult:g}) must be at most 1e8")
 
     v_toks = toks.take(n_v, "vertical angles")
     h_toks = toks.take(n_h, "horizontal angles")
@@ -162,6 +170,7 @@ def read_ies(path: str | Path) -> Distribution:
             "horizontal angles) do not match the data",
         )
     cd = cd * mult
+    check_intensities(path, cd, line1, f"the candela multiplier {mult:g}")
     if symmetry is Symmetry.AXIAL:
         h = np.array([0.0])
     extra.update(
@@ -245,6 +254,14 @@ def _check_horizontal(path: str, h: np.ndarray, toks: list[Token]) -> Symmetry:
     if last == 180:
         return Symmetry.BILATERAL
     if 180 < last <= 360:
+        step = float(np.max(np.diff(h)))
+        if 360 - last > step + 1e-9:
+            raise ParseError(
+                path,
+                toks[-1].line,
+                f"the horizontal angles end at {toks[-1].text}, {360 - last:g}° short of 360 with steps of at most "
+                f"{step:g}°: C {last:g}–360° is not measured (a full distribution ends at 360)",
+            )
         return Symmetry.NONE
     raise ParseError(
         path,

@@ -20,10 +20,12 @@ import numpy as np
 from rig.distribution import Distribution, Symmetry
 from rig.errors import ParseError
 from rig.formats._text import (
+    MAX_WATTS,
     Token,
     angle_decimals,
     ascii_text,
     check_angles,
+    check_intensities,
     decimals_for,
     fmt,
     integer,
@@ -99,8 +101,8 @@ def read_ldt(path: str | Path) -> Distribution:
     if dc < 0 or dg < 0:
         raise ParseError(path, 5 if dc < 0 else 7, "angle steps Dc and Dg must not be negative")
     fields = {n: one_number(n, what) for n, what in _HEADER_NUMBERS.items()}
-    if fields[24] <= 0:
-        raise ParseError(path, 24, f"conversion factor must be positive, got {fields[24]:g}")
+    if not 0 < fields[24] <= 1e6:
+        raise ParseError(path, 24, f"conversion factor must be positive and at most 1e6, got {fields[24]:g}")
     n_sets = one_int(26, "number of lamp sets")
     if not 1 <= n_sets <= 20:
         raise ParseError(path, 26, f"number of lamp sets must be 1–20, got {n_sets}")
@@ -115,10 +117,10 @@ def read_ldt(path: str | Path) -> Distribution:
         watts = one_number(ln + 5, "wattage including ballast (W)")
         if n_lamps == 0:
             raise ParseError(path, ln, "number of lamps must not be 0 (use -1 for absolute photometry)")
-        if lamp_flux <= 0:
-            raise ParseError(path, ln + 2, f"lamp flux must be positive, got {lamp_flux:g}")
-        if watts < 0:
-            raise ParseError(path, ln + 5, f"wattage must not be negative, got {watts:g}")
+        if not 0 < lamp_flux <= 1e8:
+            raise ParseError(path, ln + 2, f"lamp flux must be positive and at most 1e8 lm, got {lamp_flux:g}")
+        if not 0 <= watts <= MAX_WATTS:
+            raise ParseError(path, ln + 5, f"wattage must be 0 to {MAX_WATTS:g} W, got {watts:g}")
         sets.append({"n_lamps": n_lamps, "type": lamp_type, "flux": lamp_flux, "cct": cct, "cri": cri, "watts": watts})
         ln += 6
     dr = [one_number(ln + k, "direct ratio") for k in range(10)]
@@ -153,6 +155,7 @@ def read_ldt(path: str | Path) -> Distribution:
     c, vals, symmetry = _planes(path, isym, mc, c_all, vals, toks)
     first = sets[0]
     cd = vals * fields[24] * first["flux"] / 1000.0
+    check_intensities(path, cd, 24, f"the conversion factor {fields[24]:g} and lamp flux {first['flux']:g} lm")
     keywords = {
         "MANUFAC": text(1),
         "TEST": text(8),

@@ -1,0 +1,67 @@
+"""Every damaged run database (tests/damaged_stores.py, 48 kinds) gets one line, ``rig: FILE: what is
+wrong``, exit 2, from a real process — and is left exactly as it was, by reading and writing commands
+alike (a scan never appends a run to a file that fails its checks)."""
+
+from __future__ import annotations
+
+import hashlib
+import shutil
+import stat
+
+import pytest
+from damaged_stores import DAMAGES, INITIALISABLE, RUN_LEVEL
+from procs import one_line, run
+
+NAMES: dict = {}
+
+
+def damaged_name(db) -> str:
+    return NAMES[db]
+
+
+def _fingerprint(folder):
+    """Every file beside the database, with its bytes' hash (a directory or FIFO by its kind)."""
+    out = {}
+    for p in sorted(folder.iterdir()):
+        mode = p.lstat().st_mode
+        if stat.S_ISREG(mode):
+            out[p.name] = hashlib.sha256(p.read_bytes()).hexdigest()
+        else:
+            out[p.name] = stat.S_IFMT(mode)
+    return out
+
+
+@pytest.fixture
+def damaged(sim_run, tmp_path, request):
+    folder = tmp_path / "store"
+    folder.mkdir()
+    db = folder / "runs.sqlite"
+    shutil.copy(sim_run[1], db)
+    DAMAGES[request.param](db, sim_run[2])
+    NAMES[db] = request.param
+    yield db, sim_run[2]
+    folder.chmod(0o755)
+    if db.exists() and not db.is_symlink() and db.is_file():
+        db.chmod(0o644)
+
+
+@pytest.mark.parametrize("damaged", sorted(DAMAGES), indirect=True)
+def test_a_damaged_store_gets_one_line_and_is_not_touched(damaged, tmp_path):
+    db, run_id = damaged
+    before = _fingerprint(db.parent)
+    for args in (("show", run_id), ("integrate", run_id)):
+        r = run(*args, "--db", db, timeout=60)
+        line = one_line(r.stderr)
+        assert r.returncode == 2, (args, r.returncode, r.stderr)
+        assert line.startswith(f"rig: {db}"), line
+    r = run("resume", run_id, "--db", db, timeout=60)  # a complete run may say so first
+    assert r.returncode == 2 and one_line(r.stderr)
+    assert _fingerprint(db.parent) == before
+    if damaged_name(db) not in RUN_LEVEL | INITIALISABLE:  # a file that fails its checks never gets a new run
+        scan = run("scan", "--sim", "--grid", "90x45", "--db", db, timeout=60)
+        assert scan.returncode == 2 and one_line(scan.stderr).startswith(f"rig: {db}")
+        assert _fingerprint(db.parent) == before
+
+
+def test_the_corpus_is_big_enough():
+    assert len(DAMAGES) >= 30
