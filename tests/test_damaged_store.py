@@ -1,4 +1,4 @@
-"""Every damaged run database (tests/damaged_stores.py, 48 kinds) gets one line, ``rig: FILE: what is
+"""Every damaged run database (tests/damaged_stores.py, 49 kinds) gets one line, ``rig: FILE: what is
 wrong``, exit 2, from a real process — and is left exactly as it was, by reading and writing commands
 alike (a scan never appends a run to a file that fails its checks)."""
 

@@ -185,7 +185,11 @@ def test_ten_kills_and_resumes_keep_the_clock_and_the_flux_of_a_drifting_lamp(tm
     assert sessions == sorted(sessions) and sessions[0] == 1 and len(set(sessions)) >= 2
     out = json.loads(run("show", run_id, "--json", "--db", db).stdout)
     assert "drift_across_restart" not in {w["code"] for w in out["warnings"]}
-    assert abs(out["flux_lm"] - ref["flux_lm"]) <= 2 * math.hypot(out["flux_u_lm"], ref["flux_u_lm"]), (out, ref)
+    # each run is normalised to its own gate's passing reading, and the lamp still drifts a little
+    # after that: the runs agree relative to the luminaire's flux at their own epochs (the simulator's truth)
+    rel, rel_ref = out["flux_lm"] / out["sim_truth_flux_lm"], ref["flux_lm"] / ref["sim_truth_flux_lm"]
+    u_rel = math.hypot(out["flux_u_lm"] / out["sim_truth_flux_lm"], ref["flux_u_lm"] / ref["sim_truth_flux_lm"])
+    assert abs(rel - rel_ref) <= 2 * u_rel, (out, ref)
     assert abs(out["flux_lm"] - out["sim_truth_flux_lm"]) <= 2 * out["flux_u_lm"]
 
 
