@@ -3,8 +3,13 @@ simulated rig at a modest speed-up.
 
 Prints, per luminaire: rig time of each mode, fly/step (target ≤ 0.4), fly against the physical
 bound max(travel at the profile velocity, readings × interval) (target ≤ 1.2), the flux of each
-with its stated u, their difference against the combined u, and how many ring points were taken on
-the fly. The warm-up gate is off (its idle wait is the same for both and would only add time).
+with its stated u, their difference against the combined u, how many ring points were taken on
+the fly, and the intensity difference from the step scan where I ≥ 5 % of the maximum (RMS and
+largest, target RMS ≤ 1 %) before and after the blur correction along C (rig.blur). The default
+list ends with a C-asymmetric beam, where the blur matters: a spot (s = 12) tilted 25°. (A 2°-wide
+beam tilted 30°, s = 4000, is not resolved by a 15° × 5° grid in either mode: both scans measured
+0.3 lm of its 1000; the correction cannot restore what the sampling misses.)
+The warm-up gate is off (its idle wait is the same for both and would only add time).
 
 Run: python benchmarks/fly_scan.py [--grid 15x5] [--speedup 10] [--luminaires spot:flux=1000,s=8 ...]
 """
@@ -20,7 +25,41 @@ from rig import api
 from rig.config import from_dict
 from rig.plan import build, fly_estimate
 
-DEFAULT = ["spot:flux=1000,s=8", "spot:flux=1000,s=30", "lambert:flux=600"]
+DEFAULT = [
+    "spot:flux=1000,s=8",
+    "spot:flux=1000,s=30",
+    "lambert:flux=600",
+    "spot:flux=1000,s=12,tilt=25",
+]
+
+
+def intensity_diffs(step_db: Path, fly_db: Path) -> tuple[tuple[float, float], tuple[float, float]] | None:
+    """((RMS, max) before, (RMS, max) after the blur correction) of fly − step over step, where the
+    step scan's intensity is ≥ 5 % of its maximum; None where a grid could not be formed."""
+    import numpy as np
+
+    from rig.analysis import _readback_grid, good_points, intensities, run_flux
+    from rig.store import Store
+
+    runs = []
+    for db in (step_db, fly_db):
+        with Store(db) as st:
+            run = st.runs()[0]
+            runs.append((st.run(run.run_id), st.points(run.run_id)))
+    (s_run, s_pts), (f_run, f_pts) = runs
+    s_rf, f_rf = run_flux(s_run, s_pts), run_flux(f_run, f_pts)
+    if s_rf.distribution is None or f_rf.distribution is None:
+        return None
+    cfg = from_dict(f_run.config)
+    raw = intensities(f_run, f_pts, deblurred=False)[1]
+    before = _readback_grid(good_points(f_pts), raw, *cfg.scan.steps(), cfg.scan.gamma_span()).cd
+    ref = s_rf.distribution.cd
+    bright = ref >= 0.05 * ref.max()
+    out = []
+    for cd in (before, f_rf.distribution.cd):
+        d = (cd - ref)[bright] / ref[bright]
+        out.append((float(np.sqrt(np.mean(d**2))), float(np.max(np.abs(d)))))
+    return out[0], out[1]
 
 
 def scan(mode: str, lum: str, grid: str, speedup: float, db: Path):
@@ -45,11 +84,18 @@ def main() -> None:
         print(f"grid {args.grid}, speed-up {args.speedup:g}×, gate off")
         print(
             f"{'luminaire':24} {'step s':>8} {'fly s':>8} {'fly/step':>9} {'bound s':>8} {'fly/bound':>10} "
-            f"{'step lm':>14} {'fly lm':>14} {'Δ/u':>6} {'on fly':>7}"
+            f"{'step lm':>14} {'fly lm':>14} {'Δ/u':>6} {'on fly':>7}  I RMS/max before → after blur correction"
         )
         for lum in args.luminaires:
-            cfg, step, _ = scan("step", lum, args.grid, args.speedup, Path(tmp) / f"s{hash(lum)}.sqlite")
-            _, fly, points = scan("fly", lum, args.grid, args.speedup, Path(tmp) / f"f{hash(lum)}.sqlite")
+            step_db, fly_db = Path(tmp) / f"s{hash(lum)}.sqlite", Path(tmp) / f"f{hash(lum)}.sqlite"
+            cfg, step, _ = scan("step", lum, args.grid, args.speedup, step_db)
+            _, fly, points = scan("fly", lum, args.grid, args.speedup, fly_db)
+            diffs = intensity_diffs(step_db, fly_db)
+            shown = (
+                f"{100 * diffs[0][0]:.2f}/{100 * diffs[0][1]:.1f} % → {100 * diffs[1][0]:.2f}/{100 * diffs[1][1]:.1f} %"
+                if diffs
+                else "—"
+            )
             bound = fly_estimate(build(cfg), cfg).bound_s
             rings = [p for p in points if p.kind == "measure" and p.target_gamma not in (0.0, 180.0)]
             on_fly = sum("fly" in p.flags for p in rings)
@@ -59,9 +105,12 @@ def main() -> None:
                 f"{lum:24} {step['rig_time_s']:8.1f} {fly['rig_time_s']:8.1f} "
                 f"{fly['rig_time_s'] / step['rig_time_s']:9.2f} {bound:8.1f} {fly['rig_time_s'] / bound:10.2f} "
                 f"{step['flux_lm']:8.1f}±{step['flux_u_lm']:<5.1f} {fly['flux_lm']:8.1f}±{fly['flux_u_lm']:<5.1f} "
-                f"{abs(d) / u:6.2f} {on_fly:3d}/{len(rings)}"
+                f"{abs(d) / u:6.2f} {on_fly:3d}/{len(rings)}  {shown}"
             )
-        print("targets: fly/step ≤ 0.4, fly/bound ≤ 1.2, flux within 0.3 % and within the stated u")
+        print(
+            "targets: fly/step ≤ 0.4, fly/bound ≤ 1.2, flux within 0.3 % and within the stated u, "
+            "intensity RMS ≤ 1 % where I ≥ 5 % of the maximum"
+        )
 
 
 if __name__ == "__main__":

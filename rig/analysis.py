@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rig.blur import deblur, fly_rings
 from rig.config import RigConfig, from_dict
 from rig.distribution import Distribution, Symmetry
 from rig.errors import DataError
@@ -185,19 +186,21 @@ def _angles(p: PointRecord) -> tuple[float, float]:
 def drift_corrected(
     run: RunRow, points: list[PointRecord], m: DriftModel | None = None
 ) -> list[tuple[float, float, float]]:
-    """(C, γ, E) of the good points at their read-back angles: dark subtracted, drift corrected, lx (≥ 0)."""
+    """(C, γ, E) of the good points at their read-back angles: dark subtracted, drift corrected, lx (≥ 0);
+    the whole rings read on the fly deconvolved along C (:mod:`rig.blur`)."""
     m = m or drift_model(run, points)
-    return [
-        (*_angles(p), max((p.lux_mean - m.dark) / m.at(0.5 * (p.t_start + p.t_end), p.session), 0.0))
-        for p in good_points(points)
-    ]
+    good = good_points(points)
+    e = np.array([(p.lux_mean - m.dark) / m.at(0.5 * (p.t_start + p.t_end), p.session) for p in good])
+    e, _ = deblur(good, e)
+    return [(*_angles(p), max(float(v), 0.0)) for p, v in zip(good, e, strict=True)]
 
 
-def intensities(run: RunRow, points: list[PointRecord], m: DriftModel | None = None):
+def intensities(run: RunRow, points: list[PointRecord], m: DriftModel | None = None, deblurred: bool = True):
     """(directions (n, 3), I (n,), u_I (n,), records, dark, drift u, epoch) of the good points, corrected.
 
     The meter's position follows from the read-back angles of each point (what was measured, not
-    what was asked).
+    what was asked). Whole rings read on the fly are deconvolved along C (``deblurred``; the readings
+    are arc averages, :mod:`rig.blur`), their uncertainties propagated through the same map.
     """
     cfg = run_config(run)
     good = good_points(points)
@@ -216,12 +219,15 @@ def intensities(run: RunRow, points: list[PointRecord], m: DriftModel | None = N
         e = (p.lux_mean - m.dark) / r
         se = (p.lux_std or 0.0) / math.sqrt(max(p.n_ok, 1)) / r
         dirs.append(e_dir)
-        values.append(max(e, 0.0) * dist * dist / cos_i)
+        values.append(e * dist * dist / cos_i)
         unc.append(se * dist * dist / cos_i)
+    values_a, unc_a = np.array(values), np.array(unc)
+    if deblurred:
+        values_a, unc_a = deblur(good, values_a, unc_a)
     return (
         np.array(dirs),
-        np.array(values),
-        np.array(unc),
+        np.maximum(values_a, 0.0),
+        unc_a,
         good,
         m.dark,
         drift_u(m),
@@ -294,13 +300,15 @@ def run_flux(run: RunRow, points: list[PointRecord]) -> RunFlux:
         grid = flux(dist)
         phi, u_disc, method = grid.flux_lm, grid.u_lm or 0.0, "grid"
     else:
+        dirs = onto_span(dirs, coverage)
         phi = flux_scattered(dirs, i_cd, hemisphere=coverage != "sphere")
         u_disc, method = _half_set_uncertainty(dirs, i_cd, coverage), "voronoi"
     weights = solid_angles(dirs, coverage)
     u_noise = float(np.sqrt(np.sum((weights * u_cd) ** 2)))
     u_drift = drift_rel * phi
     u_stab = stabilisation_u(model, cfg.scan.stabilisation.window_s) * phi
-    u_meas = math.sqrt(u_noise**2 + u_disc**2 + u_drift**2 + u_stab**2)
+    u_blur = _blur_u(run, points, model, good, dc, dg, (lo, hi), phi) if method == "grid" else 0.0
+    u_meas = math.sqrt(u_noise**2 + u_disc**2 + u_drift**2 + u_stab**2 + u_blur**2)
     u_dist = phi * 2 * DISTANCE_U_M / cfg.arm.distance_m
     u_class = phi * METER_CLASS_TOTAL[cfg.photometer.meter_class] / math.sqrt(3)
     budget = {
@@ -308,6 +316,7 @@ def run_flux(run: RunRow, points: list[PointRecord]) -> RunFlux:
         "discretisation": u_disc,
         "drift": u_drift,
         "stabilisation": u_stab,
+        "blur": u_blur,
         "distance": u_dist,
         "meter_class": u_class,
     }
@@ -334,6 +343,19 @@ def run_flux(run: RunRow, points: list[PointRecord]) -> RunFlux:
         warnings=warnings,
         lower_bound=any(w["code"] in checks.LOWER_BOUND_CODES for w in warnings),
     )
+
+
+def _blur_u(run, points, model, good, dc, dg, span, phi: float) -> float:
+    """The blur term (lm): how far the flux moves when the fly rings' deconvolution is undone. The
+    correction keeps each ring's mean, so this is small where the sampling resolves the beam; where
+    it does not, it grows with the aliasing the correction cannot remove."""
+    if not fly_rings(good):
+        return 0.0
+    raw = intensities(run, points, model, deblurred=False)[1]
+    try:
+        return abs(flux(_readback_grid(good, raw, dc, dg, span)).flux_lm - phi)
+    except DataError:
+        return 0.0
 
 
 def _orphan_warnings(model: DriftModel, points: list[PointRecord]) -> list[dict]:
@@ -475,10 +497,20 @@ def _grid_distribution(
     return Distribution(c_vals, g_vals, grid, Symmetry.NONE)
 
 
+def onto_span(dirs: np.ndarray, coverage: str) -> np.ndarray:
+    """Directions read back a hair beyond the scanned hemisphere's edge (a servo goal rounds to a
+    whole tick: γ 90.04°) put on the edge, so the hemisphere's Voronoi cells end there."""
+    if coverage == "sphere":
+        return dirs
+    d = np.array(dirs, dtype=float)
+    d[:, 2] = np.minimum(d[:, 2], 0.0) if coverage == "hemisphere" else np.maximum(d[:, 2], 0.0)
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
 def solid_angles(dirs: np.ndarray, coverage: str) -> np.ndarray:
     """The solid angle (sr) each direction stands for: its spherical Voronoi cell (a hemisphere's
     directions are mirrored across the horizon first, and those on it counted half)."""
-    pts = dirs / np.linalg.norm(dirs, axis=1, keepdims=True)
+    pts = onto_span(dirs, coverage)
     if coverage in ("hemisphere", "upper"):
         on_eq = np.abs(pts[:, 2]) <= 1e-9
         mirror = pts[~on_eq] * np.array([1.0, 1.0, -1.0])

@@ -22,6 +22,15 @@ class Display:
     def stop(self) -> None: ...
 
 
+def fly_text(rec: PointRecord) -> str:
+    """On the fly: the ring, the sweep's speed and the blur (the arc its window averaged over)."""
+    arc = (rec.extra or {}).get("fly_arc_deg") if "fly" in rec.flags else None
+    if not arc or rec.t_end <= rec.t_start:
+        return ""
+    speed = abs(arc) / (rec.t_end - rec.t_start)
+    return f", on the fly: ring γ{rec.target_gamma:g} at {speed:.3g}°/s, blur {abs(arc):.3g}°"
+
+
 class PlainDisplay(Display):
     """Progress as plain lines on stderr (when it is not a terminal)."""
 
@@ -36,7 +45,8 @@ class PlainDisplay(Display):
         if done % self.every == 0 or done == total:
             lux = f"{rec.lux_mean:.4g} lx" if rec.lux_mean is not None else "no reading"
             print(
-                f"scan: {done}/{total} points, C{rec.target_c:g} γ{rec.target_gamma:g}: {lux}, faults {faults}",
+                f"scan: {done}/{total} points, C{rec.target_c:g} γ{rec.target_gamma:g}: {lux}, faults {faults}"
+                f"{fly_text(rec)}",
                 file=self.stream,
                 flush=True,
             )
@@ -74,7 +84,9 @@ class RichDisplay(Display):
     def point(self, rec: PointRecord, done: int, total: int, faults: int) -> None:
         lux = f"{rec.lux_mean:.4g} lx" if rec.lux_mean is not None else "—"
         self.progress.update(
-            self.task, completed=done, status=f"C{rec.target_c:5.1f}° γ{rec.target_gamma:5.1f}°  {lux}  faults {faults}"
+            self.task,
+            completed=done,
+            status=f"C{rec.target_c:5.1f}° γ{rec.target_gamma:5.1f}°  {lux}  faults {faults}{fly_text(rec)}",
         )
 
     def message(self, text: str) -> None:

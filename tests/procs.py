@@ -84,3 +84,11 @@ def one_line(err: str) -> str:
     assert "Traceback" not in err, err
     assert len(lines) == 1, err
     return lines[0]
+
+
+def assert_windows_known(flown) -> None:
+    """Every fly reading's stored position stream brackets its window, with no hole over T/5 (0.1 s)."""
+    for p in flown:
+        ts = [s[0] for s in p.extra["fly_positions"]]
+        assert ts[0] <= p.t_start + 1e-3 and ts[-1] >= p.t_end - 1e-3, p.index
+        assert max(b - a for a, b in zip(ts, ts[1:], strict=False)) <= 0.1, p.index

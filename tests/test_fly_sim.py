@@ -114,3 +114,85 @@ def test_a_fly_scan_measures_the_rings_on_the_move_in_about_half_the_time(tmp_pa
         # each window is the one nearest its point (within half a step); its real mean angles are stored
         assert abs((p.c - p.target_c + 180.0) % 360.0 - 180.0) <= 15.0 and abs(p.gamma - p.target_gamma) < 0.5
     assert any(e["kind"] == "fly" and "windows locked" in e["message"] for e in runs["fly"].events())
+
+
+def test_the_blur_correction_brings_a_c_asymmetric_fly_scan_to_the_step_scan(tmp_path, no_leaks):
+    """A spot tilted 25° (s = 12): its rings vary steeply along C, so readings averaged over a 30°
+    window are blurred. Deconvolved along C (rig.blur), the fly intensities come to the step scan's:
+    where I ≥ 5 % of the maximum the RMS difference falls by more than a third and the largest by more
+    than a quarter (measured alone: 3.0 % → 1.6 %, 11 % → 4.5 %; beside another test: 3.8 % → 2.0 %,
+    13 % → 8.5 %, the windows' timing following the host's load); the flux stays within its stated u
+    of the truth, with the blur term in the budget."""
+    import numpy as np
+
+    from rig import api
+    from rig.analysis import _readback_grid, good_points, intensities, run_flux
+    from rig.config import from_dict
+    from rig.store import Store
+
+    data = {
+        "scan": {"grid": "30x10", "reference_every": 50, "stabilisation": {"enabled": False}},
+        "sim": {"speedup": 20, "warmup_flux_rel": 0.0, "luminaire": "spot:flux=1000,s=12,tilt=25"},
+    }
+    got = {}
+    for mode in ("step", "fly"):
+        cfg = from_dict({**data, "scan": {**data["scan"], "mode": mode}}, "test")
+        run_id = api.scan(cfg=cfg, sim=True, db=tmp_path / f"{mode}.sqlite").run_id
+        with Store(tmp_path / f"{mode}.sqlite") as st:
+            run, points = st.run(run_id), st.points(run_id)
+        got[mode] = (run, points, run_flux(run, points))
+    step = got["step"][2].distribution.cd
+    run, points, fly_rf = got["fly"]
+    dc, dg = from_dict(run.config).scan.steps()
+    raw = intensities(run, points, deblurred=False)[1]
+    before = _readback_grid(good_points(points), raw, dc, dg, (0.0, 90.0)).cd
+    after = fly_rf.distribution.cd
+    bright = step >= 0.05 * step.max()
+
+    def rms_max(cd):
+        d = (cd - step)[bright] / step[bright]
+        return float(np.sqrt(np.mean(d**2))), float(np.max(np.abs(d)))
+
+    (rms_b, max_b), (rms_a, max_a) = rms_max(before), rms_max(after)
+    assert rms_a < 0.67 * rms_b and max_a < 0.75 * max_b, (rms_b, rms_a, max_b, max_a)
+    assert fly_rf.budget_lm["blur"] > 0
+    from rig.simrig import sim_truth_flux
+
+    truth = sim_truth_flux(from_dict(run.config), 0.0)  # the lamp does not drift here (warmup_flux_rel 0)
+    assert abs(fly_rf.flux_lm - truth) <= 2 * fly_rf.flux_u_lm
+
+
+def test_a_fly_scan_with_faults_at_1_percent_completes_with_known_windows(tmp_path, no_leaks):
+    """Faults at 1 % per exchange (servo bus and meter): the fly scan completes; a reading whose
+    window the position stream does not cover (a dropped or late SYNC READ) is not used on the fly
+    but measured again at rest, so every fly reading has its window's positions."""
+    from procs import assert_windows_known
+
+    from rig import api
+    from rig.config import from_dict
+
+    cfg = from_dict(
+        {
+            "scan": {"grid": "30x10", "mode": "fly", "reference_every": 50, "stabilisation": {"enabled": False}},
+            "sim": {"speedup": 20, "warmup_flux_rel": 0.0, "faults": {"dynamixel": 0.01, "t10a": 0.01}},
+        },
+        "test",
+    )
+    run = api.scan(cfg=cfg, sim=True, db=tmp_path / "fly.sqlite")
+    out = run.result()
+    assert out["status"] == "complete" and sum(run.injected.values()) > 0
+    flown = [p for p in run.points() if "fly" in p.flags]
+    assert flown
+    assert_windows_known(flown)
+    assert abs(out["flux_lm"] - out["sim_truth_flux_lm"]) <= 2 * out["flux_u_lm"]
+
+
+def test_the_progress_line_shows_the_ring_its_speed_and_the_blur():
+    from rig.display import fly_text
+    from rig.store import PointRecord
+
+    rec = PointRecord(7, "measure", 90.0, 30.0, 89.9, 30.0, 10.0, 10.5, 12.0, 0.0, 1,
+                      flags=("fly",), extra={"fly_arc_deg": -15.0})  # fmt: skip
+    assert fly_text(rec) == ", on the fly: ring γ30 at 30°/s, blur 15°"
+    at_rest = PointRecord(8, "measure", 0.0, 30.0, 0.0, 30.0, 11.0, 12.0, 12.0, 0.0, 3)
+    assert fly_text(at_rest) == ""

@@ -17,7 +17,7 @@ import sys
 import time
 
 import pytest
-from procs import FAST, finish, one_line, run, start, wait_for_points
+from procs import FAST, assert_windows_known, finish, one_line, run, start, wait_for_points
 
 from rig.store import Store
 
@@ -42,6 +42,27 @@ def stored(db, run_id):
         return idx, status, planned
     finally:
         c.close()
+
+
+def kill_and_resume(cfg, db, rng: random.Random, delays: tuple[float, float], kills: int = 10):
+    """Scan, then SIGKILL at a random moment and resume, ``kills`` times (fewer if the run completes
+    first); returns (kills made, run id)."""
+    made, run_id = 0, None
+    while made < kills:
+        proc = start(*(("resume", run_id) if run_id else ("scan", "--sim", "--config", cfg)), "--db", db)
+        if run_id is None:
+            wait_for_points(db, 1, proc)
+        time.sleep(rng.uniform(*delays))
+        if proc.poll() is not None:
+            finish(proc)
+            break  # it finished before the kill
+        proc.send_signal(signal.SIGKILL)
+        finish(proc)
+        made += 1
+        run_id = run_id or only_run(db)
+        if stored(db, run_id)[1] == "complete":
+            break
+    return made, run_id
 
 
 def events(db, run_id) -> list[dict]:
@@ -152,23 +173,7 @@ def test_ten_kills_and_resumes_keep_the_clock_and_the_flux_of_a_drifting_lamp(tm
     ref = run("scan", "--sim", "--config", cfg, "--db", ref_db, "--json", timeout=300)
     assert ref.returncode == 0, ref.stderr
     ref = json.loads(ref.stdout)
-    rng = random.Random(14)
-    kills = 0
-    run_id = None
-    while kills < 10:
-        args = ("resume", run_id) if run_id else ("scan", "--sim", "--config", cfg)
-        proc = start(*args, "--db", db, "--json")
-        if run_id is None:
-            wait_for_points(db, 1, proc)
-        time.sleep(rng.uniform(0.2, 1.5))
-        if proc.poll() is not None:
-            break  # it finished before the kill
-        proc.send_signal(signal.SIGKILL)
-        finish(proc)
-        kills += 1
-        run_id = run_id or only_run(db)
-        if stored(db, run_id)[1] == "complete":
-            break
+    kills, run_id = kill_and_resume(cfg, db, random.Random(14), (0.2, 1.5))
     assert kills == 10
     if stored(db, run_id)[1] != "complete":
         r = run("resume", run_id, "--db", db, "--json", timeout=300)
@@ -423,3 +428,25 @@ def test_a_schema_4_store_opens_migrates_and_is_checked_from_then_on(sim_run_cop
     c.close()
     r = run("show", run_id, "--db", db)
     assert r.returncode == 2 and "scan.grid (now '30x10')" in one_line(r.stderr)
+
+
+def test_ten_kills_of_a_fly_scan_and_resumes_lose_and_duplicate_nothing(tmp_path):
+    """On the fly the unit of commit is each reading of a ring once its sweep is done: killed at
+    random moments ten times and resumed, every index is stored once, every fly reading keeps a
+    window whose streamed positions cover it, and the flux is the simulator's within its u."""
+    # 20×, not 200×: at 200× the host's own pace leaves holes in the position stream, and the rings
+    # would be measured stop-and-go
+    text = FAST.replace('grid = "45x15"', 'grid = "30x10"\nmode = "fly"').replace("speedup = 200", "speedup = 20")
+    cfg, db = config(tmp_path, text), tmp_path / "runs.sqlite"
+    kills, run_id = kill_and_resume(cfg, db, random.Random(12), (0.3, 1.5))
+    assert kills == 10
+    r = run("resume", run_id, "--db", db, "--json", timeout=300)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    idx, status, planned = stored(db, run_id)
+    assert status == "complete" and idx == list(range(planned))
+    with Store(db, create=False) as st:
+        flown = [p for p in st.points(run_id) if "fly" in p.flags]
+    assert flown
+    assert_windows_known(flown)
+    assert abs(out["flux_lm"] - out["sim_truth_flux_lm"]) <= 2 * out["flux_u_lm"]

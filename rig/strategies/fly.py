@@ -15,8 +15,11 @@ UNVERIFIED against Konica's document). So:
    window. A window whose stream has a hole longer than T/5 (a dropped position sample, a stalled
    host) is not used: its angles are not known.
 4. **Points.** Each planned point takes the window whose mean C is nearest (within ΔC/2); a point
-   left without one is measured stop-and-go. Records carry the window as ``t_start``/``t_end`` and
-   the flag ``fly``; a ring is yielded when its sweep is done (a run killed mid-ring loses that ring).
+   left without one is measured stop-and-go. Records carry the window as ``t_start``/``t_end``, the
+   flag ``fly``, and in ``extra`` the arc swept in the window (``fly_arc_deg``, for the blur
+   correction of :mod:`rig.blur`) and the positions streamed during it (``fly_positions``: t, C, γ,
+   from the sample before the window to the one after it);
+   a ring is yielded when its sweep is done (a run killed mid-ring loses that ring).
 
 Poles, references and dark points are measured stop-and-go, waiting one window more after settling
 (a free-running meter's last completed window may have begun while the arm was still moving).
@@ -26,6 +29,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
+from dataclasses import replace
 
 import numpy as np
 
@@ -85,16 +89,19 @@ class FlyStrategy:
 
         Each change puts a boundary in (t_prev, t]; the phase is the one that the most of these
         intervals (taken modulo T, widened by the reply latency of 1 % of T) contain, the middle of
-        that run. Six changes are gathered, within at most 16 windows.
+        that run. Six changes are gathered, within at most 32 windows; a failed poll is skipped (the
+        change after it is bracketed by the last good poll).
         """
         spans = []
         last = ctx.devices.photometer.read()
         t_last = ctx.clock.now()
-        deadline = t_last + 16 * period
+        deadline = t_last + 32 * period
         while ctx.clock.now() < deadline and len(spans) < 6:
             r = ctx.devices.photometer.read()
             t = ctx.clock.now()
-            if r.ok and last.ok and r.value != last.value:
+            if not r.ok:
+                continue  # a failed poll: the next change is bracketed by the last good one (a wider span)
+            if last.ok and r.value != last.value:
                 spans.append((t_last, t))
             last, t_last = r, t
         if len(spans) < 3:
@@ -141,7 +148,13 @@ class FlyStrategy:
         gamma = ring[0].gamma
         g.move_to(start, gamma)
         if self.phase is None:
-            self.phase = self._lock_phase(ctx, period)
+            try:
+                self.phase = self._lock_phase(ctx, period)
+            except ScanFailed as exc:  # not found here (faults, a flat reading): this ring at rest, try again later
+                ctx.event("retry", f"ring γ{ring[0].gamma:g}: {exc}; measured stop-and-go")
+                for p in ring:
+                    yield self.step.measure_point(ctx, p)
+                return
             ctx.event("fly", f"meter windows locked: boundaries at {self.phase:.3f} s + k·{period:g} s")
         # start so that the arm crosses the first covered point's arc start at a window boundary
         d_acc = v * v / (2 * accel)
@@ -187,7 +200,10 @@ class FlyStrategy:
             r = best["reading"]
             sample = Sample(r.value if r.ok else None, r.ok, tuple(r.flags), best["t1"], r.extra if r.ok else None)
             rec = record(p, (best["c"] % 360.0, best["gamma"]), best["t0"], best["t1"], [sample], [], ["fly"])
-            yield rec
+            # the window's arc (for the blur correction, rig.blur) and the positions streamed during it
+            yield replace(
+                rec, extra={**(rec.extra or {}), "fly_arc_deg": best["arc"], "fly_positions": best["positions"]}
+            )
 
     def _windows(self, readings: dict, stream: list, period: float) -> list[dict]:
         """Each reading's window with the arm's mean angles over it, where the stream covers it."""
@@ -206,10 +222,12 @@ class FlyStrategy:
             inside = (ts >= t0) & (ts <= t1)
             if ts[0] > t0 or ts[-1] < t1 or not inside.any():
                 continue
-            near = ts[(ts >= t0 - gap) & (ts <= t1 + gap)]
-            if near.size < 2 or np.max(np.diff(near)) > gap:
-                continue  # a hole in the position stream: this window's angles are unknown
+            close = (ts >= t0 - gap) & (ts <= t1 + gap)
+            near = ts[close]
+            if near.size < 2 or near[0] > t0 or near[-1] < t1 or np.max(np.diff(near)) > gap:
+                continue  # a hole in the position stream (also at an edge): this window's angles are unknown
             fine = np.linspace(t0, t1, 41)
+            c_ends = np.interp([t0, t1], ts, cs)
             out.append(
                 {
                     "k": k,
@@ -217,6 +235,11 @@ class FlyStrategy:
                     "t1": t1,
                     "c": float(np.mean(np.interp(fine, ts, cs))),
                     "gamma": float(np.mean(np.interp(fine, ts, gs))),
+                    "arc": float(c_ends[1] - c_ends[0]),  # the arc swept in the window (deg, signed)
+                    "positions": [
+                        [round(float(t), 4), round(float(c), 4), round(float(g), 4)]
+                        for t, c, g in zip(ts[close], cs[close], gs[close], strict=True)
+                    ],
                     "reading": r,
                 }
             )
