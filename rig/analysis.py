@@ -324,6 +324,8 @@ def run_flux(run: RunRow, points: list[PointRecord]) -> RunFlux:
     powers = [p.power_w for p in points if p.power_w is not None]
     gammas = np.array([p.target_gamma for p in good])
     warnings = checks.run_warnings(cfg, run, model, gammas, i_cd) + _orphan_warnings(model, points)
+    if dist is not None and (unresolved := checks.resolution_warning(dist)):
+        warnings.append(unresolved)
     return RunFlux(
         phi,
         u_meas,

@@ -95,3 +95,31 @@ def near_field_warning(cfg) -> dict | None:
         f"the far-field minimum of {ratio:g} × (EN 13032-1): expect about {100 * bias:+.1f} % on the axis "
         f"(a uniform Lambertian disk of that diameter); measure at {ratio * big:g} m or more",
     )
+
+
+def resolution_warning(dist) -> dict | None:
+    """``beam_unresolved`` when the brightest grid direction's neighbours (the next γ on the same C
+    plane, and, off the poles, the next C planes on the same γ) are all below half of it: the beam's
+    half-maximum lies between the nodes, so the grid cannot resolve it; its flux and beam angle
+    depend on where the nodes happen to fall (a finer grid is needed). A beam that falls wholly
+    between the nodes shows nothing to warn about: what is not sampled cannot be seen."""
+    c_full, cd = dist.expanded()
+    i, j = np.unravel_index(int(np.argmax(cd)), cd.shape)
+    peak = float(cd[i, j])
+    if peak <= 0:
+        return None
+    g = dist.gamma_deg
+    near = [cd[i, k] for k in (j - 1, j + 1) if 0 <= k < g.size]
+    if g[j] not in (0.0, 180.0) and c_full.size > 2:
+        near += [cd[(i - 1) % c_full.size, j], cd[(i + 1) % c_full.size, j]]
+    if near and max(near) < 0.5 * peak:
+        dg = float(np.min(np.diff(g))) if g.size > 1 else 180.0
+        dc = float(np.min(np.diff(c_full))) if c_full.size > 2 else None
+        grid = f"{dc:g}° × {dg:g}°" if dc is not None else f"γ steps of {dg:g}°"
+        return warning(
+            "beam_unresolved",
+            f"the brightest direction (C {c_full[i]:g}°, γ {g[j]:g}°) has no neighbour on the grid above half "
+            f"of it: the beam is narrower than the grid ({grid}), so its flux and beam angle are not resolved; "
+            "measure with a finer grid",
+        )
+    return None

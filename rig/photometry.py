@@ -463,6 +463,12 @@ def coverage_gap(dist: Distribution) -> str | None:
     )
 
 
+def resolution_warning(dist: Distribution):
+    from rig.checks import resolution_warning as check
+
+    return check(dist)
+
+
 def summary(dist: Distribution) -> dict:
     """Everything ``rig integrate`` reports, as a JSON-ready dict (see the README for the keys).
 
@@ -496,6 +502,7 @@ def summary(dist: Distribution) -> dict:
         **_described(dist, fr),
         "flux_null_reason": None,
         "flux_zone": None,
+        "warnings": [w for w in (resolution_warning(dist),) if w],
     }
 
 

@@ -192,3 +192,15 @@ def test_efficacy():
     assert efficacy(1000.0, 10.0) == 100.0
     assert efficacy(1000.0, None) is None
     assert efficacy(1000.0, 0.0) is None
+
+
+def test_a_beam_narrower_than_the_grid_is_warned_about():
+    """cos⁴⁰⁰⁰ (about 2° wide) on 5° steps: the quadrature gives 0.21 lm of the exact 2π·1000/4001 =
+    1.57 lm; the summary says the grid does not resolve the beam. A cos⁸ beam on the same grid is fine."""
+    from rig.photometry import summary
+
+    narrow = summary(spot(4000.0, step=5.0))
+    assert abs(narrow["flux_lm"] - spot_flux(4000.0)) > 0.5 * spot_flux(4000.0)
+    assert [w["code"] for w in narrow["warnings"]] == ["beam_unresolved"]
+    assert "γ steps of 5°" in narrow["warnings"][0]["message"]
+    assert summary(spot(8.0, step=5.0))["warnings"] == []
