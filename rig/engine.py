@@ -346,8 +346,14 @@ class Executor:
             )
         rec = replace(rec, power_w=self._power(), drift=self.drift, session=self.session)
         self.store.record_point(self.run_id, rec)
+        self._flush_write_log()
         done.add(rec.index)
         self._safely(self.display.point, rec, len(done), len(self.plan.points), self.faults)
+
+    def _flush_write_log(self) -> None:
+        """The store's write retries, shown while they happened, are logged as events once it writes again."""
+        while self.store.write_log:
+            self.event("store", self.store.write_log.pop(0))
 
     def _power(self) -> float | None:
         if self.dev.power is None:

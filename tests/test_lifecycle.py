@@ -311,6 +311,9 @@ def test_a_database_locked_for_15_s_is_waited_out_with_the_arm_holding(tmp_path)
         assert stored(db, run_id)[1] in ("failed", "running")
         assert run("resume", run_id, "--db", db).returncode == 0
     assert stored(db, run_id)[1] == "complete" and _no_park_fault(db, run_id)
+    if rc == 0:  # the retries shown while the lock was held are in the run's log once it could write again
+        logged = [e["message"] for e in events(db, run_id) if e["kind"] == "store"]
+        assert logged and all("database is locked" in m for m in logged)
 
 
 def test_a_full_disk_fails_the_run_safely_and_resume_completes_it(tmp_path):
