@@ -207,11 +207,16 @@ def flux(dist: Distribution) -> FluxResult:
     half = _half_indices(j)
     can_halve = half.size >= 3 and half.size < g.size
     tried = {}  # mode: (change on halving γ, Φ, profile), for each admissible γ interpolant
+    rings = {}  # modes whose interpolant dips below zero (a cubic ringing across a coarse grid)
+    fine = np.linspace(g[0], g[-1], 721)
     for mode in ("linear", "log"):
         phi, prof = _flux_of(g, j, mode)
         if mode == "log" and not prof.log_ok:
             continue
         tried[mode] = (abs(phi - _flux_of(g[half], j[half], mode)[0]) if can_halve else math.inf, phi, prof)
+        rings[mode] = float(np.min(prof(fine))) < -1e-3 * float(np.max(j))
+    if any(not r for r in rings.values()):  # an interpolant that stays non-negative is preferred
+        tried = {m: v for m, v in tried.items() if not rings[m]}
     mode = min(tried, key=lambda m: tried[m][0])
     diff, phi, prof = tried[mode]
     u_g = diff / _RICHARDSON if can_halve else None

@@ -204,3 +204,15 @@ def test_a_beam_narrower_than_the_grid_is_warned_about():
     assert [w["code"] for w in narrow["warnings"]] == ["beam_unresolved"]
     assert "γ steps of 5°" in narrow["warnings"][0]["message"]
     assert summary(spot(8.0, step=5.0))["warnings"] == []
+
+
+def test_a_coarse_grid_never_gives_a_negative_flux():
+    """cos⁸ on 45° steps: a cubic through J(0°, 45°, 90°) rings below zero and once integrated to
+    −110 lm; the interpolant that stays non-negative is chosen (here the log one: 504 lm of the exact
+    698), and the grid's coarseness is warned about."""
+    from rig.photometry import summary
+
+    d = spot(8.0, step=45.0, gamma_max=90.0)
+    fr = flux(d)
+    assert 0 < fr.flux_lm < spot_flux(8.0) and fr.mode == "log"
+    assert [w["code"] for w in summary(d)["warnings"]] == ["beam_unresolved"]
