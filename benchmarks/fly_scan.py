@@ -6,7 +6,8 @@ bound max(travel at the profile velocity, readings × interval) (target ≤ 1.2)
 with its stated u, their difference against the combined u, how many ring points were taken on
 the fly, and the intensity difference from the step scan where I ≥ 5 % of the maximum (RMS and
 largest, target RMS ≤ 1 %) before and after the blur correction along C (rig.blur). The default
-list ends with a C-asymmetric beam, where the blur matters: a spot (s = 12) tilted 25°. (A 2°-wide
+list ends with C-asymmetric beams, where the blur matters: a spot (s = 12) tilted 25°, and an
+elliptical beam from a file (``elliptical``: cos^s γ with s from 6 along C0–C180 to 30 across). (A 2°-wide
 beam tilted 30°, s = 4000, is not resolved by a 15° × 5° grid in either mode: both scans measured
 0.3 lm of its 1000; the correction cannot restore what the sampling misses.)
 The warm-up gate is off (its idle wait is the same for both and would only add time).
@@ -31,6 +32,27 @@ DEFAULT = [
     "lambert:flux=600",
     "spot:flux=1000,s=12,tilt=25",
 ]
+
+
+def elliptical_file(folder: Path) -> str:
+    """An IES file of an elliptical beam (C-asymmetric): I = 1000 cd · cos^s(C)(γ) with
+    s(C) = 6 cos²C + 30 sin²C, on a 5° × 5° grid over the lower hemisphere; returns its SPEC."""
+    import numpy as np
+
+    from rig.distribution import Distribution, Symmetry
+    from rig.formats import WRITERS
+
+    c = np.arange(0.0, 360.0, 5.0)
+    g = np.arange(0.0, 90.0 + 1e-9, 5.0)
+    s = 6.0 * np.cos(np.radians(c)) ** 2 + 30.0 * np.sin(np.radians(c)) ** 2
+    cd = 1000.0 * np.cos(np.radians(g))[None, :] ** s[:, None]
+    cd[:, -1] = 0.0
+    dist = Distribution(
+        c, g, cd, Symmetry.NONE, keywords={"TEST": "elliptical", "TESTLAB": "goniorig", "MANUFAC": "benchmark"}
+    )
+    path = folder / "elliptical.ies"
+    path.write_text(WRITERS["ies"].text(dist, False))
+    return f"file:{path}"
 
 
 def intensity_diffs(step_db: Path, fly_db: Path) -> tuple[tuple[float, float], tuple[float, float]] | None:
@@ -78,9 +100,10 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--grid", default="15x5")
     ap.add_argument("--speedup", type=float, default=10.0)
-    ap.add_argument("--luminaires", nargs="*", default=DEFAULT)
+    ap.add_argument("--luminaires", nargs="*", default=[*DEFAULT, "elliptical"])
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
+        args.luminaires = [elliptical_file(Path(tmp)) if x == "elliptical" else x for x in args.luminaires]
         print(f"grid {args.grid}, speed-up {args.speedup:g}×, gate off")
         print(
             f"{'luminaire':24} {'step s':>8} {'fly s':>8} {'fly/step':>9} {'bound s':>8} {'fly/bound':>10} "
@@ -101,8 +124,9 @@ def main() -> None:
             on_fly = sum("fly" in p.flags for p in rings)
             d = fly["flux_lm"] - step["flux_lm"]
             u = math.hypot(fly["flux_u_lm"], step["flux_u_lm"])
+            name = "file:elliptical.ies" if lum.startswith("file:") else lum
             print(
-                f"{lum:24} {step['rig_time_s']:8.1f} {fly['rig_time_s']:8.1f} "
+                f"{name:24} {step['rig_time_s']:8.1f} {fly['rig_time_s']:8.1f} "
                 f"{fly['rig_time_s'] / step['rig_time_s']:9.2f} {bound:8.1f} {fly['rig_time_s'] / bound:10.2f} "
                 f"{step['flux_lm']:8.1f}±{step['flux_u_lm']:<5.1f} {fly['flux_lm']:8.1f}±{fly['flux_u_lm']:<5.1f} "
                 f"{abs(d) / u:6.2f} {on_fly:3d}/{len(rings)}  {shown}"
