@@ -41,9 +41,9 @@ def deconvolve_ring(values: np.ndarray, arc_deg: float) -> np.ndarray:
 
 
 def deconvolution_matrix(n_points: int, arc_deg: float) -> np.ndarray:
-    """The linear map :func:`deconvolve_ring` applies (N × N, circulant): for propagating the readings'
-    standard errors, u_k = √(Σ_j A_kj² u_j²)."""
-    return np.column_stack([deconvolve_ring(col, arc_deg) for col in np.eye(n_points)])
+    """The linear map :func:`deconvolve_ring` applies (N × N, circulant): B⁻¹ of :func:`blur_matrix`
+    with every arc equal."""
+    return np.linalg.inv(blur_matrix(np.full(n_points, arc_deg)))
 
 
 def blur_matrix(arcs_deg) -> np.ndarray:

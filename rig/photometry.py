@@ -468,12 +468,6 @@ def coverage_gap(dist: Distribution) -> str | None:
     )
 
 
-def resolution_warning(dist: Distribution):
-    from rig.checks import resolution_warning as check
-
-    return check(dist)
-
-
 def summary(dist: Distribution) -> dict:
     """Everything ``rig integrate`` reports, as a JSON-ready dict (see the README for the keys).
 
@@ -481,6 +475,8 @@ def summary(dist: Distribution) -> dict:
     flux keys are null, ``flux_null_reason`` says why, and ``flux_zone`` states the flux of the γ range
     it does cover, labelled as that zone's only.
     """
+    from rig.checks import resolution_warning
+
     gap = coverage_gap(dist)
     if gap is not None:
         return _partial_summary(dist, gap)

@@ -15,6 +15,7 @@ import sqlite3
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 from procs import FAST, assert_windows_known, finish, one_line, run, start, wait_for_points
@@ -355,19 +356,26 @@ def test_a_full_disk_fails_the_run_safely_and_resume_completes_it(tmp_path):
     assert status == "complete" and idx_after == list(range(planned)) and set(idx) <= set(idx_after)
 
 
+def scan_until_gone(tmp_path, gantry_ports, meter_ports, victim) -> tuple[int, str, str, Path]:
+    """A hardware scan on the emulators' ports; ``victim`` (a ``rig sim serve``) killed after two
+    points. Returns (rc, stdout, stderr, db) once the scan has ended."""
+    cfg = hardware_config(tmp_path, gantry_ports["dynamixel"], meter_ports["t10a"])
+    db = tmp_path / "runs.sqlite"
+    proc = start("scan", "--config", cfg, "--db", db, "--json")
+    wait_for_points(db, 2, proc)
+    victim.kill()
+    victim.wait()
+    rc, out, err = finish(proc, 120)
+    assert rc == 1 and "Traceback" not in err, err
+    return rc, out, err, db
+
+
 def test_a_vanished_meter_fails_the_run_parked(tmp_path, sim_serve):
     """The meter's emulator dies mid-scan (USB pulled): reconnects with back-off, then ``failed``,
     the arm parked (its bus is still there), one line, no traceback; resume on a new meter completes."""
     gantry_ports, _ = sim_serve()
     meter_ports, meter = sim_serve()
-    cfg = hardware_config(tmp_path, gantry_ports["dynamixel"], meter_ports["t10a"])
-    db = tmp_path / "runs.sqlite"
-    proc = start("scan", "--config", cfg, "--db", db, "--json")
-    wait_for_points(db, 2, proc)
-    meter.kill()
-    meter.wait()
-    rc, out, err = finish(proc, 120)
-    assert rc == 1 and "Traceback" not in err, err
+    rc, out, err, db = scan_until_gone(tmp_path, gantry_ports, meter_ports, meter)
     assert "device lost and not recovered" in err.strip().splitlines()[-1]
     row = json.loads(out)
     assert row["status"] == "failed" and row["flux_lm"] is None
@@ -378,14 +386,7 @@ def test_a_vanished_meter_fails_the_run_parked(tmp_path, sim_serve):
 
 def test_a_vanished_rig_fails_the_run_and_says_it_could_not_park(tmp_path, sim_serve):
     ports, serve = sim_serve()
-    cfg = hardware_config(tmp_path, ports["dynamixel"], ports["t10a"])
-    db = tmp_path / "runs.sqlite"
-    proc = start("scan", "--config", cfg, "--db", db, "--json")
-    wait_for_points(db, 2, proc)
-    serve.kill()
-    serve.wait()
-    rc, out, err = finish(proc, 120)
-    assert rc == 1 and "Traceback" not in err, err
+    rc, out, err, _ = scan_until_gone(tmp_path, ports, ports, serve)
     last = err.strip().splitlines()[-1]
     assert "device lost and not recovered" in last and "not parked" in last
     assert json.loads(out)["status"] == "failed"
