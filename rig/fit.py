@@ -660,7 +660,11 @@ def compare(results: dict[str, FitResult]) -> tuple[str, dict]:
     model's count of Pareto k̂ above the limit says where LOO itself is unreliable. The best elpd
     wins, unless models with fewer parameters are within 2 standard errors of the difference: then
     the simplest of those (the best of them, if several) is preferred, since the data do not
-    support the extra freedom.
+    support the extra freedom. A simpler model that leaves structure against γ (a ring whose mean
+    standardised residual times √n exceeds 4, :func:`adequacy`'s second check) is not "close"
+    while a close model without such structure exists: the elpd difference of a model that misses
+    one ring (an ambient offset at γ = 90°, say) sits in that ring's few points, so its standard
+    error is large and "within 2 SE" would otherwise prefer the model the residuals refute.
     """
     loo = {m: r.waic["loo"] for m, r in results.items()}
     best = max(results, key=lambda m: loo[m]["elpd_loo"])
@@ -682,8 +686,11 @@ def compare(results: dict[str, FitResult]) -> tuple[str, dict]:
             "delta_se": float(math.sqrt(d.size * d.var())),
             "n_params": len(r.names),
             "converged": r.converged,
+            "ring_z_max": _worst_ring_z(r),
         }
     close = [m for m, t in table.items() if -t["loo_delta"] <= 2 * max(t["loo_delta_se"], 1.0)]
+    plain = [m for m in close if table[m]["ring_z_max"] <= RING_Z_LIMIT]
+    close = plain or close
     fewest = min(table[m]["n_params"] for m in close)
     preferred = max((m for m in close if table[m]["n_params"] == fewest), key=lambda m: table[m]["elpd_loo"])
     return preferred, table
@@ -836,6 +843,12 @@ def adequacy(r: FitResult, quad: dict, dist=None) -> dict:
                     f"{b['measured_deg']:.2f}° (tolerance {b['tolerance_deg']:.2f}°)"
                 )
     return {"adequate": not reasons, "reasons": reasons, "checks": checks}
+
+
+def _worst_ring_z(r: FitResult) -> float:
+    """The largest |mean standardised residual| · √n of any γ ring (0 without angles)."""
+    rings = _ring_structure(Posterior(r.spec, r.data), r.chain.samples)
+    return max((abs(q["z"]) for q in rings), default=0.0)
 
 
 def _ring_structure(post: Posterior, samples: np.ndarray) -> list[dict]:
