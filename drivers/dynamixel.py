@@ -533,6 +533,7 @@ class Gantry:
         self.auto_recover = auto_recover
         self.max_resends = max_resends
         self._last_ticks: dict[str, int] = {}
+        self._pending: dict[str, tuple[int, float, int | None]] = {}  # axis: (goal, sent at, ticks then)
 
     @classmethod
     def two_axis(cls, bus: DynamixelBus, azimuth: AxisConfig, elevation: AxisConfig, **kw) -> Gantry:
@@ -563,6 +564,8 @@ class Gantry:
         the non-blocking move of a sweep; follow it with :meth:`sample` and :meth:`moving`."""
         goals = {name: self.axes[name].cfg.check(deg) for name, deg in targets.items()}
         self.bus.sync_write(GOAL_POSITION, 4, {self.axes[n].cfg.servo_id: g for n, g in goals.items()})
+        now = self.bus.clock.now()
+        self._pending.update({n: (g, now, self._last_ticks.get(n)) for n, g in goals.items()})
 
     def sample(self) -> tuple[float, dict[str, float], bool]:
         """(rig time, {axis: angle}, any axis moving) from one SYNC READ of Goal…Present Position;
@@ -645,8 +648,11 @@ class Gantry:
         t0 = clock.now()
         timeout = max(a.cfg.timeout_s for a in axes.values())
         dwell = max(a.cfg.dwell_s for a in axes.values())
-        # sleep through most of the profile instead of polling the bus during it
-        clock.sleep(0.9 * max((self._expected_s(a, goals[n]) for n, a in axes.items()), default=0.0))
+        # sleep through most of the profile instead of polling the bus during it (less what has run of a
+        # move to the same goal started earlier with start_move)
+        expected = max((self._expected_s(a, goals[n], t0) for n, a in axes.items()), default=0.0)
+        self._pending.clear()
+        clock.sleep(0.9 * expected)
         resends = 0
         settled_since: float | None = None
         while True:
@@ -687,12 +693,19 @@ class Gantry:
                 )
             clock.sleep(0.005)
 
-    def _expected_s(self, axis: Axis, goal: int) -> float:
-        """Duration (rig s) of the trapezoidal profile from the last known position to ``goal``; 0 if unknown."""
-        last = self._last_ticks.get(axis.cfg.name)
+    def _expected_s(self, axis: Axis, goal: int, now: float) -> float:
+        """Duration (rig s) of the trapezoidal profile from the last known position to ``goal``, 0 if unknown;
+        for a goal already sent by :meth:`start_move`, what is left at ``now`` of the profile from where
+        the axis was then."""
+        name = axis.cfg.name
+        last, since = self._last_ticks.get(name), 0.0
+        pending = self._pending.get(name)
+        if pending is not None and pending[0] == goal and pending[2] is not None:
+            last, since = pending[2], now - pending[1]
         if last is None:
             return 0.0
-        return profile_time(abs(goal - last), axis.cfg.profile_velocity_rpm, axis.cfg.profile_acceleration_rpm2)
+        full = profile_time(abs(goal - last), axis.cfg.profile_velocity_rpm, axis.cfg.profile_acceleration_rpm2)
+        return max(0.0, full - since)
 
 
 def default_azimuth() -> AxisConfig:

@@ -153,8 +153,8 @@ def drift_model(run: RunRow | None, points: list[PointRecord]) -> DriftModel:
     """The run's dark level and drift correction (see :class:`DriftModel`)."""
     darks = [p.lux_mean for p in points if p.kind == DARK and p.lux_mean is not None]
     dark = float(np.mean(darks)) if darks else 0.0
-    refs = [p for p in points if p.kind == REFERENCE and p.lux_mean]
-    single = single_reading_se([p.lux_mean - dark for p in refs])
+    refs = sorted((p for p in points if p.kind == REFERENCE and p.lux_mean), key=lambda p: p.t_start)
+    single, dof = reference_noise(refs, dark)
     nodes = [
         (
             0.5 * (p.t_start + p.t_end),
@@ -173,7 +173,10 @@ def drift_model(run: RunRow | None, points: list[PointRecord]) -> DriftModel:
     se = np.array([n[2] for n in nodes])
     sessions = None if legacy else np.array([n[3] for n in nodes], dtype=int)
     raw = v
-    v = smoothed_levels(t, v, sessions, se)
+    # references read once (a fly scan's) have only the estimated noise as their error: its own
+    # uncertainty (dof) widens the tests of a drift; references with their own scatter do not
+    once = bool(refs) and all(p.n_ok <= 1 for p in refs)
+    v = smoothed_levels(t, v, sessions, se, dof if once else None)
     level = float(np.mean([p.lux_mean - dark for p in refs])) if refs else 0.0
     rel = single / level if level > 0 else 0.0
     if gate:
@@ -194,7 +197,11 @@ SMOOTH_MIN_NODES = 5
 
 
 def smoothed_levels(
-    t: np.ndarray, v: np.ndarray, sessions: np.ndarray | None, se: np.ndarray | None = None
+    t: np.ndarray,
+    v: np.ndarray,
+    sessions: np.ndarray | None,
+    se: np.ndarray | None = None,
+    dof: float | None = None,
 ) -> np.ndarray:
     """The reference levels with their noise smoothed out, each session on its own (drift is not
     continuous across a restart): a cubic smoothing spline through a session's nodes (at least
@@ -205,7 +212,9 @@ def smoothed_levels(
 
     With the nodes' standard errors ``se`` the drift is the simplest the data allow
     (:func:`_discrepancy_spline`): a constant, a line, or the smoothest spline whose residuals have
-    χ² = Σ((v − s)/se)² no larger than the number of nodes. Generalised cross-validation,
+    χ² = Σ((v − s)/se)² no larger than the number of nodes; ``dof``: the degrees of freedom of
+    ``se`` when it is an estimate (:func:`reference_noise`), which widens the tests accordingly.
+    Generalised cross-validation,
     used without ``se``, can interpolate a dozen noisy levels (a fly scan's single-window references,
     0.5 % apart, were followed reading for reading).
     """
@@ -222,27 +231,33 @@ def smoothed_levels(
             if sig is None or not np.all(sig > 0):
                 out[idx] = make_smoothing_spline(ti, vi)(ti)
                 continue
-            out[idx] = _discrepancy_spline(ti, vi, sig)
+            out[idx] = _discrepancy_spline(ti, vi, sig, dof)
         except (ValueError, np.linalg.LinAlgError):
             continue  # a degenerate set of nodes: left as measured
     return out
 
 
-def _discrepancy_spline(t: np.ndarray, v: np.ndarray, se: np.ndarray) -> np.ndarray:
+def _discrepancy_spline(t: np.ndarray, v: np.ndarray, se: np.ndarray, dof: float | None = None) -> np.ndarray:
     """The simplest drift the nodes allow, weights 1/se²: a constant level, else a straight line,
     each kept unless its χ² exceeds the 95 % point of the χ² distribution for its degrees of
-    freedom (the data show a drift beyond the noise); else the smoothest smoothing spline with
-    χ² ≤ n (bisection on log λ)."""
+    freedom ν (the data show a drift beyond the noise), or, when ``se`` is an estimate with
+    ``dof`` degrees of freedom, the 95 % point of ν·F(ν, dof) (the noise estimate's own scatter:
+    a low estimate would otherwise call noise a drift, and the spline that follows it moves the
+    epoch by a reading's noise); else the smoothest smoothing spline with χ² ≤ n (bisection on
+    log λ)."""
     from scipy.interpolate import make_smoothing_spline
-    from scipy.stats import chi2
+    from scipy.stats import chi2, f
+
+    def limit(nu: int) -> float:
+        return float(chi2.ppf(0.95, nu) if not dof else nu * f.ppf(0.95, nu, dof))
 
     w = 1.0 / se**2
     n = t.size
     const = np.full(n, float(np.sum(w * v) / np.sum(w)))
-    if np.sum(w * (v - const) ** 2) <= chi2.ppf(0.95, n - 1):
+    if np.sum(w * (v - const) ** 2) <= limit(n - 1):
         return const
     line = np.polyval(np.polyfit(t - t.mean(), v, 1, w=np.sqrt(w)), t - t.mean())
-    if np.sum(w * (v - line) ** 2) <= chi2.ppf(0.95, n - 2):
+    if np.sum(w * (v - line) ** 2) <= limit(n - 2):
         return line
     x = (t - t.mean()) / (float(np.ptp(t)) or 1.0)  # time on a unit span: λ from 1e-10 (interpolation)
     ww = w / w.mean()  # to 1e3 (a straight line already; larger λ is numerically unsound)
@@ -263,6 +278,32 @@ def _discrepancy_spline(t: np.ndarray, v: np.ndarray, se: np.ndarray) -> np.ndar
         else:
             hi = mid
     return s_lo
+
+
+def reference_noise(refs: list[PointRecord], dark: float = 0.0) -> tuple[float, float]:
+    """(σ, its degrees of freedom): the standard error of one reference reading, from the references
+    (in time order) themselves. Two references read in windows back to back (a fly scan reads them
+    in pairs) differ by noise alone, Δ = v₂ − v₁ with variance 2σ²; the others contribute their
+    second differences (:func:`single_reading_se`). The two variance estimates are pooled by their
+    counts; the degrees of freedom are the pairs' count plus half the second differences' (adjacent
+    second differences share readings). Each part is the larger of its robust (1.4826 · median)
+    and its RMS estimate, as in :func:`single_reading_se`."""
+    levels = [p.lux_mean - dark for p in refs]
+    diffs = [
+        b.lux_mean - a.lux_mean
+        for a, b in zip(refs, refs[1:], strict=False)
+        if abs(b.t_start - a.t_end) < 1e-6 and a.session == b.session
+    ]
+    n_d = max(0, len(levels) - 2)
+    var_d = single_reading_se(levels) ** 2
+    var_p = 0.0
+    if diffs:
+        d = np.abs(np.asarray(diffs, dtype=float))
+        var_p = float(max(1.4826 * np.median(d), np.sqrt(np.mean(d**2))) ** 2 / 2.0)
+    n_p = len(diffs)
+    if n_p + n_d == 0:
+        return 0.0, 0.0
+    return math.sqrt((n_p * var_p + n_d * var_d) / (n_p + n_d)), n_p + 0.5 * n_d
 
 
 def single_reading_se(levels: list[float]) -> float:

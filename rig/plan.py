@@ -169,17 +169,24 @@ class FlyEstimate:
     bound_s: float  # the physical bound: max(travel at the profile velocity, readings × interval)
 
 
-def fly_estimate(plan: Plan, cfg: RigConfig) -> FlyEstimate:
-    """How long the plan takes on the fly (rig s).
+#: an on-the-fly scan reads the plan's references this many at a time, back to back, on half as many
+#: trips to the reference direction (rig.strategies.fly)
+FLY_REFS_PER_TRIP = 2
 
-    Each γ ring of measurement points is swept once at v = ΔC / interval (capped by the azimuth's
-    profile velocity), so that every reading's window covers one C step: a ring of n points (those
-    read at rest at a soft limit included) takes max(n ΔC / v, n · interval) plus one interval (the
-    start timed to a window boundary); rings are joined by the elevation step (its profile, dwell
-    and the meter's settle time). Poles, references and dark points are one window each at rest:
-    a move of half the hemisphere's γ on average, the settle time, and 1.5 intervals (the wait
-    for the next window boundary, then the window). The bound is max(all travel at the azimuth's
-    profile velocity, every reading × interval).
+
+def fly_estimate(plan: Plan, cfg: RigConfig) -> FlyEstimate:
+    """How long the plan takes on the fly (rig s), as :mod:`rig.strategies.fly` measures it.
+
+    Each γ ring of measurement points is swept once at v = ΔC / T (T the meter's interval; capped
+    by the azimuth's profile velocity), so that every reading's window covers one C step: a ring of
+    n points (those read at rest at a soft limit included) takes max(n ΔC / v, n T), plus one
+    window for the run-up from its first point at rest. Moving on to a point at rest (the next
+    ring's, a reference) costs the move (its profile and dwell), the meter's settle time and the
+    wait for the next window boundary, T/2 on average. Rings are joined by the elevation step;
+    the references go ``FLY_REFS_PER_TRIP`` at a time (one window each, back to back) on trips
+    spread over the rings, out to the reference direction and back, at the rings' mean γ from
+    it; poles and dark points are one window each at rest after a move of half the scanned γ.
+    The bound is max(all travel at the azimuth's profile velocity, every reading × T).
     """
     az, el = cfg.axes.azimuth, cfg.axes.elevation
     ph = cfg.photometer
@@ -187,19 +194,36 @@ def fly_estimate(plan: Plan, cfg: RigConfig) -> FlyEstimate:
     interval = max(ph.sample_interval_s, 1e-3)
     v_max = az.velocity_rpm * 6.0 / az.gear_ratio  # deg/s of the axis
     v = min(dc / interval, v_max)
-    single = ph.settle_s + 1.5 * interval + _move_time(45.0, el)
+
+    def hop(deg: float) -> float:  # a move to a point at rest, settled, until its window begins
+        return _move_time(deg, el) + ph.settle_s + 0.5 * interval
+
     rings: dict[float, int] = {}
-    singles = 0
+    refs = others = 0
     for p in plan.points:
         if p.kind == MEASURE and p.gamma not in (0.0, 180.0):
             rings[p.gamma] = rings.get(p.gamma, 0) + 1
+        elif p.kind == REFERENCE:
+            refs += 1
         else:
-            singles += 1
-    total = singles * single
+            others += 1
+    total = others * (hop(0.5 * plan_span(plan)) + interval)
     travel = readings = 0.0
     for n in rings.values():
-        total += max(n * dc / v, n * interval) + interval + _move_time(dg, el) + ph.settle_s
+        total += max(n * dc / v, n * interval) + interval + hop(dg)
         travel += n * dc
         readings += n
-    bound = max(travel / v_max, (readings + singles) * interval)
+    if refs:
+        total += refs * interval
+        trips = min(len(rings), math.ceil((refs - 1) / FLY_REFS_PER_TRIP)) if rings else refs
+        ref_gamma = cfg.scan.reference_deg[1]
+        mean_gap = sum(abs(g - ref_gamma) for g in rings) / len(rings) if rings else 0.0
+        total += trips * (2 * hop(mean_gap) - hop(dg))  # out and back instead of the ring's join
+    bound = max(travel / v_max, (readings + refs + others) * interval)
     return FlyEstimate(len(rings), v, total, bound)
+
+
+def plan_span(plan: Plan) -> float:
+    """The γ range the plan's points cover (deg)."""
+    gs = [p.gamma for p in plan.points]
+    return max(gs) - min(gs) if gs else 0.0

@@ -98,4 +98,7 @@ def assert_windows_known(flown) -> None:
         if p.extra["fly_arc_deg"]:
             assert max(b - a for a, b in zip(ts, ts[1:], strict=False)) <= 0.25, p.index
         else:
-            assert len(pos) == 2 and abs(pos[0][1] - pos[1][1]) <= 0.2 and abs(pos[0][2] - pos[1][2]) <= 0.2, p.index
+            # two reads (before and after), or three for a window back to back with one at rest in the
+            # same place (its first read, before both, then this window's)
+            assert len(pos) in (2, 3), p.index
+            assert all(abs(q[1] - pos[0][1]) <= 0.2 and abs(q[2] - pos[0][2]) <= 0.2 for q in pos), p.index

@@ -42,14 +42,14 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from rig.errors import ScanFailed
-from rig.plan import MEASURE, Point
+from rig.plan import MEASURE, REFERENCE, Point
 from rig.store import PointRecord, Sample
 from rig.strategies.base import Context
 from rig.strategies.step import StepStrategy, near, record
 from rig.strategies.windows import AFTER, MeterWindows
 
 #: the margin (deg) added to the acceleration's run-up at either end of a sweep
-RUN_UP_MARGIN_DEG = 0.5
+RUN_UP_MARGIN_DEG = 2.0
 #: the position stream's period during a sweep, as a fraction of the meter's window
 STREAM_S = 0.05
 #: a pause between position samples longer than this fraction of a window is a hole (the angles
@@ -60,6 +60,10 @@ CRUISE_HOLE = 0.5
 #: the cruise line's slope must be the sweep's velocity within this fraction, and its kept samples
 #: within this many degrees of it
 CRUISE_TOL, CRUISE_RESIDUAL_DEG = 0.03, 2.0
+#: the plan's references are read this many at a time, in windows back to back, on half as many
+#: trips to the reference direction (a trip out of a ring and back costs up to four windows; the
+#: drift is sampled every two rings instead of every ring, each level the mean of two windows)
+REFS_PER_TRIP = 2
 
 
 @dataclass(frozen=True)
@@ -184,30 +188,38 @@ class FlyStrategy:
 
     def groups(self, todo: list[Point]) -> list[list[Point]]:
         """The rings, by γ in increasing order (the sweep direction is chosen when a ring is measured,
-        from where the arm is); poles and dark points alone, the first reference alone before the
-        rings and the others spread between them as often as the plan had them, each measured at
-        the end of the ring before it (in the ring's group, committed with it)."""
+        from where the arm is); poles and dark points alone, the first reference with the pole
+        γ = 0 (or alone) before the rings, and the others spread between them as often as the plan
+        had them, ``REFS_PER_TRIP`` at a time (more when the plan has more than that per ring): the
+        trips are spread evenly over the rings, the last after the last ring, each at the end of
+        its ring (in the ring's group, committed with it)."""
         rings: dict[float, list[Point]] = {}
-        alone, refs = [], []
+        alone, refs, darks = [], [], []
         for p in todo:
             if on_ring(p):
                 rings.setdefault(p.gamma, []).append(p)
             elif p.kind == MEASURE:
                 alone.append(p)
-            else:
+            elif p.kind == REFERENCE:
                 refs.append(p)
-        measures = sum(1 for p in todo if p.kind == MEASURE)
-        every = max(1, measures // max(1, len(refs))) if refs else 0
-        out: list[list[Point]] = [[p] for p in alone if p.gamma == 0.0]
+            else:
+                darks.append(p)
+        out: list[list[Point]] = [[p] for p in darks] + [[p] for p in alone if p.gamma == 0.0]
         if refs:
-            out.append([refs.pop(0)])
-        done = 0
-        for gamma in sorted(rings):
+            if out and out[-1][0].kind == MEASURE:
+                out[-1].append(refs.pop(0))  # at the same place as the pole: the next window, back to back
+            else:
+                out.append([refs.pop(0)])
+        order = sorted(rings)
+        trips = min(len(order), math.ceil(len(refs) / REFS_PER_TRIP))
+        due = {}  # ring number: the references read at its end
+        for j in range(trips):
+            due[math.ceil((j + 1) * len(order) / trips) - 1] = round((j + 1) * len(refs) / trips) - round(
+                j * len(refs) / trips
+            )
+        for k, gamma in enumerate(order):
             group = sorted(rings[gamma], key=lambda p: p.c)
-            done += len(group)
-            while refs and done >= every:
-                group.append(refs.pop(0))
-                done -= every
+            group += [refs.pop(0) for _ in range(due.get(k, 0))]
             out.append(group)
         out += [[p] for p in alone if p.gamma != 0.0]
         out += [[p] for p in refs]
@@ -218,8 +230,7 @@ class FlyStrategy:
         windows = self._windows_of(ctx)
         ring = [p for p in group if on_ring(p)]
         if len(ring) < 3:
-            for p in group:
-                yield self._at_rest(ctx, p, self._rest_c(ctx, p), windows)
+            yield from self._rest_chain(ctx, [(p, None if p.gamma in (0.0, 180.0) else p.c) for p in group], windows)
             return
         yield self._ring(ctx, ring, [p for p in group if p not in ring], windows, self._order.get(group[0].index))
 
@@ -250,37 +261,53 @@ class FlyStrategy:
 
     # ---------------------------------------------------------------- at rest
     def _at_rest(
-        self, ctx: Context, p: Point, x: float, windows: MeterWindows | None, then: tuple[float, float] | None = None
+        self,
+        ctx: Context,
+        p: Point,
+        x: float,
+        windows: MeterWindows | None,
+        then: tuple[float, float] | None = None,
+        still_from: PointRecord | None = None,
     ) -> PointRecord:
         """One window read at rest at C = ``x`` (≡ the point's C): move, settle, the next whole window;
         stop-and-go if the windows are not locked, the arm is off target, or the reply cannot be placed.
 
         ``then``: (C, γ) of the next point read at rest; the arm is sent there as soon as the window
         ends, and the window is read while it moves (the meter reports its last completed window).
+        ``still_from``: the record just read at rest here, the arm sent nowhere since: this point takes
+        the window that began as that one ended, back to back (no move, no settling); its positions
+        start with that record's first (before both windows, the arm still since).
         """
         if windows is None:
             return self.step.measure_point(ctx, p)
-        rec = self._rest_window(ctx, p, x, windows, then)
-        if rec is None and then is not None:
+        rec = self._rest_window(ctx, p, x, windows, then, still_from)
+        if rec is None and (then is not None or still_from is not None):
             rec = self._rest_window(ctx, p, x, windows, None)
         if rec is None:
             ctx.event("retry", f"point {p.index}: its window at rest could not be placed or the arm moved; stop-and-go")
             return self.step.measure_point(ctx, p)
         return rec
 
-    def _rest_window(self, ctx: Context, p: Point, x: float, windows: MeterWindows, then) -> PointRecord | None:
+    def _rest_window(
+        self, ctx: Context, p: Point, x: float, windows: MeterWindows, then, still_from: PointRecord | None = None
+    ) -> PointRecord | None:
         cfg, clock, g = ctx.cfg, ctx.clock, ctx.devices.gantry
         period = windows.period
         tol = (cfg.axes.azimuth.tolerance_deg, cfg.axes.elevation.tolerance_deg)
         if ctx.light_switch is not None:
             ctx.light_switch(p.kind != "dark")
         try:
-            rb = g.move_to(x, p.gamma)
+            if still_from is not None:  # the arm stayed: the window that began as the last one here ended
+                rb = g.positions()
+                t_rest, b = clock.now(), still_from.t_end
+            else:
+                rb = g.move_to(x, p.gamma)
             if not near(rb, (p.c, p.gamma), *tol):
                 return None
-            clock.sleep(cfg.photometer.settle_s)
-            t_rest = clock.now()
-            b = windows.safe_boundary(t_rest)
+            if still_from is None:
+                clock.sleep(cfg.photometer.settle_s)
+                t_rest = clock.now()
+                b = windows.safe_boundary(t_rest)
             t1 = b + period
             late = max(AFTER * period, windows.u_phase)  # surely past the window's end
             clock.sleep(max(0.0, t1 + windows.u_phase - clock.now()))
@@ -305,6 +332,8 @@ class FlyStrategy:
         sample = Sample(r.value if r.ok else None, r.ok, tuple(r.flags), t1, r.extra if r.ok else None)
         rec = record(p, (rb[0] % 360.0, rb[1]), t0, t1, [sample], [r.range] if r.range else [], ["fly"])
         positions = [[round(t, 4), round(q[0], 4), round(q[1], 4)] for t, q in ((t_rest, rb), (t_check, after))]
+        if still_from is not None:
+            positions.insert(0, still_from.extra["fly_positions"][0])
         return replace(rec, extra={**(rec.extra or {}), "fly_arc_deg": 0.0, "fly_positions": positions})
 
     # ---------------------------------------------------------------- one ring
@@ -355,16 +384,24 @@ class FlyStrategy:
     def _rest_chain(self, ctx: Context, points, windows, upcoming=None) -> list[PointRecord]:
         """Points read at rest one after the other (C None: a pole's, where the arm is), the arm sent on
         to the next as soon as each window ends, after the last to the first point of ``upcoming`` that
-        is read at rest (a ring's first point at rest, as laid out from where the arm is)."""
+        is read at rest (a ring's first point at rest, as laid out from where the arm is). A point at
+        the same place as the one before it (two references; a pole and a reference) takes the next
+        window, back to back, unless either is a dark point (the light switches between them)."""
         out = []
+        still_from = None
         for j, (p, x) in enumerate(points):
             x = self._rest_c(ctx, p) if x is None else x
             nxt = points[j + 1] if j + 1 < len(points) else None
+            stay = False
             if nxt is not None:
                 then = (x if nxt[1] is None else nxt[1], nxt[0].gamma)
+                stay = then == (x, p.gamma) and "dark" not in (p.kind, nxt[0].kind)
+                then = None if stay else then
             else:
                 then = self._first_at_rest(ctx, upcoming, x)
-            out.append(self._at_rest(ctx, p, x, windows, then))
+            rec = self._at_rest(ctx, p, x, windows, then, still_from)
+            out.append(rec)
+            still_from = rec if stay and windows is not None and "fly" in rec.flags else None
         return out
 
     def _first_at_rest(self, ctx: Context, group, here: float) -> tuple[float, float] | None:
