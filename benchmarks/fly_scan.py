@@ -7,12 +7,18 @@ with its stated u, their difference against the combined u, how many ring points
 the fly, and the intensity difference from the step scan where I ≥ 5 % of the maximum (RMS and
 largest, target RMS ≤ 1 %) before and after the blur correction along C (rig.blur). The default
 list ends with C-asymmetric beams, where the blur matters: a spot (s = 12) tilted 25°, and an
-elliptical beam from a file (``elliptical``: cos^s γ with s from 6 along C0–C180 to 30 across). (A 2°-wide
-beam tilted 30°, s = 4000, is not resolved by a 15° × 5° grid in either mode: both scans measured
-0.3 lm of its 1000; the correction cannot restore what the sampling misses.)
+elliptical beam from a file (``elliptical``: cos^s γ with s from 6 along C0–C180 to 30 across).
+
+Then the case where the blur matters most (``--no-narrow`` skips it): a beam 2° wide (s = 4551, full
+width at half maximum 2.0°) tilted 3° towards C = 30°, at 15° C spacing: its rings vary along C
+within a step or two, so a window's 15° arc averages a good part of the beam. The grid is
+15 × 0.5° over γ 0–10° (the beam is resolved in γ; a 15° × 5° grid would step over it in either
+mode). Printed against the simulator's truth at the nodes, where I ≥ 5 % of the maximum: the step
+scan, the fly scan as read (arc averages), and the fly scan corrected (rig.blur), each with its
+RMS and largest difference, its peak, and its flux.
 The warm-up gate is off (its idle wait is the same for both and would only add time).
 
-Run: python benchmarks/fly_scan.py [--grid 15x5] [--speedup 10] [--luminaires spot:flux=1000,s=8 ...]
+Run: python benchmarks/fly_scan.py [--grid 15x5] [--speedup 10] [--luminaires spot:flux=1000,s=8 ...] [--no-narrow]
 """
 
 from __future__ import annotations
@@ -84,10 +90,10 @@ def intensity_diffs(step_db: Path, fly_db: Path) -> tuple[tuple[float, float], t
     return out[0], out[1]
 
 
-def scan(mode: str, lum: str, grid: str, speedup: float, db: Path):
+def scan(mode: str, lum: str, grid: str, speedup: float, db: Path, **scan_keys):
     cfg = from_dict(
         {
-            "scan": {"grid": grid, "mode": mode, "stabilisation": {"enabled": False}},
+            "scan": {"grid": grid, "mode": mode, "stabilisation": {"enabled": False}, **scan_keys},
             "sim": {"speedup": speedup, "luminaire": lum, "warmup_flux_rel": 0.0, "seed": 3},
         },
         "benchmark",
@@ -96,11 +102,59 @@ def scan(mode: str, lum: str, grid: str, speedup: float, db: Path):
     return cfg, run.result(), run.points()
 
 
+#: the narrow beam: s with cos^s(1°) = 1/2 (2° full width at half maximum), 100 lm (its peak, 72 klx at
+#: 1 m, within the meter's range), tilted 3° towards C = 30°
+NARROW = f"spot:flux=100,s={math.log(0.5) / math.log(math.cos(math.radians(1.0))):.0f},tilt=3,tilt_azimuth=30"
+
+
+def narrow_case(folder: Path, speedup: float) -> None:
+    """Step and fly scans of :data:`NARROW` on 15 × 0.5° over γ 0–10°, against the simulator's truth."""
+    import numpy as np
+
+    from rig.analysis import _readback_grid, good_points, intensities, run_flux
+    from rig.simrig import parse_luminaire
+    from rig.store import Store
+
+    lum = parse_luminaire(NARROW)
+    rows = []
+    for mode in ("step", "fly"):
+        db = folder / f"narrow-{mode}.sqlite"
+        cfg, result, _ = scan(mode, NARROW, "15x0.5", speedup, db, gamma_range_deg=[0.0, 10.0])
+        with Store(db) as st:
+            run = st.runs()[0]
+            run, points = st.run(run.run_id), st.points(run.run_id)
+        rf = run_flux(run, points)
+        dist = rf.distribution
+        cc, gg = np.meshgrid(dist.c_deg, dist.gamma_deg, indexing="ij")
+        truth = lum.intensity_cg(cc, gg)
+        grids = [(mode, dist.cd)]
+        if mode == "fly":
+            raw = intensities(run, points, deblurred=False)[1]
+            before = _readback_grid(good_points(points), raw, *cfg.scan.steps(), cfg.scan.gamma_span()).cd
+            grids = [("fly, as read", before), ("fly, corrected", dist.cd)]
+        for name, cd in grids:
+            bright = truth >= 0.05 * truth.max()
+            d = (cd - truth)[bright] / truth[bright]
+            rows.append((name, result, rf, float(np.sqrt(np.mean(d**2))), float(np.max(np.abs(d))), float(cd.max())))
+    print()
+    true_flux = rows[0][1]["sim_truth_flux_lm"]
+    print(f"the blur case: {NARROW} (2.0° wide), grid 15x0.5 over γ 0–10°")
+    print(f"truth: {true_flux:.2f} lm, peak {truth.max():.0f} cd")
+    print(f"{'':16} {'rig s':>7} {'flux lm':>14} {'blur lm':>8}  I against the truth (I ≥ 5 % of max): RMS/max, peak")
+    for name, result, rf, rms, worst, peak in rows:
+        print(
+            f"{name:16} {result['rig_time_s']:7.1f} {rf.flux_lm:7.2f}±{rf.flux_u_lm:<6.2f} "
+            f"{rf.budget_lm.get('blur', 0.0):8.3f}  "
+            f"{100 * rms:5.2f} % / {100 * worst:5.1f} %, {peak:7.0f} cd ({100 * (peak / truth.max() - 1):+.1f} %)"
+        )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--grid", default="15x5")
     ap.add_argument("--speedup", type=float, default=10.0)
     ap.add_argument("--luminaires", nargs="*", default=[*DEFAULT, "elliptical"])
+    ap.add_argument("--no-narrow", action="store_true", help="skip the narrow beam where the blur matters")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         args.luminaires = [elliptical_file(Path(tmp)) if x == "elliptical" else x for x in args.luminaires]
@@ -135,6 +189,8 @@ def main() -> None:
             "targets: fly/step ≤ 0.4, fly/bound ≤ 1.2, flux within 0.3 % and within the stated u, "
             "intensity RMS ≤ 1 % where I ≥ 5 % of the maximum"
         )
+        if not args.no_narrow:
+            narrow_case(Path(tmp), args.speedup)
 
 
 if __name__ == "__main__":

@@ -309,7 +309,7 @@ class FlyStrategy:
                 t_rest = clock.now()
                 b = windows.safe_boundary(t_rest)
             t1 = b + period
-            late = max(AFTER * period, windows.u_phase)  # surely past the window's end
+            late = windows.read_delay  # surely past the window's end
             clock.sleep(max(0.0, t1 + windows.u_phase - clock.now()))
             t_check = clock.now()
             after = g.positions()  # still there after the window's end (nothing has moved it since)
@@ -360,9 +360,14 @@ class FlyStrategy:
         # end, then the references due: each window read while the arm moves on to the next point
         out = self._rest_chain(ctx, lay.before, windows)
         after = lay.after + [(p, None) for p in last]  # a pole's C: wherever the arm is then
-        then_gamma = after[0][0].gamma if after else None
+        # where the arm goes when the last window ends: the first point read after the sweep (a pole's
+        # C: where the arm is), or the next ring's first point at rest
+        if after:
+            then = (after[0][1], after[0][0].gamma)
+        else:
+            then = self._first_at_rest(ctx, upcoming, lay.swept[-1][1]) if lay.swept else None
         if len(lay.swept) >= 3:
-            out += list(self._sweep(ctx, lay, gamma, v, v_q, accel, windows, then_gamma))
+            out += list(self._sweep(ctx, lay, gamma, v, v_q, accel, windows, then))
         else:
             ctx.event("retry", f"ring γ{gamma:g}: too little of it within the soft limits; read at rest")
             out += self._rest_chain(ctx, lay.swept, windows)
@@ -423,15 +428,17 @@ class FlyStrategy:
         except Exception:  # noqa: BLE001 - a device error shows again at the move that follows
             return default
 
-    def _sweep(self, ctx: Context, lay: Layout, gamma: float, v: float, v_q: float, accel: float, windows, then_gamma):
+    def _sweep(self, ctx: Context, lay: Layout, gamma: float, v: float, v_q: float, accel: float, windows, then):
         """Sweep the laid-out run once and yield its points' records (see the module's steps 3–5).
 
         The servo's velocity is set in whole units, so the arm runs at v_q (the driver says which),
         not exactly ΔC / T: the windows step by v_q·T and drift against the nodes by j·(v_q·T − ΔC).
         The start is timed so that the middle window is centred on its node (the drift split both
         ways), less the lag between the goal's write and the arm starting, learned from the
-        previous sweep's position stream. ``then_gamma``: the elevation of the point read next; the
-        arm is sent there as soon as the last window ends, while the azimuth runs out.
+        previous sweep's position stream. ``then``: (C or None, γ) of the point read next at rest; as
+        soon as the last window ends the elevation is sent there, and the azimuth too when that C
+        lies ahead in the sweep's direction (the arm runs on to it without a stop; a C behind, or
+        None, waits for the move that reads the point).
         """
         cfg, clock, g = ctx.cfg, ctx.clock, ctx.devices.gantry
         period, dc, sign = windows.period, cfg.scan.steps()[0], lay.sign
@@ -466,7 +473,7 @@ class FlyStrategy:
             k_last = k_first + n_windows - 1
             t_done = windows.bounds(k_last)[1]
             limit = t_sent + 3 * abs(end - here[0]) / v_q + 10
-            next_read = windows.next_boundary(clock.now()) + AFTER * period
+            next_read = windows.next_boundary(clock.now()) + windows.read_delay
             while True:
                 # the position stream at a fixed rate; the meter read once per window, just after its end
                 t, angles, moving = g.sample()
@@ -477,11 +484,13 @@ class FlyStrategy:
                     k = windows.window_of(t_ask, clock.now())
                     if k is not None:
                         readings.setdefault(k, r)
-                    next_read = windows.next_boundary(clock.now()) + AFTER * period
+                    next_read = windows.next_boundary(clock.now()) + windows.read_delay
                     continue  # a position sample straight after the read (the stream brackets it)
-                if then_gamma is not None and t > t_done:
-                    g.start_move({"elevation": then_gamma})
-                    then_gamma = None
+                if then is not None and t > t_done:
+                    c_next, g_next = then
+                    ahead = c_next is not None and sign * (c_next - angles["azimuth"]) > 0
+                    g.start_move({"elevation": g_next, **({"azimuth": c_next} if ahead else {})})
+                    then = None
                 if max(readings, default=-1) >= k_last and t > t_done:
                     break  # the last window is read and the stream runs past it
                 if not moving and clock.now() > t_done + (1 + AFTER) * period:

@@ -90,6 +90,13 @@ class MeterWindows:
         assert self.phase is not None
         return self.phase + math.ceil((t - self.phase) / self.period) * self.period
 
+    @property
+    def read_delay(self) -> float:
+        """How long after a boundary a read is sent so that its reply surely carries the window just
+        completed: ``AFTER``·T, or more when the phase is less certain than that (past the boundary's
+        uncertainty and the edge :meth:`window_of` refuses)."""
+        return max(AFTER * self.period, max(EDGE * self.period, self.u_phase) + 0.01 * self.period)
+
     def safe_boundary(self, t: float) -> float:
         """The first boundary that surely (within the phase's uncertainty) lies after ``t``."""
         return self.next_boundary(t + self.u_phase)
@@ -119,7 +126,7 @@ class MeterWindows:
         exchange spanned a boundary) is asked again, up to three times, then None is returned for
         the bounds."""
         b = self.safe_boundary(t)
-        after = max(AFTER * self.period, self.u_phase)
+        after = self.read_delay
         ctx.clock.sleep(max(0.0, b + self.period + after - ctx.clock.now()))
         for _ in range(3):
             t_ask = ctx.clock.now()
