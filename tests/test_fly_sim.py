@@ -105,6 +105,9 @@ def test_a_fly_scan_measures_the_rings_on_the_move_in_about_half_the_time(tmp_pa
     assert fly["rig_time_s"] < 0.5 * step["rig_time_s"]  # a loose check: benchmarks/fly_scan.py measures it
     truth = fly["sim_truth_flux_lm"]
     assert abs(fly["flux_lm"] - truth) <= 3 * fly["flux_u_lm"] and abs(step["flux_lm"] - truth) <= 3 * step["flux_u_lm"]
+    # the stated u covers the difference between the modes (the 0.3 % figure, on the default grid with its
+    # many references, is benchmarks/fly_scan.py's: here two or three single-window references set the epoch)
+    assert abs(fly["flux_lm"] - step["flux_lm"]) <= math.hypot(fly["flux_u_lm"], step["flux_u_lm"])
     points = runs["fly"].points()
     windows = [p for p in points if "fly" in p.flags]  # one window each, on the move or at rest
     ring_points = [p for p in points if p.kind == "measure" and p.target_gamma not in (0.0, 180.0)]
