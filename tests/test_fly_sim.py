@@ -247,3 +247,23 @@ def test_a_fly_scan_gives_the_beam_angle_and_fit_intervals_that_hold_the_truth(t
     assert holds(p["flux_lm"], truth), (p["flux_lm"], truth)
     assert holds(p["s"], 30.0), p["s"]
     assert holds(p["beam_angle_deg"], beam), (p["beam_angle_deg"], beam)
+
+
+def test_a_step_point_reads_windows_back_to_back(tmp_path, no_leaks):
+    """A stop-and-go point on the free-running T-10A: after settling it waits for the next window
+    boundary, then reads ``photometer.samples`` windows one after the other (not every other one)."""
+    from rig import api
+    from rig.config import from_dict
+
+    cfg = from_dict({"scan": {"grid": "90x45", "stabilisation": {"enabled": False}}, "sim": {"speedup": 20}}, "test")
+    run = api.scan(cfg=cfg, sim=True, db=tmp_path / "s.sqlite")
+    assert run.result()["status"] == "complete"
+    period, n = cfg.photometer.sample_interval_s, cfg.photometer.samples
+    first, *rest = sorted(run.points(), key=lambda p: p.t_start)  # the first also locks the window phase
+    for p in [first, *rest]:
+        times = [s.t for s in p.samples]
+        assert len(times) == n, p.index
+        gaps = [b - a for a, b in zip(times, times[1:], strict=False)]
+        assert all(0.5 * period < d < 1.5 * period for d in gaps), (p.index, gaps)
+        # move, settle, the wait for a boundary, the windows: at most the move, two waits and n windows
+        assert p is first or p.t_end - p.t_start < (n + 2) * period + 1.0, p.index

@@ -116,10 +116,11 @@ class StepStrategy:
             after = clock.now()  # each reading's window begins at or after this
             samples, ranges, seen = [], [], [rb]
             k = 0
+            at_boundary = False  # after the first reading: its window's end, where the next one begins
             while k < ph.samples or (k < getattr(ph, "max_samples", 0) and colour_se(samples) > ph.colour_se):
                 if windows is not None:
-                    r, _, t_end = windows.read_after(ctx, after)
-                    after = t_end if t_end is not None else clock.now()
+                    r, _, t_end = windows.read_after(ctx, after, at_boundary)
+                    after, at_boundary = (t_end, True) if t_end is not None else (clock.now(), False)
                 else:
                     if k:
                         clock.sleep(ph.sample_interval_s)

@@ -119,13 +119,16 @@ class MeterWindows:
         t0 = self.phase + k * self.period
         return t0, t0 + self.period
 
-    def read_after(self, ctx, t: float):
+    def read_after(self, ctx, t: float, boundary: bool = False):
         """A reading of a window that began at or after ``t``: waits for the next boundary b ≥ t and
         then for the window [b, b + T] to complete. Returns (reading, t_start, t_end), the window the
         reply carries (a later one when the reply was late); a reply that cannot be placed (its
         exchange spanned a boundary) is asked again, up to three times, then None is returned for
-        the bounds."""
-        b = self.safe_boundary(t)
+        the bounds. ``boundary``: ``t`` is itself a boundary (the end of the window just read), so
+        the window that begins there is the next one, back to back; otherwise b surely (within the
+        phase's uncertainty) lies after ``t``."""
+        assert self.phase is not None
+        b = self.phase + round((t - self.phase) / self.period) * self.period if boundary else self.safe_boundary(t)
         after = self.read_delay
         ctx.clock.sleep(max(0.0, b + self.period + after - ctx.clock.now()))
         for _ in range(3):
