@@ -75,7 +75,13 @@ def part2(grid: str, tmp: Path) -> None:
     timer = _Timer()
     saved = [
         (cls, name, timer.wrap(cls, name))
-        for cls, name in ((Gantry, "move_axes"), (Gantry, "positions"), (T10A, "read"), (Clock, "sleep"))
+        for cls, name in (
+            (Gantry, "move_axes"),
+            (Gantry, "start_move"),
+            (Gantry, "positions"),
+            (T10A, "read"),
+            (Clock, "sleep"),
+        )
     ]
     try:
         cfg, result, wall, rig = run(grid, 10_000.0, tmp / "p2.sqlite")

@@ -6,8 +6,11 @@ began after the arm settled, the arm's position polled with each. A meter measur
 waits one sample interval for its first reading; a free-running one (the T-10A: back-to-back
 windows, the last completed one reported) is phase-locked once (:mod:`rig.strategies.windows`) and
 read just after the window that began at the first boundary after settling, then after each next
-window (without a lock, at a dark point or while the value is flat, it waits two intervals); if
-the arm moved while reading, the point is measured again. After
+window, back to back (without a lock, at a dark point or while the value is flat, it waits two
+intervals). With the windows locked and a fixed number of readings, the arm is checked as the last
+window ends and sent on to the next point before that window is read (the meter reports its last
+completed window): the move overlaps the read and the commit. If the arm moved while reading, or
+the last window's reply cannot be placed once the arm has left, the point is measured again. After
 ``scan.point_retries`` failed tries the point is stored flagged ``off_position`` with no good
 samples: a reading taken off-position is never stored as good. The stored angles are the median
 of the read-backs during the readings (robust to a tick of encoder noise).
@@ -20,6 +23,7 @@ the standard error of the mean u′ or v′ exceeds ``colour_se``, readings go o
 
 from __future__ import annotations
 
+import functools
 import math
 import statistics
 from collections.abc import Iterator
@@ -31,6 +35,9 @@ from rig.store import PointRecord, Sample
 from rig.strategies.base import Context
 from rig.strategies.windows import MeterWindows, free_running
 
+#: after this many last windows lost once the arm was sent on (replies that could not be placed: a
+#: phase known too loosely for the exchange's length), points wait at rest for their last reading
+SEND_ON_LOSSES = 3
 #: after a failed phase lock, this many points are measured with the blind wait before trying again
 RELOCK_AFTER = 50
 
@@ -50,6 +57,8 @@ class StepStrategy:
         self.extra_windows = extra_windows
         self.windows = windows
         self._since_failed_lock: int | None = None
+        self._next: dict[int, Point] = {}  # each point's successor in the order measured (groups)
+        self._lost_sends = 0  # last windows lost after the arm was sent on (after SEND_ON_LOSSES: no more)
 
     def _locked(self, ctx: Context, p: Point) -> MeterWindows | None:
         """The meter's windows, locked here at rest if not yet (None: the meter is not free-running,
@@ -75,6 +84,9 @@ class StepStrategy:
         return self.windows
 
     def groups(self, todo: list[Point]) -> list[list[Point]]:
+        """One point at a time, in plan order (each point's successor noted: the arm is sent on to it
+        as its last window ends)."""
+        self._next = {p.index: q for p, q in zip(todo, todo[1:], strict=False)}
         return [[p] for p in todo]
 
     def measure(self, ctx: Context, group: list[Point]) -> Iterator[PointRecord]:
@@ -117,9 +129,19 @@ class StepStrategy:
             samples, ranges, seen = [], [], [rb]
             k = 0
             at_boundary = False  # after the first reading: its window's end, where the next one begins
+            sent: list[bool] = []  # [True] once the arm is sent on to the next point at the last window's end
+            lost = False  # … and that window's reply could not be placed
+            nxt = self._next.get(p.index)
+            fixed = getattr(ph, "max_samples", 0) <= ph.samples  # the count is known: no adaptive samples
             while k < ph.samples or (k < getattr(ph, "max_samples", 0) and colour_se(samples) > ph.colour_se):
                 if windows is not None:
-                    r, _, t_end = windows.read_after(ctx, after, at_boundary)
+                    at_end = None
+                    early = attempt == 0 and self._lost_sends < SEND_ON_LOSSES  # a retry reads at rest
+                    if early and fixed and nxt is not None and k == ph.samples - 1:
+                        at_end = functools.partial(_send_on, g, (p.c, p.gamma), nxt, tol, seen, sent)
+                    r, _, t_end = windows.read_after(ctx, after, at_boundary, at_end)
+                    lost = bool(sent) and t_end is None  # read again: the arm has left
+                    self._lost_sends += lost
                     after, at_boundary = (t_end, True) if t_end is not None else (clock.now(), False)
                 else:
                     if k:
@@ -129,15 +151,19 @@ class StepStrategy:
                 samples.append(Sample(r.value if r.ok else None, r.ok, tuple(r.flags), r.t, r.extra if r.ok else None))
                 if r.range is not None and r.range not in ranges:
                     ranges.append(r.range)
-                seen.append(g.positions())  # where the arm is during the readings
-            if all(near(q, (p.c, p.gamma), *tol) for q in seen[1:]):
+                if not sent:
+                    seen.append(g.positions())  # where the arm is during the readings (at the last
+                    # window's end instead, when the arm was sent on then)
+            if not lost and all(near(q, (p.c, p.gamma), *tol) for q in seen[1:]):
                 rb = median_position(seen)
                 break
             after = seen[-1]
-            ctx.event(
-                "retry",
-                f"point {p.index}: the arm moved while reading (C{after[0]:.2f} γ{after[1]:.2f}); measuring again",
+            why = (
+                "the reply to its last window could not be placed, and the arm had left"
+                if lost
+                else f"the arm moved while reading (C{after[0]:.2f} γ{after[1]:.2f})"
             )
+            ctx.event("retry", f"point {p.index}: {why}; measuring again")
         else:
             flags.append("off_position")
             samples = [Sample(None, False, ("off_position", *s.flags), s.t) for s in samples]  # no colour either
@@ -207,6 +233,15 @@ def median_position(seen: list[tuple[float, float]]) -> tuple[float, float]:
     c0 = seen[0][0]
     dc = [(q[0] - c0 + 180.0) % 360.0 - 180.0 for q in seen]
     return (c0 + statistics.median(dc), statistics.median(q[1] for q in seen))
+
+
+def _send_on(g, target, nxt: Point, tol, seen: list, sent: list) -> None:
+    """At the end of a point's last window: note where the arm is and, if it is on ``target``, send
+    it on to the next point ``nxt`` (its goals checked against the soft limits by the gantry)."""
+    seen.append(g.positions())
+    if near(seen[-1], target, *tol):
+        g.start_move({"azimuth": nxt.c, "elevation": nxt.gamma})
+        sent.append(True)
 
 
 def near(got, want, az_tol: float, el_tol: float) -> bool:

@@ -119,23 +119,28 @@ class MeterWindows:
         t0 = self.phase + k * self.period
         return t0, t0 + self.period
 
-    def read_after(self, ctx, t: float, boundary: bool = False):
+    def read_after(self, ctx, t: float, boundary: bool = False, at_end=None):
         """A reading of a window that began at or after ``t``: waits for the next boundary b ≥ t and
         then for the window [b, b + T] to complete. Returns (reading, t_start, t_end), the window the
         reply carries (a later one when the reply was late); a reply that cannot be placed (its
         exchange spanned a boundary) is asked again, up to three times, then None is returned for
         the bounds. ``boundary``: ``t`` is itself a boundary (the end of the window just read), so
         the window that begins there is the next one, back to back; otherwise b surely (within the
-        phase's uncertainty) lies after ``t``."""
+        phase's uncertainty) lies after ``t``. ``at_end``: called once the window has surely ended,
+        before the read (a stop-and-go scan checks the arm and sends it on to the next point then);
+        after it only that window will do, so a reply that cannot be placed is not asked again."""
         assert self.phase is not None
         b = self.phase + round((t - self.phase) / self.period) * self.period if boundary else self.safe_boundary(t)
         after = self.read_delay
+        if at_end is not None:
+            ctx.clock.sleep(max(0.0, b + self.period + self.u_phase - ctx.clock.now()))
+            at_end()
         ctx.clock.sleep(max(0.0, b + self.period + after - ctx.clock.now()))
-        for _ in range(3):
+        for _ in range(1 if at_end is not None else 3):
             t_ask = ctx.clock.now()
             r = ctx.devices.photometer.read()
             k = self.window_of(t_ask, ctx.clock.now())
-            if k is not None and self.bounds(k)[0] >= b - 1e-9:
+            if k is not None and self.bounds(k)[0] >= b - 1e-9 and (at_end is None or self.bounds(k)[0] < b + 1e-9):
                 return (r, *self.bounds(k))
             ctx.clock.sleep(max(0.0, self.next_boundary(ctx.clock.now()) + after - ctx.clock.now()))
         return r, None, None
