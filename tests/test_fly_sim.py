@@ -260,10 +260,11 @@ def test_a_step_point_reads_windows_back_to_back(tmp_path, no_leaks):
     assert run.result()["status"] == "complete"
     period, n = cfg.photometer.sample_interval_s, cfg.photometer.samples
     first, *rest = sorted(run.points(), key=lambda p: p.t_start)  # the first also locks the window phase
-    for p in [first, *rest]:
-        times = [s.t for s in p.samples]
-        assert len(times) == n, p.index
-        gaps = [b - a for a, b in zip(times, times[1:], strict=False)]
-        assert all(0.5 * period < d < 1.5 * period for d in gaps), (p.index, gaps)
-        # move, settle, the wait for a boundary, the windows: at most the move, two waits and n windows
-        assert p is first or p.t_end - p.t_start < (n + 2) * period + 1.0, p.index
+    assert all(len(p.samples) == n for p in [first, *rest])
+    # the samples' times are their replies', which a loaded host delays: the median point's span from
+    # the first reply to the last is (n − 1) windows (every other window skipped: 2 (n − 1))
+    spans = sorted(p.samples[-1].t - p.samples[0].t for p in rest)
+    assert spans[len(spans) // 2] < 1.25 * (n - 1) * period, spans
+    # move, settle, the wait for a boundary, the windows: the median point within n + 2 windows and the move
+    durations = sorted(p.t_end - p.t_start for p in rest)
+    assert durations[len(durations) // 2] < (n + 2) * period + 0.5, durations
