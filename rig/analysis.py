@@ -298,8 +298,7 @@ def reference_noise(refs: list[PointRecord], dark: float = 0.0) -> tuple[float, 
     var_d = single_reading_se(levels) ** 2
     var_p = 0.0
     if diffs:
-        d = np.abs(np.asarray(diffs, dtype=float))
-        var_p = float(max(1.4826 * np.median(d), np.sqrt(np.mean(d**2))) ** 2 / 2.0)
+        var_p = _spread(np.asarray(diffs, dtype=float)) ** 2 / 2.0
     n_p = len(diffs)
     if n_p + n_d == 0:
         return 0.0, 0.0
@@ -317,7 +316,13 @@ def single_reading_se(levels: list[float]) -> float:
     if v.size < 3:
         return 0.0
     d = v[:-2] - 2 * v[1:-1] + v[2:]
-    return float(max(1.4826 * np.median(np.abs(d)), np.sqrt(np.mean(d**2))) / math.sqrt(6.0))
+    return _spread(d) / math.sqrt(6.0)
+
+
+def _spread(d: np.ndarray) -> float:
+    """The scale of zero-mean differences: max(1.4826 · median |d|, √mean d²), the robust estimate
+    unless the RMS one is larger (quantised readings make many d zero)."""
+    return float(max(1.4826 * np.median(np.abs(d)), np.sqrt(np.mean(d**2))))
 
 
 def _angles(p: PointRecord) -> tuple[float, float]:
