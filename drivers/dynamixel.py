@@ -50,10 +50,13 @@ from drivers.dxl_units import (  # noqa: F401  (re-exported: the driver's units)
     RPM2_PER_UNIT,
     RPM_PER_UNIT,
     TICKS_PER_REV,
+    ProfileError,
+    acceleration_units,
     angle_to_ticks,
     profile_time,
     tick_range,
     ticks_to_angle,
+    velocity_units,
 )
 
 # control table (X series, PROTOCOLS.md §1.7)
@@ -363,8 +366,10 @@ def _signed(value: int, size: int) -> int:
 class AxisConfig:
     """One axis of the gantry: which servo, how its ticks map to degrees, its limits and its motion.
 
-    ``profile_velocity_rpm`` and ``profile_acceleration_rpm2`` are the servo shaft's (0 = as fast as it
-    can); ``tolerance_deg`` and ``dwell_s`` (rig seconds) define "settled"; ``timeout_s`` bounds a move.
+    ``profile_velocity_rpm`` and ``profile_acceleration_rpm2`` are the servo shaft's, each at least one
+    register unit (0.229 rpm, 214.577 rev/min²) and at most 32,767 units: a smaller value would be
+    written as 0, which the servo takes as no limit (:func:`drivers.dxl_units.profile_units`);
+    ``tolerance_deg`` and ``dwell_s`` (rig seconds) define "settled"; ``timeout_s`` bounds a move.
     """
 
     name: str
@@ -392,6 +397,11 @@ class AxisConfig:
         if not lo < hi:
             raise ConfigError(f"{self.name}: lower soft limit {lo} must be below the upper {hi}")
         _check_id(self.servo_id)
+        try:
+            velocity_units(self.profile_velocity_rpm)
+            acceleration_units(self.profile_acceleration_rpm2)
+        except ProfileError as exc:
+            raise ConfigError(f"{self.name}: {exc}") from None
         for edge in (lo, hi):
             if not self.ticks_in_range(self.raw_ticks(edge)):
                 raise ConfigError(f"{self.name}: soft limit {edge}° is beyond the servo's range in mode {self.mode}")
@@ -461,20 +471,30 @@ class Axis:
             self.bus.write(sid, TORQUE_ENABLE, 1, 0)
             for a, n, v in changes:
                 self.bus.write(sid, a, n, v)
-        self.bus.write(sid, PROFILE_VELOCITY, 4, int(round(c.profile_velocity_rpm / RPM_PER_UNIT)))
-        self.bus.write(sid, PROFILE_ACCELERATION, 4, int(round(c.profile_acceleration_rpm2 / RPM2_PER_UNIT)))
+        self.bus.write(sid, PROFILE_VELOCITY, 4, self._units(velocity_units, c.profile_velocity_rpm))
+        self.bus.write(sid, PROFILE_ACCELERATION, 4, self._units(acceleration_units, c.profile_acceleration_rpm2))
         self.bus.write(sid, TORQUE_ENABLE, 1, 1)
+
+    def _units(self, convert, value: float) -> int:
+        """Register units of a profile value, or ConfigError naming the servo; nothing is sent."""
+        try:
+            return convert(value)
+        except ProfileError as exc:
+            raise ConfigError(f"{self.cfg.name} (servo {self.cfg.servo_id}): {exc}") from None
 
     @staticmethod
     def achievable_velocity(rpm: float) -> float:
-        """The Profile Velocity (servo rpm) that :meth:`set_velocity` sets for ``rpm``: whole units of
-        0.229 rpm, at least one."""
-        return max(1, int(round(rpm / RPM_PER_UNIT))) * RPM_PER_UNIT
+        """The Profile Velocity (servo rpm) that :meth:`set_velocity` sets for ``rpm``: the nearest whole
+        unit of 0.229 rpm; below one unit (or beyond the register) ConfigError."""
+        try:
+            return velocity_units(rpm) * RPM_PER_UNIT
+        except ProfileError as exc:
+            raise ConfigError(str(exc)) from None
 
     def set_velocity(self, rpm: float) -> float:
         """Profile Velocity (servo rpm), e.g. for a constant-speed sweep; returns the velocity set
-        (:meth:`achievable_velocity`)."""
-        units = max(1, int(round(rpm / RPM_PER_UNIT)))
+        (:meth:`achievable_velocity`). A velocity the register cannot hold is refused before any byte."""
+        units = self._units(velocity_units, rpm)
         self.bus.write(self.cfg.servo_id, PROFILE_VELOCITY, 4, units)
         return units * RPM_PER_UNIT
 

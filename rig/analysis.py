@@ -92,7 +92,7 @@ def incomplete_reason(run: RunRow, points: list[PointRecord]) -> str | None:
 
 
 def run_config(run: RunRow) -> RigConfig:
-    return from_dict(run.config, f"run {run.run_id}")
+    return from_dict(run.config, f"run {run.run_id}", stored=True)
 
 
 def good_points(points: list[PointRecord]) -> list[PointRecord]:

@@ -15,7 +15,16 @@ import tomllib
 from pathlib import Path
 from typing import Annotated, ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, SerializeAsAny, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    SerializeAsAny,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
 from rig.errors import UsageError
 from rig.tomlpos import line_of
@@ -76,8 +85,10 @@ class AxisSection(_Section):
     direction: Literal[1, -1] = 1
     mode: Literal[3, 4] = 3
     limits_deg: tuple[float, float] = (0.0, 180.0)
+    # each at least one unit of its register (0.229 rpm, 214.577 rev/min²): a value below would be
+    # written as 0, which the servo takes as no limit (drivers.dxl_units.profile_units)
     velocity_rpm: Annotated[float, Field(gt=0, le=100)] = 30.0
-    acceleration_rpm2: Annotated[float, Field(ge=0, le=7_000_000)] = 30_000.0  # 32767 × 214.577 rev/min²
+    acceleration_rpm2: Annotated[float, Field(ge=0, le=7_000_000)] = 30_000.0  # ≤ 32767 × 214.577 rev/min²
     tolerance_deg: Annotated[float, Field(gt=0, le=5)] = 0.2
     dwell_s: Annotated[float, Field(ge=0, le=60)] = 0.05
     timeout_s: Annotated[float, Field(gt=0, le=3600)] = 15.0
@@ -91,6 +102,18 @@ class AxisSection(_Section):
 
         if v not in SDK_BAUDS:
             raise ValueError(f"baud must be one of {', '.join(map(str, SDK_BAUDS))}")
+        return v
+
+    @field_validator("velocity_rpm", "acceleration_rpm2")
+    @classmethod
+    def _profile(cls, v: float, info: ValidationInfo) -> float:
+        """A profile value the servo's register holds (ProfileError is a ValueError, reported against
+        the key). A stored run's config is read as it was (older runs could hold 0 = "as fast as it
+        can"); the driver refuses such a value before it moves anything on a resume."""
+        from drivers.dxl_units import acceleration_units, velocity_units
+
+        if not (info.context or {}).get("stored"):
+            (velocity_units if info.field_name == "velocity_rpm" else acceleration_units)(v)
         return v
 
 
@@ -531,11 +554,12 @@ def _format(exc: ValidationError, source: str) -> str:
     return f"{source}: {text}{more}"
 
 
-def from_dict(data: dict, source: str = "config", text: str | None = None) -> RigConfig:
+def from_dict(data: dict, source: str = "config", text: str | None = None, stored: bool = False) -> RigConfig:
     """Validate a mapping; UsageError with ``SOURCE: KEY.PATH: message`` on the first problem, or
-    ``SOURCE:LINE: KEY.PATH: message`` when the TOML ``text`` it came from is given."""
+    ``SOURCE:LINE: KEY.PATH: message`` when the TOML ``text`` it came from is given. ``stored``: the
+    config of a stored run, read as it was measured (checks that guard motion are the driver's then)."""
     try:
-        return RigConfig.model_validate(data)
+        return RigConfig.model_validate(data, context={"stored": stored})
     except ValidationError as exc:
         line = line_of(text, _error_path(exc)) if text is not None else None
         raise UsageError(_format(exc, f"{source}:{line}" if line else source)) from None
@@ -620,8 +644,8 @@ zero_offset_deg = 0.0               # axis angle at servo tick 2048
 direction = 1                       # 1 or -1
 mode = 4                            # 3 position (one turn), 4 extended position
 limits_deg = [0.0, 360.0]           # soft limits, checked before any byte is sent
-velocity_rpm = 30.0                 # profile velocity of the servo shaft
-acceleration_rpm2 = 30000.0         # profile acceleration (0 = as fast as it can)
+velocity_rpm = 30.0                 # profile velocity of the servo shaft (at least 0.229: one register unit)
+acceleration_rpm2 = 30000.0         # profile acceleration (at least 214.577: one register unit)
 tolerance_deg = 0.2                 # settled when within this of the target …
 dwell_s = 0.05                      # … for this long
 timeout_s = 15.0

@@ -300,7 +300,7 @@ def _lm79_sections(run, cfg: dict, rf, events: list[dict]) -> list[str]:
     the electrical data of the power meter's readings with the efficacy Φ / P."""
     from rig.config import from_dict
 
-    c = from_dict(cfg)
+    c = from_dict(cfg, stored=True)
     lum = c.luminaire
     dims = (
         f"⌀ {lum.luminous_diameter_m:g} m"

@@ -126,6 +126,7 @@ class EmulatedServo:
         self._defaults(servo_id, baud_code)
         self.registered: tuple[int, bytes] | None = None
         self.moves: list[float] = []  # rig times of Goal Position writes
+        self.profile_writes: list[tuple[int, int]] = []  # (address, value) of every accepted write to 108/112
         self.silent_until = -1.0
         if servo_id not in world.motion:
             world.motion[servo_id] = ServoMotion(CENTRE_TICK, world.config.servo)
@@ -271,6 +272,8 @@ class EmulatedServo:
                 with self.world.lock:
                     self.world.motion[self.motion_id].start(value - self.get(20), now, self.get(112), self.get(108))
             return 0
+        if a in (108, 112):
+            self.profile_writes.append((a, value))
         self.put(a, value)
         return 0
 

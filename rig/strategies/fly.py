@@ -41,6 +41,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from drivers.dxl_units import RPM_PER_UNIT
 from rig.errors import ScanFailed
 from rig.plan import MEASURE, REFERENCE, Point
 from rig.store import PointRecord, Sample
@@ -348,10 +349,17 @@ class FlyStrategy:
         az = cfg.axes.azimuth
         v = dc / period
         v_max = az.velocity_rpm * 6.0 / az.gear_ratio
-        accel = (az.acceleration_rpm2 or 1e9) / 3600.0 * 360.0 / az.gear_ratio  # deg/s²
+        v_min = RPM_PER_UNIT * 6.0 / az.gear_ratio  # one unit of Profile Velocity: the slowest profile
+        accel = az.acceleration_rpm2 / 3600.0 * 360.0 / az.gear_ratio  # deg/s²
         gamma = ring[0].gamma
-        if windows is None or v > v_max:
-            why = "the meter's windows are not locked" if windows is None else f"{v:.3g}°/s is beyond the axis"
+        if windows is None or not v_min <= v <= v_max:
+            why = (
+                "the meter's windows are not locked"
+                if windows is None
+                else f"{v:.3g}°/s is beyond the axis"
+                if v > v_max
+                else f"{v:.3g}°/s is below the servo's slowest profile ({v_min:.3g}°/s)"
+            )
             ctx.event("retry", f"ring γ{gamma:g}: {why}; measured stop-and-go")
             return [self.step.measure_point(ctx, p) for p in ring + last]
         v_q, margin = self._sweep_speed(ctx)
@@ -382,7 +390,7 @@ class FlyStrategy:
         axis = ctx.devices.gantry.axes["azimuth"]
         rpm = dc / period / 6.0 * az.gear_ratio
         v_q = getattr(axis, "achievable_velocity", lambda x: x)(rpm) * 6.0 / az.gear_ratio
-        accel = (az.acceleration_rpm2 or 1e9) / 3600.0 * 360.0 / az.gear_ratio  # deg/s²
+        accel = az.acceleration_rpm2 / 3600.0 * 360.0 / az.gear_ratio  # deg/s²
         drift = 0.5 * (360.0 / dc) * abs(v_q * period - dc)
         return v_q, dc / 2 + v_q * v_q / (2 * accel) + RUN_UP_MARGIN_DEG + drift
 
