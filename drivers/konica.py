@@ -118,6 +118,10 @@ class KonicaLink:
 
     def retried(self, message: str) -> None:
         self.retry_count += 1
+        self.note(message)
+
+    def note(self, message: str) -> None:
+        """Log a re-read that is the meter's normal working, not a fault (a range change): not counted."""
         if self.on_retry:
             self.on_retry(message)
 

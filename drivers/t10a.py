@@ -10,8 +10,9 @@ off, '2'/'3' EEPROM errors, '5' over range), [2] range in use, [3] battery ('1' 
 What is returned:
 - a good value: ``Reading(value, ok=True)``; with a low battery, ``flags=("low_battery",)`` too
   (or :class:`MeterError`, by ``low_battery`` policy);
-- over range: ``Reading(ok=False, flags=("over_range",))`` or :class:`OverRange`, by ``over_range``
-  policy: never a plain number;
+- over range: in a fixed range (1–4) the value is read again in the next range up, until one holds
+  it; beyond range 5 (or the meter's own auto range) ``Reading(ok=False, flags=("over_range",))`` or
+  :class:`OverRange`, by ``over_range`` policy: never a plain number;
 - after a fixed-range change the meter can repeat its previous value; a reply whose range digit is
   not the one asked for is re-asked, and after ``retries`` it is returned ``ok=False, flags=("stale",)``;
 - head power off and EEPROM errors raise :class:`MeterError`; no reply raises DeviceTimeout; a bad
@@ -23,6 +24,7 @@ control (none is used), battery digits 2 and 3, mantissa normalisation.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from drivers.base import Clock, ConfigError, HardwareFault, ProtocolError, Reading
@@ -34,6 +36,17 @@ ERRORS = {
     "2": "EEPROM error 1",
     "3": "EEPROM error 2",
 }
+
+
+#: rig seconds to wait after command 10 changes the range to a fixed one (KMSE A58U-CS.01.02E p. 7:
+#: at least 1 s in a manual range, 3 s in auto range), before readings under the new range
+RANGE_CHANGE_WAIT_S = 1.0
+#: the top of each fixed range (lx): four digits, range 1 to 29.99 lx … range 5 to 299,900 lx. The
+#: meter's measuring range, 0.01 to 299,900 lx in five ranges, is Konica Minolta's T-10A specification;
+#: the decade boundaries between them are UNVERIFIED against the communication specification
+FULL_SCALE_LX = {k: 29.99 * 10 ** (k - 1) for k in range(1, 6)}
+#: a head whose last value exceeded this fraction of a range's full scale starts in the next one
+START_MARGIN = 0.9
 
 
 class MeterError(HardwareFault):
@@ -81,6 +94,8 @@ class T10A:
             config.port, "T-10A", self.clock, config.timeout_s, config.retries, config.settle_after_mode_s, transport
         )
         self.hold = False
+        self._last_value: dict[int, float | None] = {}  # head → its last value (inf: over range)
+        self._range_in_use: dict[int, int] = {}  # head → the fixed range last asked of it
 
     @property
     def ser(self):
@@ -128,7 +143,48 @@ class T10A:
         return [self._read_head(h) for h in self.cfg.heads]
 
     def _read_head(self, head: int) -> Reading:
-        params = f"{1 if self.hold else 0}2{self.cfg.range}0"
+        """A reading of one head in the configured range; in a fixed range, a value over it is read
+        again in the next range up (each change waits :data:`RANGE_CHANGE_WAIT_S` and discards the
+        reply to the changed conditions), so that only a value beyond range 5 (or beyond the meter's
+        own auto range) stays over range. A head whose last value was near the top of the configured
+        range starts in the range that held it, so a bright region is not asked twice a point."""
+        asked = self._start_range(head)
+        r = self._read_in(head, asked)
+        while "over_range" in r.flags and 0 < asked < 5:
+            asked += 1
+            self.link.note(f"T-10A head {head:02d}: over range in range {asked - 1}; re-reading in range {asked}")
+            r = self._read_in(head, asked)
+        self._last_value[head] = r.value if r.ok else (math.inf if "over_range" in r.flags else None)
+        if "over_range" in r.flags and self.cfg.over_range == "error":
+            raise OverRange(
+                f"T-10A head {head:02d}: over range (range {r.range}, the meter's top)",
+                device=f"T-10A head {head:02d}",
+                bits=("over range",),
+            )
+        return r
+
+    def _start_range(self, head: int) -> int:
+        """The configured range, or a higher fixed one whose full scale holds the head's last value
+        with a margin (:data:`START_MARGIN`); 0 for the meter's own auto range."""
+        rng, last = self.cfg.range, self._last_value.get(head)
+        while rng and last is not None and rng < 5 and last > START_MARGIN * FULL_SCALE_LX[rng]:
+            rng += 1
+        return rng
+
+    def _change_range(self, head: int, rng: int) -> None:
+        """Command 10 with the new range, its reply discarded (measured under the previous conditions),
+        then the specification's wait before readings under the new range."""
+        params = f"{1 if self.hold else 0}2{rng}0"
+        self.link.exchange(frame(head, "10", params), f"head {head:02d}: set range {rng}", expect_long=True)
+        self.clock.sleep(RANGE_CHANGE_WAIT_S)
+        self._range_in_use[head] = rng
+
+    def _read_in(self, head: int, asked: int) -> Reading:
+        """One reading of ``head`` with command 10 in range ``asked`` (0: auto); a fixed range other
+        than the one in use is set first (:meth:`_change_range`)."""
+        if asked and self._range_in_use.get(head) not in (None, asked):
+            self._change_range(head, asked)
+        params = f"{1 if self.hold else 0}2{asked}0"
         for attempt in range(self.cfg.retries + 1):
             f = self.link.exchange(frame(head, "10", params), f"head {head:02d}: read (command 10)", expect_long=True)
             status, data = f.payload[:4], f.payload[4:]
@@ -139,11 +195,9 @@ class T10A:
                 )
             if err not in (" ", "5"):
                 raise ProtocolError(f"T-10A head {head:02d}: unknown error digit '{err}'")
-            if self.cfg.range and rng != str(self.cfg.range):
+            if asked and rng != str(asked):
                 if attempt < self.cfg.retries:
-                    self.link.retried(
-                        f"T-10A head {head:02d}: range {rng} in the reply, {self.cfg.range} asked; re-asking"
-                    )
+                    self.link.retried(f"T-10A head {head:02d}: range {rng} in the reply, {asked} asked; re-asking")
                     self.clock.sleep(0.5)  # the meter measures every 500 ms
                     continue
                 return Reading(float("nan"), ok=False, flags=("stale",), t=self.clock.now(), range=rng)
@@ -152,13 +206,9 @@ class T10A:
                 raise MeterError(
                     f"T-10A head {head:02d}: battery low", device=f"T-10A head {head:02d}", bits=("low battery",)
                 )
+            if asked:
+                self._range_in_use[head] = asked
             if err == "5":
-                if self.cfg.over_range == "error":
-                    raise OverRange(
-                        f"T-10A head {head:02d}: over range (range {rng})",
-                        device=f"T-10A head {head:02d}",
-                        bits=("over range",),
-                    )
                 return Reading(float("nan"), ok=False, flags=("over_range", *flags), t=self.clock.now(), range=rng)
             try:
                 value = decode_value(data[:6])

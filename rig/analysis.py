@@ -96,12 +96,54 @@ def run_config(run: RunRow) -> RigConfig:
 
 
 def good_points(points: list[PointRecord]) -> list[PointRecord]:
-    """Measurement points with at least one good sample, not read off position."""
+    """Measurement points with at least one good sample, not read off position, none over range (a
+    point with a sample over range is brighter than its good samples say: :func:`over_range_reason`)."""
     return [
         p
         for p in points
-        if p.kind == MEASURE and p.n_ok > 0 and p.lux_mean is not None and "off_position" not in p.flags
+        if p.kind == MEASURE
+        and p.n_ok > 0
+        and p.lux_mean is not None
+        and "off_position" not in p.flags
+        and OVER_RANGE not in p.flags
     ]
+
+
+#: the flag of a reading (and so of its point) beyond the meter's range, in every range it has
+OVER_RANGE = "over_range"
+
+
+def over_range_reason(points: list[PointRecord], limit: int = 8) -> str | None:
+    """Why a run with readings over the meter's range has no total flux, naming the points, or None.
+
+    A measurement point over range is brighter than the meter can read: its intensity is unknown,
+    and (being the brightest, or it would have been in range) it is where the flux is; leaving it out
+    would report a flux that is confidently too low. A reference over range leaves the drift
+    normalisation without its level: it is refused, not guessed.
+    """
+    over = [p for p in points if OVER_RANGE in p.flags and p.kind in (MEASURE, REFERENCE)]
+    if not over:
+        return None
+
+    def where(p: PointRecord) -> str:
+        return f"{p.index} (C{p.target_c:g} γ{p.target_gamma:g})"
+
+    parts = []
+    for kind, what in ((MEASURE, "measurement point"), (REFERENCE, "drift reference")):
+        these = [p for p in over if p.kind == kind]
+        if these:
+            names = ", ".join(where(p) for p in these[:limit]) + (
+                f" and {len(these) - limit} more" if len(these) > limit else ""
+            )
+            parts.append(f"{len(these)} {what}{'s' if len(these) > 1 else ''} {names}")
+    refused = (
+        "; drift normalisation without its reference level is refused" if any(p.kind == REFERENCE for p in over) else ""
+    )
+    return (
+        f"read over the meter's range: {'; '.join(parts)}. The total flux is unknown (the brightest "
+        f"directions were not measured{refused}); measure further away (arm.distance_m) or with a meter of a "
+        "higher range"
+    )
 
 
 @dataclass(frozen=True)
@@ -153,7 +195,9 @@ def drift_model(run: RunRow | None, points: list[PointRecord]) -> DriftModel:
     """The run's dark level and drift correction (see :class:`DriftModel`)."""
     darks = [p.lux_mean for p in points if p.kind == DARK and p.lux_mean is not None]
     dark = float(np.mean(darks)) if darks else 0.0
-    refs = sorted((p for p in points if p.kind == REFERENCE and p.lux_mean), key=lambda p: p.t_start)
+    refs = sorted(
+        (p for p in points if p.kind == REFERENCE and p.lux_mean and OVER_RANGE not in p.flags), key=lambda p: p.t_start
+    )
     single, dof = reference_noise(refs, dark)
     nodes = [
         (
@@ -467,7 +511,7 @@ def run_flux(run: RunRow, points: list[PointRecord]) -> RunFlux:
     coverage = "hemisphere" if hi <= 90.0 else ("upper" if lo >= 90.0 else "sphere")
     dc, dg = cfg.scan.steps()
     planned = [p for p in run.plan if p["kind"] == MEASURE]
-    missing = incomplete_reason(run, points)
+    missing = incomplete_reason(run, points) or over_range_reason(points)
     if missing:
         return _incomplete(run, cfg, points, model, (dirs, i_cd, u_cd, good, dark, drift_rel, epoch), missing)
     dist = grid = None
@@ -552,14 +596,20 @@ def _orphan_warnings(model: DriftModel, points: list[PointRecord]) -> list[dict]
 
 
 def _incomplete(run: RunRow, cfg: RigConfig, points, model: DriftModel, measured, reason: str) -> RunFlux:
-    """An incomplete run: no total flux (null, with the reason) — only the flux of the γ bands whose
-    every planned point is stored and good, labelled as that zone's and nothing more."""
+    """A run with no total flux (null, with the reason: incomplete, or read over range), only the flux
+    of the γ bands whose every planned point is stored and good, labelled as that zone's and nothing
+    more; an ``incomplete_run`` and an ``over_range`` warning say which applies."""
     from rig import checks
 
     dirs, i_cd, u_cd, good, dark, drift_rel, epoch = measured
     measured_points = [p for p in points if p.kind == MEASURE]
     warnings = checks.run_warnings(cfg, run, model, np.array([p.target_gamma for p in good]), i_cd)
-    warnings.insert(0, {"code": "incomplete_run", "message": reason})
+    over = over_range_reason(points)
+    if over:  # the edge rings are judged against a maximum the meter could not read: not at all
+        warnings = [w for w in warnings if w["code"] not in checks.LOWER_BOUND_CODES]
+    for code, why in ((OVER_RANGE, over), ("incomplete_run", incomplete_reason(run, points))):
+        if why:
+            warnings.insert(0, {"code": code, "message": why})
     powers = [p.power_w for p in points if p.power_w is not None]
     return RunFlux(
         None,

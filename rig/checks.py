@@ -11,7 +11,10 @@ Each warning is ``{"code": …, "message": …}``, printed on stderr, listed in 
 - ``near_field``: the photometric distance is below the configured multiple (EN 13032-1: 5) of the
   largest luminous dimension; the expected bias is that of a uniform Lambertian disk of that
   diameter on its axis, −r² / (r² + d²) (DESIGN §2);
-- ``fit_inadequate``: a fitted model does not describe the data (:mod:`rig.fit`).
+- ``fit_inadequate``: a fitted model does not describe the data (:mod:`rig.fit`);
+- ``over_range``: readings beyond the meter's range (in every range it has), naming the points: the
+  run has no total flux (:func:`rig.analysis.over_range_reason`);
+- ``incomplete_run``: planned points not stored yet: no total flux until ``rig resume``.
 """
 
 from __future__ import annotations

@@ -102,6 +102,13 @@ def averaged(ctx: Context, n: int, with_power: bool) -> tuple[GateReading, float
         if r.ok:
             values.append(r.value)
             times.append(ctx.clock.now())
+        elif "over_range" in r.flags:
+            c, g = ctx.cfg.scan.reference_deg
+            raise ScanFailed(
+                f"stabilisation gate: the reference direction (C{c:g} γ{g:g}) reads over the meter's range: "
+                "the luminaire's stability cannot be judged, nor its drift normalised; measure further away "
+                "(arm.distance_m) or choose a reference direction within the meter's range (scan.reference_deg)"
+            )
     if len(values) < max(2, n // 2):
         raise ScanFailed(f"stabilisation gate: only {len(values)} of {tries} meter readings were good")
     mean = statistics.fmean(values)

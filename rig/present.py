@@ -137,7 +137,9 @@ def reading(row: dict) -> str:
 def flux(row: dict) -> str:
     """The flux of a run: the number, its uncertainty, whether a lower bound, the simulator's truth."""
     if row["flux_lm"] is None:
-        return "no total flux" + (f" ({zone_text(row['flux_zone'])})" if row.get("flux_zone") else "")
+        over = any(w.get("code") == "over_range" for w in row.get("warnings") or [])
+        why = ": readings over the meter's range" if over else ""
+        return f"no total flux{why}" + (f" ({zone_text(row['flux_zone'])})" if row.get("flux_zone") else "")
     bound = " (a lower bound)" if row["flux_is_lower_bound"] else ""
     text = f"{row['flux_lm']:.1f} ± {row['flux_u_lm']:.1f} lm{bound}"
     if "sim_truth_flux_lm" in row:

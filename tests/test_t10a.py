@@ -112,10 +112,10 @@ def test_several_heads_in_turn():
 def test_fixed_range_and_stale_value_after_a_range_change():
     with meter(range=3) as (world, emu, m):
         assert m.read().range == "3"
-        m.cfg.range = 4  # the meter repeats the old range once; the driver re-asks
+        m.cfg.range = 4  # a new range is set first, its reply (the old range's data) discarded
         r = m.read()
         assert r.ok and r.range == "4"
-        assert m.retry_count >= 1
+        assert m.retry_count == 0  # so the stale reply the meter repeats after a change is never taken
 
 
 def test_over_range_is_flagged_or_raised():
@@ -128,10 +128,11 @@ def test_over_range_is_flagged_or_raised():
             m.read()
 
 
-def test_fixed_range_too_low_is_over_range():
-    with meter(range=1) as (world, emu, m):  # ~1475 lx on the 29.99 lx range
+def test_fixed_range_too_low_is_read_again_in_the_range_that_holds_it():
+    with meter(range=1) as (world, emu, m):  # ~1475 lx on the 29.99 lx range: over ranges 1 and 2
         r = m.read()
-        assert not r.ok and r.flags == ("over_range",)
+        assert r.ok and r.range == "3" and r.flags == ()
+        assert r.value == pytest.approx(world.true_illuminance(), rel=0.03)
 
 
 def test_low_battery_is_flagged_or_raised():
