@@ -2,9 +2,11 @@
 
 1. The rig-time duration of the default scan (15° × 5° hemisphere, 3 samples a point) against its
    physical lower bound: pure travel at the axes' profile velocity plus N × the meter's time per
-   reading. Target: at most 1.3×. Run at a modest speed-up (default 10×), because every bus
-   exchange's wall latency is multiplied by the speed-up when counted in rig time (on this VM a
-   pty round trip after an idle spell takes ~3 ms of wall time).
+   reading. Target: at most 1.3×. On the virtual transport (``[sim] transport = "virtual"``, the
+   rig on its own clock) the ratio is exact and the same run to run: each exchange costs its wire
+   time plus the modelled host latency (``--latency``, 1 ms). The same scan on ptys (``--pty``, at
+   ``--speedup``, default 10×) shows what the host adds: there every bus exchange's wall latency is
+   multiplied by the speed-up when counted in rig time.
 2. The wall-time overhead per point of engine plus store, with the emulators at maximum speed-up
    (physics takes no time): wall time per point minus the time inside device calls and sleeps.
    Target: under 5 ms per point.
@@ -29,9 +31,10 @@ from rig.runner import execute, new_run, plan_or_refuse
 from rig.store import Store
 
 
-def run(grid: str, speedup: float, db: Path):
+def run(grid: str, speedup: float, db: Path, transport: str = "virtual", latency_s: float = 0.001):
     # the scan's own speed: the warm-up gate (its own, idle, wait) is off here
-    cfg = from_dict({"scan": {"grid": grid, "stabilisation": {"enabled": False}}, "sim": {"speedup": speedup}})
+    sim = {"speedup": speedup, "transport": transport, "latency_s": latency_s}
+    cfg = from_dict({"scan": {"grid": grid, "stabilisation": {"enabled": False}}, "sim": sim})
     with Store(db) as st:
         run_id = new_run(st, cfg, {"file": None, "overrides": {}, "sim": True}, plan_or_refuse(cfg))
         t = time.perf_counter()
@@ -41,11 +44,12 @@ def run(grid: str, speedup: float, db: Path):
     return cfg, result, wall, rig
 
 
-def part1(grid: str, speedup: float, tmp: Path) -> None:
-    cfg, result, wall, rig = run(grid, speedup, tmp / "p1.sqlite")
+def part1(grid: str, speedup: float, tmp: Path, transport: str, latency_s: float) -> None:
+    cfg, result, wall, rig = run(grid, speedup, tmp / f"p1-{transport}.sqlite", transport, latency_s)
     s = summarize(build(cfg), cfg)
+    where = f"virtual clock, {latency_s * 1e3:g} ms an exchange" if transport == "virtual" else f"ptys at {speedup:g}×"
     print(
-        f"default scan ({grid}, {s.points} points) at {speedup:g}×: rig time {rig:.0f} s, physical lower bound "
+        f"default scan ({grid}, {s.points} points) on {where}: rig time {rig:.1f} s, physical lower bound "
         f"{s.lower_bound_s:.0f} s, ratio {rig / s.lower_bound_s:.3f} (target ≤ 1.3); plan estimate "
         f"{s.duration_s:.0f} s; wall {wall:.1f} s; flux {result.flux.flux_lm:.1f} ± {result.flux.flux_u_lm:.1f} lm"
     )
@@ -84,7 +88,7 @@ def part2(grid: str, tmp: Path) -> None:
         )
     ]
     try:
-        cfg, result, wall, rig = run(grid, 10_000.0, tmp / "p2.sqlite")
+        cfg, result, wall, rig = run(grid, 10_000.0, tmp / "p2.sqlite", "pty")
     finally:
         for cls, name, inner in saved:
             setattr(cls, name, inner)
@@ -102,10 +106,14 @@ def main() -> int:
     ap.add_argument("--speedup", type=float, default=10.0)
     ap.add_argument("--grid", default="15x5")
     ap.add_argument("--fast-grid", default="15x5")
+    ap.add_argument("--latency", type=float, default=0.001, help="modelled host latency per exchange (s)")
+    ap.add_argument("--pty", action="store_true", help="also the same scan on ptys at --speedup (wall-time figure)")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
         part2(args.fast_grid, Path(d))
-        part1(args.grid, args.speedup, Path(d))
+        part1(args.grid, args.speedup, Path(d), "virtual", args.latency)
+        if args.pty:
+            part1(args.grid, args.speedup, Path(d), "pty", args.latency)
     return 0
 
 

@@ -84,6 +84,16 @@ class Clock:
         if rig_seconds > 0:
             time.sleep(rig_seconds / self.speedup)
 
+    def wall(self) -> float:
+        """The time (s) a driver's reply timeouts are counted on: the host's monotonic clock here (a
+        reply is waited for in wall seconds); a simulated rig on its own clock counts them in rig time."""
+        return time.monotonic()
+
+    def wait_wall(self, seconds: float) -> None:
+        """Wait ``seconds`` on :meth:`wall` (e.g. for late bytes to arrive before a flush)."""
+        if seconds > 0:
+            time.sleep(seconds)
+
     def idle(self, rig_seconds: float) -> None:
         """Wait ``rig_seconds`` while nothing moves and nothing is in flight (e.g. a warm-up wait).
 
@@ -147,12 +157,15 @@ class OpenContext:
     """What a driver's constructor-from-config needs besides its own section.
 
     ``port`` overrides the section's port (the simulated rig points the same drivers at its
-    emulators); ``on_retry`` is called with a message for every retry the driver makes.
+    emulators); ``transport``, when given, is the open line itself (a serial-like object, or for a
+    servo bus a ``dynamixel_sdk.PortHandler``: the simulated rig on its own clock); ``on_retry`` is
+    called with a message for every retry the driver makes.
     """
 
     clock: Clock
     port: str | None = None
     on_retry: object = None
+    transport: object = None
 
 
 @runtime_checkable

@@ -191,6 +191,7 @@ def open_from_config(section, ctx) -> CL200A:
             retries=section.retries,
         ),
         clock=ctx.clock,
+        transport=ctx.transport,
     )
     meter.link.on_retry = ctx.on_retry
     return meter.open()

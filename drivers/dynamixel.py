@@ -165,7 +165,10 @@ class DynamixelBus:
         clock: Clock | None = None,
         on_retry: Callable[[str], None] | None = None,
         flush_s: float = 0.03,
+        port_handler: PortHandler | None = None,
     ):
+        """``port_handler``: an SDK PortHandler to use instead of opening ``port`` (the simulated rig's
+        line on its own clock, :class:`sim.virtual.VirtualPortHandler`)."""
         if baud not in SDK_BAUDS:
             raise ConfigError(
                 f"baud {baud} is not supported by dynamixel-sdk (use one of {', '.join(map(str, SDK_BAUDS))})"
@@ -179,9 +182,16 @@ class DynamixelBus:
         self.retry_count = 0
         self.ph = StuffingPacketHandler()
         self.port: PortHandler | None = None
+        self._given = port_handler
 
     # -------------------------------------------------------------- port
     def open(self) -> DynamixelBus:
+        if self._given is not None:
+            self._given.baudrate = self.baud
+            if not self._given.setBaudRate(self.baud):
+                raise ConfigError(f"dynamixel-sdk refused baud {self.baud}")
+            self.port = self._given
+            return self
         if not os.path.exists(self.port_name):
             raise PortError(f"serial port {self.port_name} does not exist")
         port = PortHandler(self.port_name)
@@ -246,9 +256,7 @@ class DynamixelBus:
     def _flush(self, comm: int) -> None:
         """After a missing or corrupt reply, let any late bytes arrive, then drop them."""
         if comm in (COMM_RX_TIMEOUT, COMM_RX_CORRUPT):
-            import time
-
-            time.sleep(self.flush_s)
+            self.clock.wait_wall(self.flush_s)
         self._port().clearPort()
 
     def hardware_error(self, servo: int) -> int:
@@ -742,7 +750,14 @@ def open_from_config(axes, ctx) -> Gantry:
     """The two-axis gantry of a rig's ``[axes]`` section (``azimuth`` and ``elevation`` on one bus):
     opened, every servo pinged and configured. ``ctx``: a :class:`drivers.base.OpenContext`."""
     az, el = axes.azimuth, axes.elevation
-    bus = DynamixelBus(ctx.port or az.port, baud=az.baud, retries=az.retries, clock=ctx.clock, on_retry=ctx.on_retry)
+    bus = DynamixelBus(
+        ctx.port or az.port,
+        baud=az.baud,
+        retries=az.retries,
+        clock=ctx.clock,
+        on_retry=ctx.on_retry,
+        port_handler=ctx.transport,
+    )
     return open_gantry(bus, AxisConfig.from_section("azimuth", az), AxisConfig.from_section("elevation", el))
 
 

@@ -8,8 +8,6 @@ is the driver's.
 
 from __future__ import annotations
 
-import time
-
 import serial
 
 from drivers.base import Clock, DeviceTimeout, PortError, ProtocolError
@@ -52,6 +50,8 @@ class KonicaLink:
 
     def open(self) -> KonicaLink:
         """Open the port and put the meter in PC connection mode (command 54, then 500 ms)."""
+        if self.transport is not None and not getattr(self.transport, "is_open", True):
+            self.transport.open()  # a line closed by an earlier close() is opened again
         try:
             self.ser = self.transport or serial.Serial(
                 self.port,
@@ -126,8 +126,8 @@ class KonicaLink:
             self.on_retry(message)
 
     def _read_frame(self) -> Frame | None:
-        deadline = time.monotonic() + self.timeout_s
-        while time.monotonic() < deadline:
+        deadline = self.clock.wall() + self.timeout_s
+        while self.clock.wall() < deadline:
             chunk = self.ser.read(1)  # waits up to the port timeout (10 ms) for a first byte
             if chunk:
                 chunk += self.ser.read(self.ser.in_waiting)

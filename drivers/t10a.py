@@ -234,6 +234,7 @@ def open_from_config(section, ctx) -> T10A:
             retries=section.retries,
         ),
         clock=ctx.clock,
+        transport=ctx.transport,
     )
     meter.on_retry = ctx.on_retry
     return meter.open()

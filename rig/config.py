@@ -372,6 +372,12 @@ class SimConfig(_Section):
     warmup_tau_s: Annotated[float, Field(gt=0, le=1e6)] = 600.0
     power_w: Annotated[float, Field(gt=0, le=100_000)] = 12.0
     backlash_deg: Annotated[float, Field(ge=0, le=5)] = 0.0
+    # how the drivers reach the emulators in an in-process simulated run: "virtual" (the same bytes on
+    # an in-process line, on the rig's own discrete-event clock: deterministic, as fast as the
+    # computation; ``speedup`` is then not used) or "pty" (pseudo-terminals and 127.0.0.1 served by
+    # threads, on a clock at ``speedup``). ``rig sim serve`` always uses ptys.
+    transport: Literal["virtual", "pty"] = "virtual"
+    latency_s: Annotated[float, Field(ge=0, le=1)] = 0.001  # the host's turnaround per exchange (virtual)
     faults: SimFaultsConfig = Field(default_factory=SimFaultsConfig)
 
     @field_validator("luminaire")
@@ -721,7 +727,7 @@ on_timeout = "fail"                 # fail, or continue (the run is then marked 
 
 [sim]                               # used by rig scan --sim
 luminaire = "spot:flux=1000,s=8"
-speedup = 100.0
+speedup = 100.0                     # rig seconds per wall second (transport = "pty")
 seed = 0
 noise_rel = 0.005
 noise_abs_lx = 0.01
@@ -730,6 +736,8 @@ warmup_flux_rel = 0.03
 warmup_tau_s = 600.0
 power_w = 12.0
 backlash_deg = 0.0
+transport = "virtual"               # virtual: in-process, on the rig's own clock (deterministic); pty: ptys at speedup
+latency_s = 0.001                   # virtual: the host's turnaround per exchange (s)
 
 [sim.faults]                        # probability per exchange
 dynamixel = 0.0

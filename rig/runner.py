@@ -80,9 +80,10 @@ def _execute(store, run_id, cfg, sim, plan, start, display, interrupts, source) 
     with ExitStack() as stack:
         light = None
         if sim:
-            from rig.simrig import sim_devices
+            from rig.simrig import sim_devices, sim_transports
 
             services, ports = sim_devices(cfg, stack, start=start)
+            transports = sim_transports(cfg, services)
             clock = services.world.clock
             world = services.world
 
@@ -91,7 +92,7 @@ def _execute(store, run_id, cfg, sim, plan, start, display, interrupts, source) 
         else:
             from drivers.base import Clock
 
-            clock, ports = Clock(1.0, start=start), {}
+            clock, ports, transports = Clock(1.0, start=start), {}, {}
         early: list[str] = []  # retries while the devices open, before the run exists
         engine: Engine | None = None
 
@@ -101,7 +102,7 @@ def _execute(store, run_id, cfg, sim, plan, start, display, interrupts, source) 
             else:
                 engine.retry_logged(message)
 
-        devices = Devices(cfg, clock, ports=ports, on_retry=on_retry)
+        devices = Devices(cfg, clock, ports=ports, on_retry=on_retry, transports=transports)
         stack.enter_context(devices)
         if run_id is None:
             run_id = new_run(store, cfg, source or {"file": None, "overrides": {}, "sim": sim}, plan)

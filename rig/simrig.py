@@ -24,6 +24,7 @@ from sim.faults import BusFaultConfig, BusFaults
 from sim.luminaires import Disk, Isotropic, Lambertian, Luminaire, Tabulated, WarnSpot
 from sim.modbus import ModbusFaults, ModbusSim
 from sim.t10a import T10AEmulator, T10AFaults
+from sim.virtual import VirtualClock
 from sim.world import AxisMechanics, Electrical, MeterOptics, World, WorldConfig
 
 _KINDS = {
@@ -127,7 +128,9 @@ def _from_file(rest: str) -> Luminaire:
 #: further emulators of the simulated rig, by port-map key: (world, seed, wire_time) → a started-on-enter
 #: service with a ``port``. A new simulated device registers here; its driver's DeviceKind names the key.
 EMULATORS: dict[str, object] = {
-    "cl200a": lambda world, seed, wire_time: CL200AEmulator(world, seed=seed, wire_time=wire_time),
+    "cl200a": lambda world, seed, wire_time, transport="pty": CL200AEmulator(
+        world, seed=seed, wire_time=wire_time, transport=transport
+    ),
 }
 
 
@@ -140,6 +143,14 @@ class SimServices:
     t10a: T10AEmulator
     modbus: ModbusSim
     more: dict = field(default_factory=dict)  # the EMULATORS, by key
+
+    def transports(self, baud: int, latency_s: float) -> dict[str, object]:
+        """{port-map key: the driver's line} of the emulators on a virtual transport (none on ptys):
+        the servo bus's SDK PortHandler at ``baud``, the serial meters' lines."""
+        if not isinstance(self.world.clock, VirtualClock):
+            return {}
+        out = {"dynamixel": self.dynamixel.port_handler(baud, latency_s), "t10a": self.t10a.line(latency_s)}
+        return out | {k: e.line(latency_s) for k, e in self.more.items() if hasattr(e, "line")}
 
     def port_map(self) -> dict[str, str]:
         """{"dynamixel", "t10a", "lux_rtu", "sdm_rtu", and each of EMULATORS: pty paths;
@@ -162,6 +173,7 @@ def start_sim(
     skip_idle: bool = False,
     more: tuple[str, ...] | None = None,
     free_running: bool = True,
+    transport: str = "pty",
 ) -> SimServices:
     """Start the world and every emulator; ``stack`` closes them all. ``start``: the clock's first rig time.
 
@@ -169,13 +181,19 @@ def start_sim(
     in this process on the same clock (``rig scan --sim``), never for ``rig sim serve``. ``more``: the
     keys of :data:`EMULATORS` to start (None: all of them). ``free_running``: the T-10A measures in
     back-to-back windows, as the real one does (False: on request, an older model kept for tests).
+    ``transport``: "pty", or "virtual" (:mod:`sim.virtual`: the serial emulators in-process on a
+    VirtualClock from ``start``, ``speedup`` and ``skip_idle`` unused; Modbus stays on its pty and
+    127.0.0.1 servers, answering on the same clock).
     """
-    world = World(luminaire=luminaire, config=config, clock=Clock(speedup, start=start, skip_idle=skip_idle), seed=seed)
-    dxl = stack.enter_context(DynamixelBusEmulator(world, ids=(1, 2), faults=bus_faults))
-    t10a = stack.enter_context(T10AEmulator(world, faults=t10a_faults, wire_time=wire_time, free_running=free_running))
+    clock = VirtualClock(start) if transport == "virtual" else Clock(speedup, start=start, skip_idle=skip_idle)
+    world = World(luminaire=luminaire, config=config, clock=clock, seed=seed)
+    dxl = stack.enter_context(DynamixelBusEmulator(world, ids=(1, 2), faults=bus_faults, transport=transport))
+    t10a = stack.enter_context(
+        T10AEmulator(world, faults=t10a_faults, wire_time=wire_time, free_running=free_running, transport=transport)
+    )
     modbus = stack.enter_context(ModbusSim(world, faults=modbus_faults, wire_time=wire_time))
     more = {
-        key: stack.enter_context(make(world, seed, wire_time))
+        key: stack.enter_context(make(world, seed, wire_time, transport))
         for key, make in EMULATORS.items()
         if more is None or key in more
     }
@@ -227,6 +245,7 @@ def sim_devices(cfg, stack: ExitStack, start: float):
         stack,
         speedup=cfg.sim.speedup,
         skip_idle=True,
+        transport=cfg.sim.transport,
         start=start,
         seed=cfg.sim.seed,
         config=world_config(cfg),
@@ -242,6 +261,17 @@ def sim_devices(cfg, stack: ExitStack, start: float):
         more=needed,
     )
     return services, sim_ports(cfg, services.port_map())
+
+
+def sim_transports(cfg, services: SimServices) -> dict[str, object]:
+    """{role: the open line} for the roles whose emulator is on the virtual transport (none on ptys)."""
+    lines = services.transports(cfg.axes.azimuth.baud, cfg.sim.latency_s)
+    out = {}
+    for role in ROLES:
+        section = section_of(cfg, role)
+        if section is not None and (key := kind_of(role, driver_of(section)).sim_port) in lines:
+            out[role] = lines[key]
+    return out
 
 
 def injected(services) -> dict:

@@ -28,13 +28,13 @@ from __future__ import annotations
 
 import struct
 import threading
-import time
 from dataclasses import dataclass
 
 from drivers.dxl_codec import BROADCAST_ID, crc16, status, take_packet
 from drivers.dxl_units import CENTRE_TICK, EXTENDED_LIMIT, RPM_PER_UNIT, TICKS_PER_REV
 from sim.faults import BusFaults
-from sim.pty import PtyServer, Service
+from sim.pty import Service
+from sim.virtual import DEFAULT_LATENCY_S, VirtualPortHandler, VirtualServer, make_server
 from sim.world import ServoMotion, World
 
 BAUD_CODES = {0: 9600, 1: 57600, 2: 115200, 3: 1_000_000, 4: 2_000_000, 5: 3_000_000, 6: 4_000_000, 7: 4_500_000}
@@ -307,7 +307,10 @@ class DynamixelBusEmulator(Service):
         model: int = 1020,
         strict_stuffing: bool = True,
         check_baud: bool = True,
+        transport: str = "pty",
     ):
+        """``transport``: "pty" (a pseudo-terminal served by a thread) or "virtual" (in-process, on the
+        world's :class:`sim.virtual.VirtualClock`; the driver takes :meth:`port_handler`)."""
         code = {v: k for k, v in BAUD_CODES.items()}.get(baud)
         if code is None:
             raise ValueError(f"baud {baud} is not an X-series rate")
@@ -321,11 +324,15 @@ class DynamixelBusEmulator(Service):
         self.log_packets = False
         self._buf = bytearray()
         self._lock = threading.Lock()
-        self._server = PtyServer(self._on_bytes, name="dynamixel-emulator")
+        self._server = make_server(self._on_bytes, world.clock, "dynamixel-emulator", transport)
 
     @property
     def port(self) -> str:
         return self._server.path
+
+    def port_handler(self, baud: int = 1_000_000, latency_s: float = DEFAULT_LATENCY_S) -> VirtualPortHandler:
+        """The SDK PortHandler of a virtual transport's line (``transport="virtual"`` only)."""
+        return VirtualPortHandler(self._server.connect(baud, latency_s))
 
     def servo(self, servo_id: int) -> EmulatedServo:
         return next(s for s in self.servos if s.id == servo_id)
@@ -354,17 +361,16 @@ class DynamixelBusEmulator(Service):
         action = self.faults.reply_action(scheduled) if self.faults else "ok"
         if action == "drop":
             return
-        delay = servo.table[9] * 2e-6 / self.world.clock.speedup
+        delay = servo.table[9] * 2e-6  # Return Delay Time (rig s)
         pkt = bytearray(status(servo.id, error, params))
         if self.log_packets:
             self.sent.append(bytes(pkt))
         if action == "corrupt":
             pkt[-1] ^= 0x5A
-        if action == "late":
-            delay += self.faults.config.late_by_s
-        if delay > 2e-5:
-            time.sleep(delay)
-        self._server.write(bytes(pkt))
+        if action == "late":  # late_by_s is wall seconds past the SDK's window: rig seconds on ptys
+            late = self.faults.config.late_by_s
+            delay += late if isinstance(self._server, VirtualServer) else late * self.world.clock.speedup
+        self._server.send(bytes(pkt), delay)
 
     def _handle(self, pkt) -> None:
         now = self.world.clock.now()

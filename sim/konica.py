@@ -12,13 +12,13 @@ A model's emulator subclasses :class:`KonicaEmulator` and answers its own comman
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from drivers.t10a_codec import FrameError, frame, take_frame
-from sim.pty import PtyServer, Service
+from sim.pty import Service
+from sim.virtual import DEFAULT_LATENCY_S, VirtualLine, VirtualServer, make_server
 from sim.world import World
 
 
@@ -47,7 +47,10 @@ class KonicaEmulator(Service):
         faults: KonicaFaults | None = None,
         wire_time: bool = False,
         check_baud: bool = True,
+        transport: str = "pty",
     ):
+        """``transport``: "pty" or "virtual" (in-process on the world's VirtualClock; the driver takes
+        :meth:`line`, which models the wire time itself)."""
         self.world = world
         self.heads = tuple(heads)
         self.faults = faults or KonicaFaults()
@@ -58,11 +61,15 @@ class KonicaEmulator(Service):
         self.hold = False
         self._buf = bytearray()
         self.received = bytearray()  # every byte the driver sent, in order (for tests)
-        self._server = PtyServer(self._on_bytes, name=self.name)
+        self._server = make_server(self._on_bytes, world.clock, self.name, transport)
 
     @property
     def port(self) -> str:
         return self._server.path
+
+    def line(self, latency_s: float = DEFAULT_LATENCY_S) -> VirtualLine:
+        """The driver's serial line of a virtual transport (``transport="virtual"`` only), 9600 baud."""
+        return self._server.connect(9600, latency_s)
 
     def start(self):
         self._server.start()
@@ -115,13 +122,14 @@ class KonicaEmulator(Service):
         if fz.drop and self.rng.random() < fz.drop:
             fz.injected["drop"] += 1
             return
-        if self.wire_time:
-            time.sleep((request_len + len(data)) * 10 / 9600 / self.world.clock.speedup)
+        delay = 0.0
+        if self.wire_time and not isinstance(self._server, VirtualServer):  # a virtual line times the wire itself
+            delay = (request_len + len(data)) * 10 / 9600
         if fz.garbage and self.rng.random() < fz.garbage:
             fz.injected["garbage"] += 1
             junk = bytes(self.rng.integers(0x20, 0x7F, size=int(self.rng.integers(1, 12))).tolist())
             data = junk + b"\x03\r\n" + data
-        self._server.write(data)
+        self._server.send(data, delay)
 
     def status_digits(self, over: bool) -> tuple[str, str]:
         """(error digit, battery digit) of a reply: head power off, over range, low battery."""

@@ -17,6 +17,7 @@ import os
 import select
 import termios
 import threading
+import time
 import tty
 from collections.abc import Callable
 
@@ -45,9 +46,15 @@ class PtyServer:
     """Runs ``on_bytes(data)`` in a thread for every chunk the driver writes; ``write`` answers it."""
 
     def __init__(
-        self, on_bytes: Callable[[bytes], None], name: str = "pty-emulator", on_close: Callable[[], None] | None = None
+        self,
+        on_bytes: Callable[[bytes], None],
+        name: str = "pty-emulator",
+        on_close: Callable[[], None] | None = None,
+        clock=None,
     ):
+        """``clock``: the world's, to turn :meth:`send`'s rig-second delays into wall time."""
         self._on_bytes = on_bytes
+        self.clock = clock
         self._on_close = on_close
         self.master, slave = os.openpty()
         tty.setraw(self.master)
@@ -80,6 +87,13 @@ class PtyServer:
                 termios.tcsetattr(self.master, termios.TCSANOW, attrs)
             except termios.error:
                 pass
+
+    def send(self, data: bytes, delay: float = 0.0) -> None:
+        """Write ``data`` after ``delay`` rig seconds (the wall time: delay / the clock's speed-up)."""
+        wall = delay / self.clock.speedup if self.clock is not None else delay
+        if wall > 2e-5:
+            time.sleep(wall)
+        self.write(data)
 
     def write(self, data: bytes) -> None:
         try:

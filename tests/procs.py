@@ -11,7 +11,8 @@ from pathlib import Path
 
 RIG = [sys.executable, "-m", "rig"]
 
-#: a small, fast simulated scan (55 points at 200× speed, the lamp already warm)
+#: a small, fast simulated scan (55 points at 200× speed, the lamp already warm), on ptys: these
+#: tests are about real processes, signals and transports, and stop a scan while it runs
 FAST = """
 [scan]
 grid = "45x15"
@@ -19,6 +20,7 @@ reference_every = 10
 [sim]
 speedup = 200
 warmup_flux_rel = 0.0
+transport = "pty"
 """
 
 
