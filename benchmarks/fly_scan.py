@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import math
 import tempfile
+import time
 from pathlib import Path
 
 from rig import api
@@ -90,16 +91,26 @@ def intensity_diffs(step_db: Path, fly_db: Path) -> tuple[tuple[float, float], t
     return out[0], out[1]
 
 
+#: how the drivers reach the emulators: "virtual" (the rig on its own clock; ratios exact and the same
+#: run to run) unless --pty (ptys at --speedup: what the host adds); set by main()
+TRANSPORT = {"transport": "virtual"}
+
+
 def scan(mode: str, lum: str, grid: str, speedup: float, db: Path, **scan_keys):
     cfg = from_dict(
         {
             "scan": {"grid": grid, "mode": mode, "stabilisation": {"enabled": False}, **scan_keys},
-            "sim": {"speedup": speedup, "luminaire": lum, "warmup_flux_rel": 0.0, "seed": 3},
+            "sim": {"speedup": speedup, "luminaire": lum, "warmup_flux_rel": 0.0, "seed": 3, **TRANSPORT},
         },
         "benchmark",
     )
+    t = time.perf_counter()
     run = api.scan(cfg=cfg, sim=True, db=db)
+    WALL.append(time.perf_counter() - t)
     return cfg, run.result(), run.points()
+
+
+WALL: list[float] = []  # wall seconds of each scan
 
 
 #: the narrow beam: s with cos^s(1°) = 1/2 (2° full width at half maximum), 100 lm (its peak, 72 klx at
@@ -155,10 +166,18 @@ def main() -> None:
     ap.add_argument("--speedup", type=float, default=10.0)
     ap.add_argument("--luminaires", nargs="*", default=[*DEFAULT, "elliptical"])
     ap.add_argument("--no-narrow", action="store_true", help="skip the narrow beam where the blur matters")
+    ap.add_argument("--pty", action="store_true", help="on ptys at --speedup instead of the virtual clock")
+    ap.add_argument("--latency", type=float, default=0.001, help="virtual: modelled host latency per exchange (s)")
     args = ap.parse_args()
+    TRANSPORT.update({"transport": "pty"} if args.pty else {"transport": "virtual", "latency_s": args.latency})
     with tempfile.TemporaryDirectory() as tmp:
         args.luminaires = [elliptical_file(Path(tmp)) if x == "elliptical" else x for x in args.luminaires]
-        print(f"grid {args.grid}, speed-up {args.speedup:g}×, gate off")
+        where = (
+            f"ptys at {args.speedup:g}×"
+            if args.pty
+            else f"the virtual clock ({1e3 * args.latency:g} ms a exchange)".replace("a exchange", "an exchange")
+        )
+        print(f"grid {args.grid}, on {where}, gate off")
         print(
             f"{'luminaire':24} {'step s':>8} {'fly s':>8} {'fly/step':>9} {'bound s':>8} {'fly/bound':>10} "
             f"{'step lm':>14} {'fly lm':>14} {'Δ/u':>6} {'on fly':>7}  I RMS/max before → after blur correction"
@@ -189,6 +208,7 @@ def main() -> None:
             "targets: fly/step ≤ 0.4, fly/bound ≤ 1.2, flux within 0.3 % and within the stated u, "
             "intensity RMS ≤ 1 % where I ≥ 5 % of the maximum"
         )
+        print(f"wall time: {sum(WALL):.1f} s for {len(WALL)} scans ({sum(WALL) / max(len(WALL), 1):.1f} s each)")
         if not args.no_narrow:
             narrow_case(Path(tmp), args.speedup)
 

@@ -26,14 +26,11 @@ from rig import __all__ as _PACKAGE_NAMES
 from rig.analysis import RunFlux, run_flux
 from rig.distribution import Distribution
 from rig.errors import DataError, UsageError
+from rig.exports import MAX_EXPORT_VALUES
 from rig.store import Store, default_db
 
 #: the package's names (``rig.__all__``: what ``import rig`` offers) and the checks the CLI calls first
 __all__ = [*_PACKAGE_NAMES, "check_model", "check_plot", "is_file"]
-
-
-#: the most intensities an export's grid may hold (1° × 1° over the sphere: 65,341)
-MAX_EXPORT_VALUES = 200_000
 
 
 def open_store(db: str | Path | None = None, create: bool = True) -> Store:

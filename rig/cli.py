@@ -527,7 +527,7 @@ def sim_serve(
     luminaire: Annotated[
         str | None, typer.Option("--luminaire", help="Simulated luminaire SPEC (default: the config's).")
     ] = None,
-    speedup: Annotated[float, typer.Option("--speedup", help="Rig time per wall second.", min=0.01)] = 1.0,
+    speedup: Annotated[float, typer.Option("--speedup", help="Rig time per wall second.", min=0.01, max=10_000)] = 1.0,
     seed: Annotated[int | None, typer.Option("--seed", help="Seed of the simulation's noise.")] = None,
     config: ConfigOpt = None,
 ):

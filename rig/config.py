@@ -46,7 +46,16 @@ class _Section(BaseModel):
                 f = cls.model_fields.get(name)
                 if isinstance(value, bool) and f is not None and f.annotation is not bool:
                     raise _FieldError(name, f"must be a number, not {str(value).lower()}")
+                for x in value if isinstance(value, list | tuple) else (value,):
+                    if isinstance(x, float) and x != 0 and abs(x) < SMALLEST_NUMBER:
+                        raise _FieldError(
+                            name, f"{x:g} is below {SMALLEST_NUMBER:g}: a subnormal number, not a measurable value"
+                        )
         return data
+
+
+#: the smallest magnitude a non-zero number of the config may have (subnormal floats are refused)
+SMALLEST_NUMBER = 1e-300
 
 
 #: the photometric distance's physical bounds (m): a meter nearer than 5 cm is inside most luminaires
@@ -80,7 +89,7 @@ class AxisSection(_Section):
     port: str = "/dev/ttyUSB0"
     baud: int = 1_000_000
     id: Annotated[int, Field(ge=0, le=252)] = 1
-    gear_ratio: Annotated[float, Field(gt=0, le=1000)] = 1.0
+    gear_ratio: Annotated[float, Field(ge=0.01, le=1000)] = 1.0
     zero_offset_deg: Annotated[float, Field(ge=-3600, le=3600)] = 0.0
     direction: Literal[1, -1] = 1
     mode: Literal[3, 4] = 3
@@ -89,9 +98,9 @@ class AxisSection(_Section):
     # written as 0, which the servo takes as no limit (drivers.dxl_units.profile_units)
     velocity_rpm: Annotated[float, Field(gt=0, le=100)] = 30.0
     acceleration_rpm2: Annotated[float, Field(ge=0, le=7_000_000)] = 30_000.0  # ≤ 32767 × 214.577 rev/min²
-    tolerance_deg: Annotated[float, Field(gt=0, le=5)] = 0.2
+    tolerance_deg: Annotated[float, Field(ge=0.05, le=5)] = 0.2  # a tick is 0.088°: finer cannot settle
     dwell_s: Annotated[float, Field(ge=0, le=60)] = 0.05
-    timeout_s: Annotated[float, Field(gt=0, le=3600)] = 15.0
+    timeout_s: Annotated[float, Field(ge=0.1, le=3600)] = 15.0
     home_deg: float = 0.0  # within limits_deg (checked with the axes)
     retries: Annotated[int, Field(ge=0, le=20)] = 3
 
@@ -200,7 +209,7 @@ class PhotometerConfig(_Section):
     sample_interval_s: Annotated[float, Field(ge=0, le=60)] = 0.5
     range_policy: Literal["flag", "error"] = "flag"
     meter_class: Literal["L", "A", "B", "C"] = "B"
-    timeout_s: Annotated[float, Field(gt=0, le=30)] = 1.0
+    timeout_s: Annotated[float, Field(ge=0.01, le=30)] = 1.0
     retries: Annotated[int, Field(ge=0, le=20)] = 3
 
     #: keys that runs stored before sections were split carried for every driver, at these defaults
@@ -246,7 +255,7 @@ class PowerConfig(_Section):
     parity: Literal["N", "E", "O"] | None = None
     unit: Annotated[int, Field(ge=0, le=247)] = 1
     every_points: Annotated[int, Field(ge=1, le=1_000_000)] = 1
-    timeout_s: Annotated[float, Field(gt=0, le=30)] = 1.0
+    timeout_s: Annotated[float, Field(ge=0.01, le=30)] = 1.0
     retries: Annotated[int, Field(ge=0, le=20)] = 2
 
 
@@ -255,12 +264,12 @@ class StabilisationConfig(_Section):
 
     enabled: bool = True
     readings: Annotated[int, Field(ge=3, le=100)] = 3  # at least this many readings span the window
-    spacing_s: Annotated[float, Field(gt=0, le=86_400)] = 900.0
-    window_s: Annotated[float, Field(gt=0, le=86_400)] = 1800.0
+    spacing_s: Annotated[float, Field(ge=0.01, le=86_400)] = 900.0
+    window_s: Annotated[float, Field(ge=0.01, le=86_400)] = 1800.0
     max_spread_pct: Annotated[float, Field(gt=0, le=100)] = 0.5  # the limit on the change over the window
     se_fraction: Annotated[float, Field(gt=0, le=1)] = 0.1  # each gate reading's SE ≤ this × the limit
     max_average: Annotated[int, Field(ge=3, le=10_000)] = 200  # meter readings per gate reading, at most
-    timeout_s: Annotated[float, Field(gt=0, le=604_800)] = 7200.0
+    timeout_s: Annotated[float, Field(ge=0.01, le=604_800)] = 7200.0
     on_timeout: Literal["fail", "continue"] = "fail"
 
     @model_validator(mode="after")
@@ -320,6 +329,10 @@ class ScanConfig(_Section):
         lo, hi = self.gamma_span()
         if self.gamma_range_deg is not None and not 0.0 <= lo < hi <= 180.0:
             raise _KeyError("scan.gamma_range_deg", f"must be [lo, hi] with 0 ≤ lo < hi ≤ 180, got [{lo:g}, {hi:g}]")
+        if hi - lo < dg * (1 - 1e-9):
+            raise _KeyError(
+                "scan.gamma_range_deg", f"[{lo:g}, {hi:g}] spans less than one γ step of the grid (Δγ = {dg:g}°)"
+            )
         for edge in (lo, hi):
             if abs(edge / dg - round(edge / dg)) > 1e-9:
                 what = (
@@ -363,14 +376,14 @@ class SimFaultsConfig(_Section):
 
 class SimConfig(_Section):
     luminaire: str = "spot:flux=1000,s=8"
-    speedup: Annotated[float, Field(gt=0, le=10_000)] = 100.0
-    seed: int = 0
+    speedup: Annotated[float, Field(ge=0.01, le=10_000)] = 100.0
+    seed: Annotated[int, Field(ge=0, le=2**32 - 1)] = 0  # numpy seeds are non-negative
     noise_rel: Annotated[float, Field(ge=0, le=0.5)] = 0.005
     noise_abs_lx: Annotated[float, Field(ge=0, le=10_000)] = 0.01
     ambient_lx: Annotated[float, Field(ge=0, le=200_000)] = 0.05  # full sunlight is about 100 klx
     warmup_flux_rel: Annotated[float, Field(ge=-0.5, le=0.5)] = 0.03
-    warmup_tau_s: Annotated[float, Field(gt=0, le=1e6)] = 600.0
-    power_w: Annotated[float, Field(gt=0, le=100_000)] = 12.0
+    warmup_tau_s: Annotated[float, Field(ge=0.001, le=1e6)] = 600.0
+    power_w: Annotated[float, Field(ge=0.01, le=100_000)] = 12.0
     backlash_deg: Annotated[float, Field(ge=0, le=5)] = 0.0
     # how the drivers reach the emulators in an in-process simulated run: "virtual" (the same bytes on
     # an in-process line, on the rig's own discrete-event clock: deterministic, as fast as the
@@ -552,12 +565,25 @@ def _format(exc: ValidationError, source: str) -> str:
     elif first["type"] == "extra_forbidden":
         text = f"{loc}: unknown key"
     elif first["type"] == "literal_error":
-        text = f"{loc}: {msg.replace('Input should be', 'must be')}, got {first['input']!r}"
+        text = f"{loc}: {msg.replace('Input should be', 'must be')}, got {excerpt(repr(first['input']), 80)}"
     else:
         msg = msg.removeprefix("Value error, ").replace("Input should be", "must be")
         text = f"{loc}: {msg}" if loc else msg
     more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
-    return f"{source}: {text}{more}"
+    return f"{source}: {excerpt(text)}{more}"
+
+
+#: the longest config error message shown: a value quoted in it is cut to fit
+MAX_MESSAGE_CHARS = 400
+
+
+def excerpt(text: str, limit: int = MAX_MESSAGE_CHARS) -> str:
+    """``text`` cut in the middle to at most about ``limit`` characters, saying how much was left out
+    (an 8 MB value in a config is not echoed back whole)."""
+    if len(text) <= limit:
+        return text
+    keep = limit // 2
+    return f"{text[:keep]}… ({len(text) - 2 * keep:,} characters left out) …{text[-keep:]}"
 
 
 def from_dict(data: dict, source: str = "config", text: str | None = None, stored: bool = False) -> RigConfig:
@@ -579,14 +605,32 @@ def load(path: str | Path) -> tuple[RigConfig, dict]:
     """Read and validate a TOML file; returns (config, the raw mapping)."""
     p = Path(path)
     text = _read_config(p)
+    _check_key_depth(text, p)
     try:
         data = tomllib.loads(text)
+    except RecursionError:
+        raise UsageError(f"{p}: nested too deeply (arrays or tables within each other); a rig config is flat") from None
     except tomllib.TOMLDecodeError as exc:
         m = re.search(r"\(at line (\d+), column \d+\)", str(exc))
         where = f"{p}:{m.group(1)}" if m else str(p)
         msg = re.sub(r"\s*\(at line \d+, column \d+\)", "", str(exc)) if m else str(exc)
         raise UsageError(f"{where}: TOML syntax error: {msg}") from None
     return from_dict(data, str(p), text), data
+
+
+#: the most parts a dotted key or table name of a config may have (the rig's deepest is 3:
+#: ``scan.stabilisation.window_s``); tomllib takes time quadratic in a key's parts
+MAX_KEY_PARTS = 16
+_KEY = re.compile(r"^\s*\[*\s*([^=\[\]\"']*)")
+
+
+def _check_key_depth(text: str, p: Path) -> None:
+    """Refuse a key or table header of more than :data:`MAX_KEY_PARTS` dotted parts before parsing
+    (a 40 KB key of 20,000 parts took tomllib 12 s and 1.6 GB)."""
+    for n, line in enumerate(text.splitlines(), 1):
+        m = _KEY.match(line)
+        if m and m.group(1).count(".") >= MAX_KEY_PARTS:
+            raise UsageError(f"{p}:{n}: a key of more than {MAX_KEY_PARTS} dotted parts; a rig config is flat")
 
 
 def _read_config(p: Path) -> str:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import StrEnum
+from functools import cached_property
 
 import numpy as np
 
@@ -93,6 +94,31 @@ class Distribution:
     def absolute(self) -> bool:
         """True for absolute photometry (no rated lamp flux)."""
         return self.lamp_lumens is None
+
+    @cached_property
+    def gamma_profiles(self) -> list:
+        """The γ interpolant (:class:`rig.interp.Piecewise`, "linear" mode, even at the poles) of every
+        plane of :meth:`expanded`, built once: a distribution is immutable, and evaluating it at many
+        directions (exports, designer tables) would otherwise build every plane's spline per call."""
+        from rig.interp import Piecewise
+
+        _, cd = self.expanded()
+        even = (abs(self.gamma_deg[0]) < 1e-9, abs(self.gamma_deg[-1] - 180.0) < 1e-9)
+        return [Piecewise(self.gamma_deg, row, mode="linear", even_ends=even) for row in cd]
+
+    @cached_property
+    def c_basis(self):
+        """The periodic cubic spline over C (radians from the first plane) of the identity: its value
+        at C is the weight of each plane of :meth:`expanded` in the interpolant there (a spline is
+        linear in its data), built once; None with fewer than three planes."""
+        from scipy.interpolate import CubicSpline
+
+        c, _ = self.expanded()
+        if c.size < 3:
+            return None
+        eye = np.eye(c.size)
+        knots = np.radians(np.append(c, c[0] + 360.0))
+        return CubicSpline(knots, np.concatenate([eye, eye[:1]], axis=0), bc_type="periodic", axis=0)
 
     def expanded(self) -> tuple[np.ndarray, np.ndarray]:
         """All C planes on the full circle implied by the symmetry.

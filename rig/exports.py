@@ -123,6 +123,26 @@ def luminous_dimensions(run: RunRow) -> dict:
     return {"ies": ies, "ldt": ldt}
 
 
+#: the most intensities an export's grid may hold (1° × 1° over the sphere: 65,341)
+MAX_EXPORT_VALUES = 200_000
+
+
+def check_system_step(step_deg: float) -> None:
+    """A Type B/A grid step (deg) that divides 90° and keeps the H × V grid within
+    :data:`MAX_EXPORT_VALUES` (its (180/step + 1)² values; at least 0.45°), checked before any work."""
+    if not (math.isfinite(step_deg) and 0 < step_deg <= 45):
+        raise UsageError(f"--system-step: {step_deg:g}° must be a step in (0, 45]° that divides 90°")
+    side = 180.0 / step_deg + 1  # angles on each of H and V (finite: the step is at most 45°)
+    if side * side > MAX_EXPORT_VALUES:
+        shown = f"{side * side:,.0f}" if side < 1e9 else "more than 10¹⁸"
+        raise UsageError(
+            f"--system-step {step_deg:g}° gives {shown} intensities; an export holds at most "
+            f"{MAX_EXPORT_VALUES:,} (steps of 0.5° or more)"
+        )
+    if abs(90 / step_deg - round(90 / step_deg)) > 1e-9:
+        raise UsageError(f"--system-step: {step_deg:g}° must divide 90°")
+
+
 def export_run(
     store: Store,
     run_id: str,
@@ -144,10 +164,8 @@ def export_run(
         raise UsageError(f"--system: '{system}' is not a photometric system; use C, B or A")
     if system != "C" and fmt not in ("ies", "ies2002"):
         raise UsageError(f"--system {system}: only an IES file carries Type {system} photometry (--format ies)")
-    if system != "C" and not (
-        0 < system_step_deg <= 45 and abs(90 / system_step_deg - round(90 / system_step_deg)) < 1e-9
-    ):
-        raise UsageError(f"--system-step: {system_step_deg:g}° must divide 90°")
+    if system != "C":
+        check_system_step(system_step_deg)
     out = Path(out)
     if out.suffix.lower() != SUFFIXES[fmt]:
         raise UsageError(f"{out}: a {fmt} export needs the extension {SUFFIXES[fmt]}")

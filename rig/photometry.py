@@ -118,30 +118,49 @@ def c_integrated(c_full: np.ndarray, cd_full: np.ndarray) -> np.ndarray:
     return spl.integrate(np.radians(c_full[0]), np.radians(c_full[0]) + 2 * np.pi)
 
 
+#: the values :func:`intensity_at` holds at once (the planes' weights and values at each direction):
+#: larger requests go in chunks, so a fine grid's memory stays bounded (about 16 MB a chunk)
+INTENSITY_CHUNK_VALUES = 2_000_000
+
+
 def intensity_at(dist: Distribution, c_deg, gamma_deg):
-    """I(C, γ) in cd at arbitrary directions: periodic cubic in C, kink-aware cubic in γ."""
-    c_full, cd_full = dist.expanded()
+    """I(C, γ) in cd at arbitrary directions: periodic cubic in C, kink-aware cubic in γ.
+
+    Each plane's γ interpolant is evaluated at the distinct γ asked (a grid asks few), then the
+    periodic cubic through the planes at each C (its weights, :attr:`Distribution.c_basis`)."""
     c, g = np.broadcast_arrays(np.asarray(c_deg, dtype=float) % 360.0, np.asarray(gamma_deg, dtype=float))
     shape = c.shape
     c, g = c.ravel(), g.ravel()
-    # value of every stored plane at each requested γ: (nc, npts)
-    cols = np.array([_gamma_profile(dist.gamma_deg, row, "linear")(g) for row in cd_full])
-    if c_full.size == 1:
-        return cols[0].reshape(shape)
-    cc = np.append(c_full, c_full[0] + 360.0)
+    planes = len(dist.gamma_profiles)
+    chunk = max(256, INTENSITY_CHUNK_VALUES // (2 * planes))
+    gu, inv = np.unique(g, return_inverse=True)
+    shared = gu.size <= chunk  # the planes at every distinct γ at once, else chunk by chunk
+    cols_u = np.array([profile(gu) for profile in dist.gamma_profiles]) if shared else None
+    out = np.empty(c.size)
+    for k in range(0, c.size, chunk):
+        part = slice(k, k + chunk)
+        cols = cols_u[:, inv[part]] if shared else np.array([p(g[part]) for p in dist.gamma_profiles])
+        out[part] = _across_c(dist, c[part], cols)
+    return np.maximum(out, 0.0).reshape(shape)
+
+
+def _across_c(dist: Distribution, c: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """I at each C (deg, in [0, 360)) from every plane's value at that direction's γ (``cols``,
+    planes × directions): the periodic cubic through the planes, or linear between two."""
+    if cols.shape[0] == 1:
+        return cols[0]
+    c_full, _ = dist.expanded()
     cr = np.where(c < c_full[0], c + 360.0, c)
-    idx = np.clip(np.searchsorted(cc, cr, side="right") - 1, 0, cc.size - 2)
-    pts = np.arange(c.size)
-    spl = _periodic_c_spline(c_full, cols)
-    if spl is None:  # two planes: linear between them, periodic
+    basis = dist.c_basis
+    if basis is None:  # two planes: linear between them, periodic
+        cc = np.append(c_full, c_full[0] + 360.0)
+        idx = np.clip(np.searchsorted(cc, cr, side="right") - 1, 0, cc.size - 2)
+        pts = np.arange(c.size)
         vv = np.concatenate([cols, cols[:1]], axis=0)
         frac = (cr - cc[idx]) / (cc[idx + 1] - cc[idx])
-        out = vv[idx, pts] * (1 - frac) + vv[idx + 1, pts] * frac
-    else:
-        dx = np.radians(cr - cc[idx])
-        k = spl.c[:, idx, pts]
-        out = ((k[0] * dx + k[1]) * dx + k[2]) * dx + k[3]
-    return np.maximum(out, 0.0).reshape(shape)
+        return vv[idx, pts] * (1 - frac) + vv[idx + 1, pts] * frac
+    weights = basis(np.radians(cr))  # (directions, planes)
+    return np.einsum("pj,jp->p", weights, cols)
 
 
 def plane(dist: Distribution, c_deg: float) -> np.ndarray:

@@ -15,6 +15,8 @@ import math
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from drivers.base import Clock
 from rig.devices import ROLES, driver_of, kind_of, section_of, sim_ports
 from rig.errors import UsageError
@@ -122,6 +124,10 @@ def _from_file(rest: str) -> Luminaire:
     if gap is not None:
         raise UsageError(f"luminaire 'file:{path}': {gap}; the simulator needs the whole distribution")
     c, cd = dist.expanded()
+    if not np.any(cd > 0):
+        raise UsageError(
+            f"luminaire 'file:{path}': every intensity is zero; the simulator needs a luminaire that emits"
+        )
     return Tabulated(c_deg=c, gamma_deg=dist.gamma_deg, cd=cd, **_common(rest, args))
 
 

@@ -61,7 +61,26 @@ FLOAT_KEYS = [
     ("sim", "power_w"),
     ("luminaire", "luminous_length_m"),
 ]
-NONSENSE = ["nan", "inf", "-inf", "1e308", "-1e308"]
+NONSENSE = ["nan", "inf", "-inf", "1e308", "-1e308", "1e-320"]  # 1e-320: a subnormal number
+
+#: keys where only a positive number makes sense: -1 and 1e-320 are refused (issue 29)
+POSITIVE_KEYS = [
+    ("arm", "distance_m"),
+    ("axes.azimuth", "velocity_rpm"),
+    ("axes.azimuth", "acceleration_rpm2"),
+    ("axes.azimuth", "tolerance_deg"),
+    ("axes.azimuth", "timeout_s"),
+    ("axes.azimuth", "gear_ratio"),
+    ("axes.elevation", "velocity_rpm"),
+    ("photometer", "timeout_s"),
+    ("scan.stabilisation", "spacing_s"),
+    ("scan.stabilisation", "window_s"),
+    ("scan.stabilisation", "timeout_s"),
+    ("sim", "speedup"),
+    ("sim", "warmup_tau_s"),
+    ("sim", "power_w"),
+]
+TINY = ["-1", "1e-320", "1e-30"]
 
 BAD_CONFIGS = {
     "home-1000": "[axes.elevation]\nhome_deg = 1000\n",
@@ -103,6 +122,17 @@ BAD_CONFIGS = {
     "syntax-duplicate": "[arm]\ndistance_m = 1\ndistance_m = 2\n",
     "syntax-string": '[run]\noperator = "unterminated\n',
     "section-a-value": "arm = 3\n",
+    "seed-negative": "[sim]\nseed = -1\n",
+    "seed-huge": "[sim]\nseed = 99999999999999999999\n",
+    "gamma-range-subnormal": "[scan]\ngamma_range_deg = [0, 1e-320]\n",
+    "gamma-range-below-a-step": "[scan]\ngamma_range_deg = [0, 1e-9]\n",
+    "velocity-below-a-unit": "[axes.azimuth]\nvelocity_rpm = 0.05\n",
+    "acceleration-below-a-unit": "[axes.elevation]\nacceleration_rpm2 = 100\n",
+    "acceleration-zero": "[axes.elevation]\nacceleration_rpm2 = 0\n",
+    "nested-arrays-900": "[run]\noperator = " + "[" * 900 + "]" * 900 + "\n",
+    "nested-tables-300": "[run]\noperator = " + "{a = " * 300 + "1" + "}" * 300 + "\n",
+    "dotted-key-20000": ".".join(["a"] * 20_000) + " = 1\n",
+    "value-8mb": '[photometer]\ndriver = "' + "x" * 8_000_000 + '"\n',
     "list-for-number": "[arm]\ndistance_m = [1]\n",
     "bool-for-number": "[arm]\ndistance_m = true\n",
 }
@@ -189,6 +219,11 @@ def _ies_mutants() -> dict[str, tuple[str, int]]:
             ),
             2,
         ),
+        "near-duplicate-vertical": (g.replace("0 30 60 90", "0 1e-12 60 90"), 2),
+        "subnormal-vertical-steps": (g.replace("0 30 60 90", "0 1e-300 2e-300 3e-300"), 2),
+        "luminous-size-1e308": (g.replace("1 -1 1 4 1 1 2 0 0 0", "1 -1 1 4 1 1 2 1e308 0 0"), 2),
+        "luminous-size-minus-1e308": (g.replace("1 -1 1 4 1 1 2 0 0 0", "1 -1 1 4 1 1 2 0 -1e308 0"), 2),
+        "all-zero": (g.replace("1000 800 400 0", "0 0 0 0"), 2),
         "horizontal-0-270-by-90": (
             g.replace("1 -1 1 4 1", "1 -1 1 4 4").replace(
                 "0\n1000 800 400 0\n", "0 90 180 270\n" + "1000 800 400 0\n" * 4
@@ -250,6 +285,10 @@ def corpus(folder: Path, db: Path, run_id: str) -> list[Case]:
         for value in NONSENSE:
             p = file(f"cfg-{section}-{key}-{value}.toml", f"[{section}]\n{key} = {value}\n")
             cases.append(Case(f"config {section}.{key}={value}", ("config", "check", p), 2))
+    for section, key in POSITIVE_KEYS:
+        for value in TINY:
+            p = file(f"cfg-{section}-{key}-tiny{value}.toml", f"[{section}]\n{key} = {value}\n")
+            cases.append(Case(f"config {section}.{key}={value}", ("config", "check", p), 2))
     for name, text in BAD_CONFIGS.items():
         p = file(f"cfg-{name}.toml", text)
         cases.append(Case(f"config {name}", ("config", "check", p), 2))
@@ -289,6 +328,11 @@ def corpus(folder: Path, db: Path, run_id: str) -> list[Case]:
                                                     "--out", str(folder / "g.ies"), *D), 2))  # fmt: skip
     for grid in GRIDS_GOOD:
         cases.append(Case(f"grid {grid}", ("scan", "--dry-run", "--grid", grid), 0))
+    # Type B/A steps: bounded before any work (0.01° grew to 23 GB; 1e-300 was a traceback)
+    for step in ("0.01", "1e-300", "1e-320", "0.4", "0", "-2.5", "nan", "inf", "7"):
+        args = ("export", run_id, "--format", "ies", "--system", "B", "--system-step", step)
+        cases.append(Case(f"export system-step {step}", (*args, "--out", str(folder / "b.ies"), *D), 2))
+    cases.append(Case("serve speedup inf", ("sim", "serve", "--speedup", "inf"), 2))
 
     # photometric files, through every command that reads one
     for name, (text, rc) in {**_ies_mutants(), **_ldt_mutants()}.items():

@@ -17,6 +17,7 @@ ROOT = Path(__file__).resolve().parent.parent
 runner = CliRunner()
 
 
+@pytest.mark.slow
 def test_the_from_python_example_gives_a_flux_a_fit_and_a_plot(tmp_path, no_leaks):
     r = subprocess.run(
         [sys.executable, str(ROOT / "examples" / "from_python.py"), str(tmp_path)],

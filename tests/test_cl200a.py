@@ -167,6 +167,7 @@ def test_colour_over_angle_is_recovered_from_a_simulated_scan(colour_run):
     assert c["flux_fraction_with_colour"] > 0.99 and not c["warnings"]
 
 
+@pytest.mark.slow
 def test_the_report_and_the_cct_plot_carry_the_colour(colour_run, tmp_path):
     _, db, out = colour_run
     r = runner.invoke(

@@ -64,6 +64,7 @@ def test_integrate_table_on_the_shipped_example():
     assert "zonal lumens" in r.stdout
 
 
+@pytest.mark.wire
 def test_console_script_runs():
     beside = Path(sys.executable).with_name("rig")
     exe = str(beside) if beside.exists() else shutil.which("rig")

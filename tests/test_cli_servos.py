@@ -86,6 +86,7 @@ def test_bad_port_exits_2():
     assert "serial port /dev/does-not-exist does not exist" in r.stderr
 
 
+@pytest.mark.wire
 def test_serve_stops_on_sigterm_and_sigint():
     for sig in (signal.SIGTERM, signal.SIGINT):
         proc = subprocess.Popen([*RIG, "sim", "serve"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)

@@ -173,6 +173,7 @@ def test_store_refuses_foreign_and_newer_files(tmp_path):
         Store(tmp_path / "absent.sqlite", create=False)
 
 
+@pytest.mark.wire
 def test_signals_are_held_during_a_commit():
     got = []
     old = signal.signal(signal.SIGINT, lambda *a: got.append("int"))

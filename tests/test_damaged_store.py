@@ -15,6 +15,9 @@ from procs import one_line, run
 NAMES: dict = {}
 
 
+pytestmark = pytest.mark.wire
+
+
 def damaged_name(db) -> str:
     return NAMES[db]
 

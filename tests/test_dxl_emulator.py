@@ -1,4 +1,6 @@
-"""The servo emulator's instruction set and control-table rules, driven by the official SDK alone."""
+"""The servo emulator's instruction set and control-table rules, driven by the official SDK alone,
+on the virtual transport (the SDK's own packet code over :class:`sim.virtual.VirtualPortHandler`, on
+the rig's clock); the pty itself is ``wire``'s."""
 
 import struct
 import time
@@ -21,16 +23,17 @@ from drivers.dxl_codec import packet, take_packet
 from drivers.dynamixel import StuffingPacketHandler
 from sim.dynamixel import DynamixelBusEmulator
 from sim.faults import BusFaultConfig, BusFaults, HardwareFaultEvent
+from sim.virtual import VirtualClock
 from sim.world import World
 
 pytestmark = pytest.mark.usefixtures("no_leaks")
 
 
 @contextmanager
-def sdk(faults=None):
-    world = World(clock=Clock(100.0), seed=2)
-    with DynamixelBusEmulator(world, faults=BusFaults(faults) if faults else None) as emu:
-        port = PortHandler(emu.port)
+def sdk(faults=None, transport="virtual"):
+    world = World(clock=VirtualClock(0.0) if transport == "virtual" else Clock(100.0), seed=2)
+    with DynamixelBusEmulator(world, faults=BusFaults(faults) if faults else None, transport=transport) as emu:
+        port = emu.port_handler() if transport == "virtual" else PortHandler(emu.port)
         assert port.openPort()
         try:
             yield emu, port, StuffingPacketHandler()
@@ -38,11 +41,13 @@ def sdk(faults=None):
             port.closePort()
 
 
-def wait_for(pred, timeout=2.0):
-    t = time.monotonic()
+def wait_for(pred, clock=None, timeout=2.0):
+    """Until ``pred()`` (rig seconds on the virtual clock, wall seconds on a pty)."""
+    now = clock.now if clock is not None else time.monotonic
+    t = now()
     while not pred():
-        assert time.monotonic() - t < timeout, "condition not met"
-        time.sleep(0.002)
+        assert now() - t < timeout, "condition not met"
+        (clock.sleep if clock is not None else time.sleep)(0.002)
 
 
 def test_eeprom_is_locked_while_torque_is_on():
@@ -82,7 +87,7 @@ def test_goal_moves_the_world_and_moving_flags_follow():
         moving, _, _ = ph.read1ByteTxRx(port, 2, 122)
         status, _, _ = ph.read1ByteTxRx(port, 2, 123)
         assert moving == 1 and status & 0x02  # profile ongoing
-        wait_for(lambda: ph.read1ByteTxRx(port, 2, 122)[0] == 0)
+        wait_for(clock=emu.world.clock, pred=lambda: ph.read1ByteTxRx(port, 2, 122)[0] == 0)
         pos, _, _ = ph.read4ByteTxRx(port, 2, 132)
         assert abs(pos - 2048) <= 2
         assert ph.read1ByteTxRx(port, 2, 123)[0] & 0x01  # in position
@@ -93,7 +98,7 @@ def test_reg_write_and_action():
         assert ph.regWriteTxRx(port, 1, 65, 1, [1]) == (COMM_SUCCESS, 0)
         assert ph.read1ByteTxRx(port, 1, 69)[0] == 1 and ph.read1ByteTxRx(port, 1, 65)[0] == 0
         ph.action(port, 0xFE)
-        wait_for(lambda: ph.read1ByteTxRx(port, 1, 65)[0] == 1)
+        wait_for(clock=emu.world.clock, pred=lambda: ph.read1ByteTxRx(port, 1, 65)[0] == 1)
         assert ph.read1ByteTxRx(port, 1, 69)[0] == 0
 
 
@@ -103,7 +108,7 @@ def test_sync_and_bulk_read_and_write():
         sw.addParam(1, list(struct.pack("<I", 11)))
         sw.addParam(2, list(struct.pack("<I", 22)))
         assert sw.txPacket() == COMM_SUCCESS
-        wait_for(lambda: emu.servo(2).get(108) == 22)
+        wait_for(clock=emu.world.clock, pred=lambda: emu.servo(2).get(108) == 22)
         sr = GroupSyncRead(port, ph, 108, 4)
         sr.addParam(1)
         sr.addParam(2)
@@ -113,7 +118,7 @@ def test_sync_and_bulk_read_and_write():
         bw.addParam(1, 65, 1, [1])
         bw.addParam(2, 112, 4, list(struct.pack("<I", 77)))
         assert bw.txPacket() == COMM_SUCCESS
-        wait_for(lambda: emu.servo(2).get(112) == 77)
+        wait_for(clock=emu.world.clock, pred=lambda: emu.servo(2).get(112) == 77)
         br = GroupBulkRead(port, ph)
         br.addParam(1, 65, 1)
         br.addParam(2, 112, 4)
@@ -128,21 +133,23 @@ def test_status_return_level():
         assert comm == COMM_RX_TIMEOUT  # the write happened, but no status comes back
         assert ph.read1ByteTxRx(port, 1, 65)[:2] == (1, COMM_SUCCESS)
         ph.write1ByteTxOnly(port, 1, 68, 0)
-        wait_for(lambda: emu.servo(1).get(68) == 0)
+        wait_for(clock=emu.world.clock, pred=lambda: emu.servo(1).get(68) == 0)
         assert ph.read1ByteTxRx(port, 1, 65)[1] == COMM_RX_TIMEOUT
         assert ph.ping(port, 1)[1] == COMM_SUCCESS  # PING is always answered
 
 
 def _raw_exchange(emu, port, data: bytes, timeout=0.5) -> bytes:
+    clock = emu.world.clock
     port.clearPort()
     port.writePort(list(data))
     buf = bytearray()
-    t = time.monotonic()
-    while time.monotonic() - t < timeout:
+    t = clock.now()
+    port.setPacketTimeoutMillis(timeout * 1000)
+    while clock.now() - t < timeout:
         buf += bytes(port.readPort(64))
         if take_packet(bytearray(buf)) is not None:
             return bytes(buf)
-        time.sleep(0.001)
+        clock.sleep(0.001)
     return bytes(buf)
 
 
@@ -164,7 +171,7 @@ def test_shutdown_alert_and_reboot():
         assert ph.read1ByteTxRx(port, 1, 70)[0] == 0x20
         assert ph.write1ByteTxRx(port, 1, 64, 1)[1] & 0x7F == 1  # torque refused until reboot
         ph.reboot(port, 1)
-        time.sleep(0.01)  # 50 ms of rig time at 100×: the servo is rebooting
+        emu.world.clock.sleep(0.1)  # the servo reboots in 50 ms of rig time
         _, comm, err = ph.read1ByteTxRx(port, 1, 70)
         assert (comm, err) == (COMM_SUCCESS, 0)
         assert ph.write1ByteTxRx(port, 1, 64, 1) == (COMM_SUCCESS, 0)
@@ -182,10 +189,11 @@ def test_factory_reset_keeps_id_and_baud_with_option_2():
     with sdk() as (emu, port, ph):
         ph.write1ByteTxRx(port, 2, 9, 10)  # Return Delay Time
         assert ph.factoryReset(port, 2, 0x02) == (COMM_SUCCESS, 0)
-        wait_for(lambda: emu.servo(2).get(9) == 250)
+        wait_for(clock=emu.world.clock, pred=lambda: emu.servo(2).get(9) == 250)
         assert emu.servo(2).id == 2
 
 
+@pytest.mark.wire
 def test_emulator_closes_everything():
     world = World(clock=Clock(1.0))
     emu = DynamixelBusEmulator(world).start()

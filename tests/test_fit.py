@@ -33,6 +33,7 @@ def fit_all(data, seed=1, max_steps=6000):
 
 
 @pytest.mark.parametrize(("s", "noise"), [(1.0, 0.005), (5.0, 0.01), (30.0, 0.02)])
+@pytest.mark.slow
 def test_recovery_and_model_choice(s, noise):
     flux = 750.0
     lum = Lambertian(flux) if s == 1 else WarnSpot(flux, s=s)
@@ -47,6 +48,7 @@ def test_recovery_and_model_choice(s, noise):
     assert spot.params["beam_angle_deg"]["median"] == pytest.approx(2 * np.degrees(np.arccos(0.5 ** (1 / s))), rel=0.02)
 
 
+@pytest.mark.slow
 def test_isotropic_is_preferred_for_an_isotropic_source():
     preferred, _ = compare(fit_all(synthetic(Isotropic(1000.0), noise=0.01, seed=3)))
     assert preferred == "iso"
@@ -118,6 +120,7 @@ def test_bad_data_is_refused(lux, message):
         FitData(u, -u, lux)
 
 
+@pytest.mark.slow
 def test_cli_fit_on_files_and_bad_input(tmp_path):
     from analytic import spot
 
@@ -145,6 +148,7 @@ def test_cli_fit_on_files_and_bad_input(tmp_path):
     assert r.exit_code == 2 and "--save keeps a chain with a run" in r.stderr
 
 
+@pytest.mark.slow
 def test_cli_fit_on_a_run_saves_and_extends_the_chain(sim_run_copy):
     db, run_id = sim_run_copy  # the shared simulated run (conftest), in a database of this test's own
     first = json.loads(runner.invoke(app, ["fit", run_id, "--db", str(db), "--save", "--json"]).stdout)
@@ -156,6 +160,7 @@ def test_cli_fit_on_a_run_saves_and_extends_the_chain(sim_run_copy):
     assert r.exit_code == 2 and "no run 'r-none'" in r.stderr
 
 
+@pytest.mark.slow
 def test_auto_weighs_a_tilt_when_the_beam_is_tilted(tmp_path):
     from rig.distribution import Distribution, Symmetry
     from rig.formats import write_ies

@@ -126,11 +126,11 @@ def test_a_fly_scan_measures_the_rings_on_the_move_in_about_half_the_time(tmp_pa
 def test_the_blur_correction_brings_a_c_asymmetric_fly_scan_to_the_step_scan(tmp_path, no_leaks):
     """A spot tilted 25° (s = 12): its rings vary steeply along C, so readings averaged over a 30°
     window are blurred. Deconvolved along C (rig.blur), the fly intensities come to the step scan's:
-    where I ≥ 5 % of the maximum the RMS difference falls by a fifth or more and the largest falls
-    (measured alone: 3.0 % → 1.6 %, 11 % → 4.5 %; beside another test: 3.8 % → 2.0 %, 13 % → 8.5 %;
-    in CI29 under two workers: 4.3 % → 2.9 %, 14.5 % → 13.4 %: the windows' timing follows the host's
-    load, and what it adds the correction cannot remove; benchmarks/fly_scan.py measures the figures
-    at rest); the flux stays within its stated u of the truth, with the blur term in the budget."""
+    where I ≥ 5 % of the maximum the RMS difference falls by half and the largest to a third (on the
+    rig's own clock, the same run every time: 4.3 % → 1.7 %, 13.9 % → 3.2 %; on ptys the windows'
+    timing followed the host's load, and CI29 under two workers saw only 4.3 % → 2.9 %, 14.5 % →
+    13.4 %, so this test had been widened to "a fifth"); the flux stays within its stated u of the
+    truth, with the blur term in the budget."""
     import numpy as np
 
     from rig import api
@@ -162,7 +162,7 @@ def test_the_blur_correction_brings_a_c_asymmetric_fly_scan_to_the_step_scan(tmp
         return float(np.sqrt(np.mean(d**2))), float(np.max(np.abs(d)))
 
     (rms_b, max_b), (rms_a, max_a) = rms_max(before), rms_max(after)
-    assert rms_a < 0.8 * rms_b and max_a < max_b, (rms_b, rms_a, max_b, max_a)
+    assert rms_a < 0.5 * rms_b and max_a < 0.33 * max_b, (rms_b, rms_a, max_b, max_a)
     assert fly_rf.budget_lm["blur"] > 0
     from rig.simrig import sim_truth_flux
 
@@ -208,6 +208,7 @@ def test_the_progress_line_shows_the_ring_its_speed_and_the_blur():
     assert fly_text(at_rest) == ""
 
 
+@pytest.mark.slow
 def test_a_fly_scan_gives_the_beam_angle_and_fit_intervals_that_hold_the_truth(tmp_path, no_leaks):
     """Issue 12's intensity acceptance on fly data alone (spot s = 30 at 15° × 5°, the blur corrected):
     the beam angle in both principal planes within 0.3° of the simulator's truth 2·acos(0.5^(1/30)),
@@ -260,11 +261,12 @@ def test_a_step_point_reads_windows_back_to_back(tmp_path, no_leaks):
     assert run.result()["status"] == "complete"
     period, n = cfg.photometer.sample_interval_s, cfg.photometer.samples
     first, *rest = sorted(run.points(), key=lambda p: p.t_start)  # the first also locks the window phase
-    assert all(len(p.samples) == n for p in [first, *rest])
-    # the samples' times are their replies', which a loaded host delays: the median point's span from
-    # the first reply to the last is (n − 1) windows (every other window skipped: 2 (n − 1))
-    spans = sorted(p.samples[-1].t - p.samples[0].t for p in rest)
-    assert spans[len(spans) // 2] < 1.25 * (n - 1) * period, spans
-    # move, settle, the wait for a boundary, the windows: the median point within n + 2 windows and the move
-    durations = sorted(p.t_end - p.t_start for p in rest)
-    assert durations[len(durations) // 2] < (n + 2) * period + 0.5, durations
+    # on the rig's own clock (the virtual transport) every point is judged, as the physics allows:
+    # its samples one window apart (a reply's exchange aside), not every other window
+    for p in [first, *rest]:
+        times = [s.t for s in p.samples]
+        assert len(times) == n, p.index
+        gaps = [b - a for a, b in zip(times, times[1:], strict=False)]
+        assert all(abs(d - period) < 0.05 * period for d in gaps), (p.index, gaps)
+        # move, settle, the wait for a boundary, the windows: at most the move, two waits and n windows
+        assert p is first or p.t_end - p.t_start < (n + 2) * period + 1.0, p.index

@@ -1,4 +1,6 @@
-"""The Dynamixel driver, tested only through the wire-level emulator on a pty (no mocks of our code)."""
+"""The Dynamixel driver, tested only through the wire-level emulator (no mocks of our code): on the
+virtual transport (the same bytes in-process, on the rig's own clock, :mod:`sim.virtual`), and on a
+pty where the point is the real transport (``wire``)."""
 
 import struct
 from contextlib import contextmanager
@@ -20,24 +22,29 @@ from drivers.dynamixel import (
 )
 from sim.dynamixel import DynamixelBusEmulator
 from sim.faults import BusFaultConfig, BusFaults, ExchangeFault, HardwareFaultEvent
+from sim.virtual import VirtualClock
 from sim.world import AxisMechanics, World, WorldConfig
 
 pytestmark = pytest.mark.usefixtures("no_leaks")
 
 
 @contextmanager
-def rig(faults=None, speedup=100.0, world_config=None, **bus_kw):
-    clock = Clock(speedup)
+def rig(faults=None, speedup=100.0, world_config=None, transport="virtual", **bus_kw):
+    clock = VirtualClock(0.0) if transport == "virtual" else Clock(speedup)
     world = World(config=world_config, clock=clock, seed=3)
-    emu = DynamixelBusEmulator(world, faults=BusFaults(faults) if faults else None)
+    emu = DynamixelBusEmulator(world, faults=BusFaults(faults) if faults else None, transport=transport)
     emu.start()
-    bus = DynamixelBus(emu.port, clock=clock, **bus_kw)
+    bus = DynamixelBus(emu.port, clock=clock, port_handler=_handler(emu, transport), **bus_kw)
     try:
         bus.open()
         yield world, emu, bus
     finally:
         bus.close()
         emu.stop()
+
+
+def _handler(emu, transport):
+    return emu.port_handler() if transport == "virtual" else None
 
 
 def gantry(bus, **kw):
@@ -81,8 +88,9 @@ def test_emulator_answers_the_manual_bytes():
         assert emu.sent == [bytes.fromhex("FF FF FD 00 01 08 00 55 00 A6 00 00 00 8C C0")]
 
 
+@pytest.mark.wire
 def test_official_sdk_talks_to_the_emulator_without_our_driver():
-    with rig() as (world, emu, _bus):
+    with rig(transport="pty") as (world, emu, _bus):
         _bus.close()
         port, ph = PortHandler(emu.port), PacketHandler(2.0)
         assert port.openPort()
@@ -265,10 +273,11 @@ def test_decode_hardware_error_names_bits():
     assert decode_hardware_error(0x41) == ("input voltage error", "unknown bits 0x40")
 
 
-def test_wrong_baud_finds_nothing():
-    with rig() as (world, emu, _):
+@pytest.mark.parametrize("transport", ["virtual", pytest.param("pty", marks=pytest.mark.wire)])
+def test_wrong_baud_finds_nothing(transport):
+    with rig(transport=transport) as (world, emu, _):
         _.close()
-        bus = DynamixelBus(emu.port, baud=57600, retries=0, clock=world.clock)
+        bus = DynamixelBus(emu.port, baud=57600, retries=0, clock=world.clock, port_handler=_handler(emu, transport))
         with bus:
             with pytest.raises(DeviceTimeout):
                 bus.ping(1)

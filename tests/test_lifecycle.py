@@ -22,6 +22,8 @@ from procs import FAST, assert_windows_known, finish, one_line, run, start, wait
 
 from rig.store import Store
 
+pytestmark = pytest.mark.wire
+
 
 def config(tmp_path, text=FAST, name="rig.toml"):
     p = tmp_path / name

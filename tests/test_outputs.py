@@ -160,6 +160,7 @@ def test_isocandela_and_polar_encode_their_numbers(tmp_path):
     assert pol["beam_angle_deg"] == pytest.approx(2 * np.degrees(np.arccos(0.5 ** (1 / 8))), abs=0.1)
 
 
+@pytest.mark.slow
 def test_plot_cli_for_runs_files_and_fits(run, tmp_path):
     tmp, db, run_id, _ = run
     for kind in ("polar", "fit", "corner"):
@@ -173,6 +174,7 @@ def test_plot_cli_for_runs_files_and_fits(run, tmp_path):
     assert r.exit_code == 0, r.output
 
 
+@pytest.mark.slow
 def test_report_is_self_contained(run):
     tmp, db, run_id, run_flux_lm = run
     out = tmp / "report"
@@ -260,6 +262,7 @@ def _chromium():
     _chromium() is None,
     reason="headless Chromium is not installed here (.ci/run installs Debian's chromium with apt-get when it can)",
 )
+@pytest.mark.slow
 def test_report_renders_in_headless_chromium(run, tmp_path):
     """The report in a real browser: no console error or uncaught exception while it loads, every
     image decoded, a sane page width and height, the flux shown; and a screenshot that is a real,

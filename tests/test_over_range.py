@@ -17,12 +17,12 @@ import math
 import pytest
 from typer.testing import CliRunner
 
-from drivers.base import Clock
 from drivers.t10a import RANGE_CHANGE_WAIT_S, T10A, OverRange, T10AConfig
 from drivers.t10a_codec import take_frame
 from rig.cli import app
 from sim.luminaires import Isotropic
 from sim.t10a import T10AEmulator
+from sim.virtual import VirtualClock
 from sim.world import World
 
 pytestmark = pytest.mark.usefixtures("no_leaks")
@@ -30,7 +30,7 @@ pytestmark = pytest.mark.usefixtures("no_leaks")
 
 def _world(lux: float) -> World:
     """An isotropic source giving ``lux`` at the meter 1 m away (E = Φ / 4π d²), without noise."""
-    w = World(luminaire=Isotropic(flux_lm=lux * 4 * math.pi), clock=Clock(50.0), seed=5)
+    w = World(luminaire=Isotropic(flux_lm=lux * 4 * math.pi), clock=VirtualClock(0.0), seed=5)
     w.config.meter.noise_rel = 0.0
     w.config.meter.noise_abs_lx = 0.0
     w.config.meter.ambient_lx = 0.0
@@ -50,8 +50,8 @@ def _requests(emu) -> list[str]:
 @pytest.mark.parametrize(("lux", "fixed", "served"), [(5000.0, 3, "4"), (5000.0, 1, "4"), (80_000.0, 2, "5")])
 def test_a_fixed_range_over_its_top_is_read_again_in_the_next_range_up(lux, fixed, served):
     world = _world(lux)
-    with T10AEmulator(world, free_running=False) as emu:
-        with T10A(T10AConfig(emu.port, range=fixed), clock=world.clock) as m:
+    with T10AEmulator(world, free_running=False, transport="virtual") as emu:
+        with T10A(T10AConfig(emu.port, range=fixed), clock=world.clock, transport=emu.line()) as m:
             t0 = world.clock.now()
             r = m.read()
             took = world.clock.now() - t0
@@ -66,8 +66,8 @@ def test_a_fixed_range_over_its_top_is_read_again_in_the_next_range_up(lux, fixe
 
 def test_a_head_near_the_top_of_its_range_starts_where_its_last_value_fitted():
     world = _world(5000.0)
-    with T10AEmulator(world, free_running=False) as emu:
-        with T10A(T10AConfig(emu.port, range=3), clock=world.clock) as m:
+    with T10AEmulator(world, free_running=False, transport="virtual") as emu:
+        with T10A(T10AConfig(emu.port, range=3), clock=world.clock, transport=emu.line()) as m:
             m.read()
             emu.received.clear()
             world.clock.sleep(0.6)
@@ -78,10 +78,10 @@ def test_a_head_near_the_top_of_its_range_starts_where_its_last_value_fitted():
 @pytest.mark.parametrize("fixed", [0, 4])
 def test_beyond_the_top_range_a_reading_is_flagged_never_a_number(fixed):
     world = _world(320_000.0)
-    with T10AEmulator(world, free_running=False) as emu:
-        with T10A(T10AConfig(emu.port, range=fixed), clock=world.clock) as m:
+    with T10AEmulator(world, free_running=False, transport="virtual") as emu:
+        with T10A(T10AConfig(emu.port, range=fixed), clock=world.clock, transport=emu.line()) as m:
             r = m.read()
-        with T10A(T10AConfig(emu.port, range=fixed, over_range="error"), clock=world.clock) as m:
+        with T10A(T10AConfig(emu.port, range=fixed, over_range="error"), clock=world.clock, transport=emu.line()) as m:
             with pytest.raises(OverRange, match="range 5"):
                 m.read()
     assert not r.ok and "over_range" in r.flags and math.isnan(r.value) and r.range == "5"

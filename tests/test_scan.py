@@ -127,6 +127,7 @@ def _kill_and_resume(tmp_path, delay_s, env=None, after_points=0):
 
 
 @pytest.mark.parametrize("seed", range(10))
+@pytest.mark.wire
 def test_sigkill_at_random_moments_then_resume(tmp_path, seed, reference_flux):
     delay = random.Random(seed).uniform(0.8, 3.0)
     rf = _kill_and_resume(tmp_path, delay)
@@ -137,6 +138,7 @@ def test_sigkill_at_random_moments_then_resume(tmp_path, seed, reference_flux):
 
 
 @pytest.mark.parametrize("delay", [0.1, 0.45])
+@pytest.mark.wire
 def test_sigkill_during_a_commit(tmp_path, delay, reference_flux):
     # every point's transaction is held open for 0.3 s, so a kill after the first point lands inside one
     rf = _kill_and_resume(tmp_path, delay, env={"GONIORIG_DEBUG_COMMIT_DELAY_S": "0.3"}, after_points=1)
@@ -172,6 +174,7 @@ def _wait_for_points(db, n, proc, timeout=60):
         ([signal.SIGINT, signal.SIGINT], 25),
     ],
 )
+@pytest.mark.wire
 def test_interrupt_parks_marks_interrupted_and_resumes(tmp_path, signals, after):
     cfg = fast_config(tmp_path)
     db = tmp_path / "runs.sqlite"
@@ -382,6 +385,7 @@ def test_an_absent_device_leaves_no_run_behind(tmp_path):
     assert json.loads(r.stdout) == []
 
 
+@pytest.mark.wire
 def test_second_press_raises_only_while_the_arm_may_move():
     from rig.engine import Interrupts
 

@@ -10,7 +10,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from drivers.base import Clock, ConfigError
+from drivers.base import ConfigError
 from drivers.dxl_units import (
     PROFILE_MAX_UNITS,
     RPM2_PER_UNIT,
@@ -23,6 +23,7 @@ from drivers.dxl_units import (
 from drivers.dynamixel import AxisConfig, DynamixelBus, Gantry, default_azimuth, default_elevation, open_gantry
 from rig.cli import app
 from sim.dynamixel import DynamixelBusEmulator
+from sim.virtual import VirtualClock
 from sim.world import World
 
 pytestmark = pytest.mark.usefixtures("no_leaks")
@@ -74,8 +75,11 @@ def test_the_driver_refuses_a_too_slow_axis_before_any_byte():
         AxisConfig(name="elevation", servo_id=2, profile_acceleration_rpm2=100.0)
     with pytest.raises(ConfigError, match="0 would mean no limit"):
         AxisConfig(name="elevation", servo_id=2, profile_acceleration_rpm2=0.0)
-    clock = Clock(100.0)
-    with DynamixelBusEmulator(World(clock=clock, seed=1)) as emu, DynamixelBus(emu.port, clock=clock) as bus:
+    clock = VirtualClock(0.0)
+    with (
+        DynamixelBusEmulator(World(clock=clock, seed=1), transport="virtual") as emu,
+        DynamixelBus(emu.port, clock=clock, port_handler=emu.port_handler()) as bus,
+    ):
         g = Gantry.two_axis(bus, default_azimuth(), default_elevation())
         g.configure()
         before = list(emu.servo(1).profile_writes)
@@ -96,13 +100,13 @@ def _move_time(g, clock, deg: float) -> float:
 def test_every_profile_the_emulator_receives_is_the_one_asked_and_never_zero(rpm):
     """Every path that writes a profile (configure, a sweep's velocity, its restore, recovery after a
     reboot) writes the asked units, and a 30° jog then takes the profile's time, not full speed."""
-    clock = Clock(200.0)
+    clock = VirtualClock(0.0)  # the rig's own clock: a move takes its profile's time, whatever the host
     world = World(clock=clock, seed=4)
     az = AxisConfig(
         name="azimuth", servo_id=1, mode=4, limits_deg=(0.0, 360.0), profile_velocity_rpm=rpm, timeout_s=400.0
     )
-    with DynamixelBusEmulator(world) as emu:
-        g = open_gantry(DynamixelBus(emu.port, clock=clock), az, default_elevation())
+    with DynamixelBusEmulator(world, transport="virtual") as emu:
+        g = open_gantry(DynamixelBus(emu.port, clock=clock, port_handler=emu.port_handler()), az, default_elevation())
         try:
             sweep = g.axes["azimuth"].set_velocity(5.0)
             g.axes["azimuth"].restore_velocity()
@@ -117,7 +121,7 @@ def test_every_profile_the_emulator_receives_is_the_one_asked_and_never_zero(rpm
                 took = _move_time(g, clock, 30.0)
                 asked = profile_time(30.0 / 360.0 * 4096, units * RPM_PER_UNIT, 10_000.0)
                 assert asked == pytest.approx(5.464, abs=0.01)
-                # at least the profile's time; the host's delays add to it on the wall clock (×200)
-                assert 0.98 * asked <= took <= 3 * asked
+                # the profile, then the settle: the dwell (50 ms) and a few polls of the bus
+                assert asked <= took <= asked + 0.2, (asked, took)
         finally:
             g.close()

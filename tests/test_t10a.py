@@ -11,6 +11,7 @@ from drivers.base import Clock, DeviceTimeout, ManualClock
 from drivers.t10a import T10A, MeterError, OverRange, T10AConfig
 from drivers.t10a_codec import FrameError, bcc, decode_value, encode_value, frame, long_frame, take_frame
 from sim.t10a import T10AEmulator, T10AFaults
+from sim.virtual import VirtualClock
 from sim.world import MeterOptics, World, WorldConfig
 
 pytestmark = pytest.mark.usefixtures("no_leaks")
@@ -81,15 +82,18 @@ def test_blank_value_is_none():
 
 
 @contextmanager
-def meter(faults=None, heads=(0,), speedup=100.0, **cfg):
-    world = World(clock=Clock(speedup), seed=4)
-    with T10AEmulator(world, heads=heads, faults=faults) as emu:
-        with T10A(T10AConfig(emu.port, heads=heads, timeout_s=0.2, **cfg), clock=world.clock) as m:
+def meter(faults=None, heads=(0,), speedup=100.0, transport="virtual", **cfg):
+    """The driver against its emulator: on the virtual transport (rig clock), or on a pty (``wire``)."""
+    world = World(clock=VirtualClock(0.0) if transport == "virtual" else Clock(speedup), seed=4)
+    with T10AEmulator(world, heads=heads, faults=faults, transport=transport) as emu:
+        line = emu.line() if transport == "virtual" else None
+        with T10A(T10AConfig(emu.port, heads=heads, timeout_s=0.2, **cfg), clock=world.clock, transport=line) as m:
             yield world, emu, m
 
 
+@pytest.mark.wire
 def test_line_settings_are_7e1_at_9600():
-    with meter() as (world, emu, m):
+    with meter(transport="pty") as (world, emu, m):
         assert (m.ser.baudrate, m.ser.bytesize, m.ser.parity, m.ser.stopbits) == (9600, 7, "E", 1)
         assert not m.ser.xonxoff and not m.ser.rtscts
 
@@ -158,6 +162,7 @@ def test_garbage_and_dropped_replies_are_retried():
         assert m.retry_count > 0
 
 
+@pytest.mark.wire
 def test_meter_that_disappears_and_comes_back():
     world = World(clock=ManualClock(), seed=1)
     with T10AEmulator(world) as emu:
@@ -170,6 +175,7 @@ def test_meter_that_disappears_and_comes_back():
             assert m.read().ok
 
 
+@pytest.mark.wire
 def test_silent_until_pc_mode_and_at_the_wrong_baud():
     import serial
 

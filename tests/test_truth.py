@@ -95,10 +95,10 @@ def test_the_gate_passes_a_stable_lamp(tmp_path, seed, no_leaks):
     assert result.outcome.status == "complete"
     stable = [g for g in run.gate if g.verdict == "stable"]
     judged = [g for g in run.gate if g.change_pct is not None]
-    # stable at the first full window (0, 15 and 30 min when each reading is quick; on a loaded machine
-    # the 200× clock runs on during a reading's exchanges, and the window may need a reading or two
-    # more: 5 seen while CI ran beside a benchmark)
-    assert len(stable) == 1 and judged[0] is stable[0] and run.gate[-1] is stable[0] and len(run.gate) <= 5
+    # stable at the first full window: readings at 0, 15 and 30 min, and the third passes (on the rig's
+    # own clock every reading takes its own time, whatever the host's load; on ptys at 200× a loaded
+    # machine had needed a reading or two more: 5 seen while CI ran beside a benchmark)
+    assert len(stable) == 1 and judged[0] is stable[0] and run.gate[-1] is stable[0] and len(run.gate) == 3
     # a 45° γ step cannot resolve this cos⁸ beam, and the run says so; nothing else is warned about
     assert result.flux.stabilised and {w["code"] for w in result.flux.warnings} == {"beam_unresolved"}
 
@@ -116,16 +116,9 @@ def test_the_gate_waits_out_the_warm_up_and_the_flux_is_the_stabilised_lamps(tmp
 
 
 def test_a_lamp_that_keeps_drifting_times_out(tmp_path, no_leaks):
-    # (a slower simulated clock: on a loaded machine it runs on during each of a gate reading's 172
-    # exchanges, and at 200× they could outlast the spacing and leave too few gate readings to judge)
-    cfg = sim_cfg(
-        **{
-            "sim.warmup_flux_rel": 0.5,
-            "sim.warmup_tau_s": 1e5,
-            "scan.stabilisation.timeout_s": 5400,
-            "sim.speedup": 100,
-        }
-    )
+    # (on ptys this needed a slower clock: a loaded machine's delays at 200× could outlast the gate's
+    # spacing; on the rig's own clock each gate reading takes its own time)
+    cfg = sim_cfg(**{"sim.warmup_flux_rel": 0.5, "sim.warmup_tau_s": 1e5, "scan.stabilisation.timeout_s": 5400})
     from rig.engine import ScanFailed
 
     with Store(tmp_path / "runs.sqlite") as st:
@@ -173,6 +166,7 @@ def test_a_stop_during_the_gate_leaves_the_run_interrupted_and_it_resumes(tmp_pa
         assert len({g.session for g in st.run(result.run_id).gate}) == 2
 
 
+@pytest.mark.wire
 def test_ctrl_c_during_the_gate_exits_130_without_a_traceback(tmp_path):
     db = tmp_path / "runs.sqlite"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
@@ -266,6 +260,7 @@ def test_uplight_a_hemisphere_scan_cannot_see_is_a_warned_lower_bound(tmp_path):
     assert out["flux_lm"] == pytest.approx(out["sim_truth_flux_lm"], rel=0.01)
 
 
+@pytest.mark.slow
 def test_a_near_field_measurement_is_flagged_with_its_expected_bias(tmp_path):
     # a uniform disk of 0.2 m diameter at 0.3 m: d/D = 1.5, the point approximation errs by −10 % on axis
     cfg = sim_cfg(
@@ -422,6 +417,7 @@ def test_a_config_stored_before_the_new_keys_still_matches_its_hash():
 # ------------------------------------------------------------------------------ fits: shape and family
 
 
+@pytest.mark.slow
 def test_a_lambertian_source_in_ambient_light_is_reported_as_lambertian_with_an_offset():
     from test_fit import synthetic
 
@@ -439,6 +435,7 @@ def test_a_lambertian_source_in_ambient_light_is_reported_as_lambertian_with_an_
     assert all("pareto_k_bad" in t for t in table.values() if not t.get("screened"))
 
 
+@pytest.mark.slow
 def test_a_beam_that_is_not_a_cosine_power_is_flagged_inadequate(tmp_path):
     from rig.formats import write_ies
 
@@ -497,6 +494,7 @@ def _holds(p, truth):
     return m - 1.5 * (m - p["lo95"]) <= truth <= m + 1.5 * (p["hi95"] - m)
 
 
+@pytest.mark.slow
 def test_fits_of_scans_hold_the_truth_and_name_the_true_family(tmp_path):
     # a tilted narrow spot: read-back angles matter here (half a tick in γ is a bias beyond the interval)
     preferred, r, truth, ad = _fit_scan(tmp_path, "spot:flux=1000,s=30,tilt=4,tilt_azimuth=30", "15x5")
@@ -531,6 +529,7 @@ def test_exports_carry_the_luminaire_identification_and_dimensions(tmp_path, sim
     assert ldt.extra["header"][16] == pytest.approx(80.0)
 
 
+@pytest.mark.slow
 def test_the_report_and_show_carry_the_warnings(tmp_path):
     db = tmp_path / "runs.sqlite"
     p = tmp_path / "rig.toml"

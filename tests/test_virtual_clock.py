@@ -104,6 +104,7 @@ BUSY = "import time\nend = time.monotonic() + 120\nwhile time.monotonic() < end:
 
 
 @pytest.mark.parametrize("mode", ["step", "fly"])
+@pytest.mark.slow
 def test_the_same_scan_is_identical_idle_and_beside_two_busy_loops(tmp_path, mode):
     cfg = tmp_path / "rig.toml"
     cfg.write_text(

@@ -74,8 +74,13 @@ def tokens(lines: list[str], first_line: int) -> list[Token]:
     """Whitespace- or comma-separated tokens of lines[first_line-1:], with their line numbers."""
     out: list[Token] = []
     for n, line in enumerate(lines[first_line - 1 :], start=first_line):
-        out.extend(Token(t, n) for t in _SPLIT.split(line.strip()) if t)
+        out.extend(line_tokens(line, n))
     return out
+
+
+def line_tokens(line: str, n: int) -> list[Token]:
+    """The tokens of one line, numbered ``n``."""
+    return [Token(t, n) for t in _SPLIT.split(line.strip()) if t]
 
 
 #: a number as LM-63 and EULUMDAT write them: sign, digits with one decimal point, an exponent —
@@ -123,8 +128,30 @@ def integer(path: str, tok: Token, what: str) -> int:
     return int(v)
 
 
+#: the most intensity values a photometric file may hold (1° × 1° over the sphere is 65,341; the
+#: designer tables evaluate a file at many directions, so this bounds their time and memory)
+MAX_FILE_VALUES = 100_000
+
+
+def check_value_count(path: str, line: int, n: int, what: str) -> None:
+    """ParseError when a file's counts give more than :data:`MAX_FILE_VALUES` intensities."""
+    if n > MAX_FILE_VALUES:
+        raise ParseError(
+            path,
+            line,
+            f"{what} give {n:,} intensities; a file may hold at most {MAX_FILE_VALUES:,} "
+            "(1° × 1° over the sphere is 65,341)",
+        )
+
+
+#: the closest two angles of a file may be (deg): closer ones are a typo or a crafted file, and they
+#: make the interpolants' steps (and their divisions) meaningless
+MIN_ANGLE_STEP_DEG = 1e-3
+
+
 def check_angles(path: str, values, toks: list[Token], name: str, top: float, top_included: bool = True) -> None:
-    """Angles must be ≥ 0, ≤ top (or < top), and strictly ascending; else a ParseError naming the line."""
+    """Angles must be ≥ 0, ≤ top (or < top), and strictly ascending at least :data:`MIN_ANGLE_STEP_DEG`
+    apart; else a ParseError naming the line."""
     for k, x in enumerate(values):
         t = toks[k]
         if x < 0:
@@ -133,6 +160,13 @@ def check_angles(path: str, values, toks: list[Token], name: str, top: float, to
             raise ParseError(path, t.line, f"{name} angle {t.text} is out of range (0 to {top:g})")
         if k and x <= values[k - 1]:
             raise ParseError(path, t.line, f"{name} angles must ascend: {t.text} follows {toks[k - 1].text}")
+        if k and x - values[k - 1] < MIN_ANGLE_STEP_DEG:
+            raise ParseError(
+                path,
+                t.line,
+                f"{name} angles {toks[k - 1].text} and {t.text} are closer than {MIN_ANGLE_STEP_DEG:g}°: "
+                "a typo, or not a photometric file",
+            )
 
 
 def _short(s: str, n: int = 40) -> str:

@@ -25,12 +25,13 @@ from rig.formats._text import (
     ascii_text,
     check_angles,
     check_intensities,
+    check_value_count,
     decimals_for,
     fmt,
     integer,
+    line_tokens,
     number,
     read_lines,
-    tokens,
 )
 
 VERSIONS = {
@@ -87,7 +88,7 @@ def read_ies(path: str | Path) -> Distribution:
             path, tilt_line, f"TILT line must read TILT=NONE, TILT=INCLUDE or TILT=<file>, got '{tilt_text[:40]}'"
         )
     tilt = tilt_text.split("=", 1)[1].strip()
-    toks = _Tokens(path, tokens(lines, tilt_line + 1), len(lines))
+    toks = _Tokens(path, lines, tilt_line + 1)
     extra: dict[str, object] = {"format": "ies", "version": version, "labels": labels}
     if tilt.upper() == "NONE":
         extra["tilt"] = "NONE"
@@ -129,6 +130,7 @@ def read_ies(path: str | Path) -> Distribution:
         raise ParseError(path, line1, f"number of vertical angles must be 2–10000, got {n_v}")
     if not 1 <= n_h <= 10000:
         raise ParseError(path, line1, f"number of horizontal angles must be 1–10000, got {n_h}")
+    check_value_count(path, line1, n_v * n_h, f"{n_v} vertical × {n_h} horizontal angles")
     if ptype not in (1, 2, 3):
         raise ParseError(path, line1, f"photometric type must be 1 (C), 2 (B) or 3 (A), got {ptype}")
     if units not in (1, 2):
@@ -141,6 +143,13 @@ def read_ies(path: str | Path) -> Distribution:
         raise ParseError(path, toks.line, f"ballast factor must be positive and at most 10, got {ballast:g}")
     if lumens > 1e8 or mult > 1e8:
         raise ParseError(path, line1, f"lumens per lamp ({lumens:g}) and multiplier ({mult:g}) must be at most 1e8")
+    for what, size in (("width", width), ("length", length), ("height", height)):
+        if abs(size) > MAX_LUMINOUS_SIZE:
+            raise ParseError(
+                path,
+                line1,
+                f"luminous {what} {size:g} is beyond any luminaire (at most {MAX_LUMINOUS_SIZE:g} feet or meters)",
+            )
 
     v_toks = toks.take(n_v, "vertical angles")
     h_toks = toks.take(n_h, "horizontal angles")
@@ -158,12 +167,12 @@ def read_ies(path: str | Path) -> Distribution:
     if bad.size:
         t = c_toks[int(bad[0][0] * n_v + bad[0][1])]
         raise ParseError(path, t.line, f"candela value {t.text} is negative")
-    rest = toks.rest()
-    if rest:
+    left, first = toks.rest()
+    if left:
         raise ParseError(
             path,
-            rest[0].line,
-            f"{len(rest)} values after the last candela value: the counts ({n_v} vertical × {n_h} "
+            first,
+            f"{left} values after the last candela value: the counts ({n_v} vertical × {n_h} "
             "horizontal angles) do not match the data",
         )
     cd = cd * mult
@@ -197,27 +206,40 @@ def read_ies(path: str | Path) -> Distribution:
 
 
 class _Tokens:
-    """A cursor over the numeric tokens, raising ParseError with the right line when they run out."""
+    """A cursor over the numeric tokens, read from the lines as they are asked for (a file's counts
+    are checked before its values are split), raising ParseError with the right line when they run out."""
 
-    def __init__(self, path: str, toks: list[Token], n_lines: int):
-        self.path, self.toks, self.pos, self.n_lines = path, toks, 0, n_lines
+    def __init__(self, path: str, lines: list[str], first_line: int):
+        self.path, self.n_lines = path, len(lines)
+        self._lines = lines
+        self._next_line = first_line  # 1-based number of the next line to split
+        self._buf: list[Token] = []
+        self._last = first_line - 1
+
+    def _fill(self, n: int) -> bool:
+        """At least ``n`` tokens buffered, if the file has them."""
+        while len(self._buf) < n and self._next_line <= self.n_lines:
+            k = self._next_line
+            self._buf.extend(line_tokens(self._lines[k - 1], k))
+            self._next_line += 1
+        return len(self._buf) >= n
 
     @property
     def line(self) -> int:
-        if self.pos < len(self.toks):
-            return self.toks[self.pos].line
-        return self.toks[-1].line if self.toks else self.n_lines
+        if self._fill(1):
+            return self._buf[0].line
+        return self._last if self._last >= 1 else self.n_lines
 
     def peek(self) -> Token:
-        if self.pos >= len(self.toks):
+        if not self._fill(1):
             raise ParseError(self.path, self.line, "file ends early: the numeric header is incomplete")
-        return self.toks[self.pos]
+        return self._buf[0]
 
     def _next(self, what: str) -> Token:
-        if self.pos >= len(self.toks):
+        if not self._fill(1):
             raise ParseError(self.path, self.line, f"file ends early: expected {what}")
-        tok = self.toks[self.pos]
-        self.pos += 1
+        tok = self._buf.pop(0)
+        self._last = tok.line
         return tok
 
     def number(self, what: str) -> float:
@@ -227,15 +249,20 @@ class _Tokens:
         return integer(self.path, self._next(what), what)
 
     def take(self, n: int, what: str) -> list[Token]:
-        have = len(self.toks) - self.pos
-        if have < n:
-            raise ParseError(self.path, self.line, f"file ends early: expected {n} {what}, found {max(have, 0)}")
-        out = self.toks[self.pos : self.pos + n]
-        self.pos += n
+        if not self._fill(n):
+            raise ParseError(self.path, self.line, f"file ends early: expected {n} {what}, found {len(self._buf)}")
+        out, self._buf = self._buf[:n], self._buf[n:]
+        if out:
+            self._last = out[-1].line
         return out
 
-    def rest(self) -> list[Token]:
-        return self.toks[self.pos :]
+    def rest(self) -> tuple[int, int]:
+        """(how many tokens are left, the line of the first of them), without splitting them all."""
+        if not self._fill(1):
+            return 0, self.line
+        first = self._buf[0].line
+        left = len(self._buf) + sum(len(line_tokens(line, 0)) for line in self._lines[self._next_line - 1 :])
+        return left, first
 
 
 #: the C-γ grid (deg) that Type B and Type A files are resampled onto for everything but their flux
@@ -378,6 +405,11 @@ def _with_data(head: list[str], vertical: np.ndarray, horizontal: np.ndarray, cd
     for row in cd:
         out.extend(_rows(fmt(row, d)))
     return "\r\n".join(ascii_text(line) for line in out) + "\r\n"
+
+
+#: the largest luminous width, length or height of a file (feet or meters, either sign: LM-63's
+#: negative values name round and other shapes)
+MAX_LUMINOUS_SIZE = 1000.0
 
 
 def resampled_ab(dist: Distribution, system: str, step_deg: float = 2.5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

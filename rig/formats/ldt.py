@@ -26,6 +26,7 @@ from rig.formats._text import (
     ascii_text,
     check_angles,
     check_intensities,
+    check_value_count,
     decimals_for,
     fmt,
     integer,
@@ -127,6 +128,7 @@ def read_ldt(path: str | Path) -> Distribution:
     ln += 10
     toks = [_tok(t) for t in tokens(lines, ln)]
     n_stored = {0: mc, 1: 1, 2: mc // 2 + 1, 3: mc // 2 + 1, 4: mc // 4 + 1}[isym]
+    check_value_count(path, 4, n_stored * ng, f"{n_stored} stored C planes × {ng} gamma angles")
     need = mc + ng + n_stored * ng
     if len(toks) < need:
         got_line = toks[-1].line if toks else len(lines)
