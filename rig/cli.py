@@ -48,7 +48,10 @@ def _out(*items) -> None:
     """Print text lines and rich tables to stdout (no markup, no highlighting)."""
     console = Console(highlight=False)
     for item in items:
-        console.print(item, markup=False) if isinstance(item, str) else console.print(item)
+        if isinstance(item, str):
+            console.print(present.printable(item), markup=False)
+        else:
+            console.print(item)
 
 
 def _err() -> Console:
@@ -460,7 +463,9 @@ def plot(
         str, typer.Option("--kind", help="polar, cartesian, isocandela, isolux, fit, corner or cct (colour).")
     ],
     out: Annotated[str, typer.Option("--out", help="F.png or F.svg")],
-    height: Annotated[float, typer.Option("--height", help="Mounting height for isolux (m).")] = 3.0,
+    height: Annotated[
+        float, typer.Option("--height", help="Mounting height for isolux (m).", min=0.01, max=1000)
+    ] = 3.0,
     units: Annotated[str, typer.Option("--units", help="cd/klm or cd (polar, cartesian).")] = "",
     seed: Annotated[int, typer.Option("--seed", help="Seed of the fit (fit, corner).")] = 0,
     db: DbOpt = None,
@@ -476,7 +481,9 @@ def plot(
 def report(
     run_id: Annotated[str, typer.Argument(help="The run.")],
     out: Annotated[str, typer.Option("--out", help="Directory for the HTML report.")],
-    height: Annotated[float, typer.Option("--height", help="Mounting height of the isolux diagram (m).")] = 3.0,
+    height: Annotated[
+        float, typer.Option("--height", help="Mounting height of the isolux diagram (m).", min=0.01, max=1000)
+    ] = 3.0,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the fit.")] = 0,
     pdf: Annotated[bool, typer.Option("--pdf", help="Also write the report as a paginated PDF.")] = False,
     paper: Annotated[str, typer.Option("--paper", help="The PDF's paper: a4 or letter.")] = "a4",

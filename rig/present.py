@@ -6,6 +6,8 @@ or rich renderables; ``rig.cli`` prints them, a notebook may too (``rich.print(*
 
 from __future__ import annotations
 
+import re
+
 from rich.table import Table
 
 from rig.ugr import format_ugr as _ugr
@@ -15,12 +17,22 @@ def _deg(v) -> str:
     return "—" if v is None else f"{v:.1f}°"
 
 
+_CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f-\x9f]")
+
+
+def printable(text: str) -> str:
+    """Text as it may reach a terminal: control characters (ESC, BEL, the C1 set …) shown as
+    ``\\xNN``, so a string stored in a run or a file (a run id, ``[run] luminaire``, a keyword) cannot
+    set the terminal's title or colours."""
+    return _CONTROL.sub(lambda m: f"\\x{ord(m.group()):02x}", text)
+
+
 def _table(title: str, columns, rows, justify: str = "left") -> Table:
-    t = Table(title=title)
+    t = Table(title=printable(title))
     for col in columns:
         t.add_column(col, justify=justify)
     for r in rows:
-        t.add_row(*r)
+        t.add_row(*(printable(x) if isinstance(x, str) else x for x in r))
     return t
 
 

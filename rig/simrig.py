@@ -47,12 +47,7 @@ def parse_luminaire(spec: str) -> Luminaire:
     if kind not in _KINDS:
         raise UsageError(f"unknown luminaire '{kind}' in '{spec}'; use one of spot, lambert, iso, disk, file")
     cls, keys = _KINDS[kind]
-    args: dict[str, str] = {}
-    for part in filter(None, (p.strip() for p in rest.split(","))):
-        key, eq, value = part.partition("=")
-        if not eq:
-            raise UsageError(f"luminaire '{spec}': '{part}' is not KEY=VALUE")
-        args[key.strip().lower()] = value.strip()
+    args = _spec_args(spec, rest)
     unknown = set(args) - keys - _COMMON
     if unknown:
         raise UsageError(
@@ -72,6 +67,21 @@ def parse_luminaire(spec: str) -> Luminaire:
         return cls(**kw)
     except ValueError as exc:
         raise UsageError(f"luminaire '{spec}': {exc}") from None
+
+
+def _spec_args(spec: str, text: str) -> dict[str, str]:
+    """The KEY=VALUE parts of a SPEC (keys lower-cased); a part without ``=`` or a key given twice is
+    refused (the last would silently win)."""
+    args: dict[str, str] = {}
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        key, eq, value = part.partition("=")
+        if not eq:
+            raise UsageError(f"luminaire '{spec}': '{part}' is not KEY=VALUE")
+        key = key.strip().lower()
+        if key in args:
+            raise UsageError(f"luminaire '{spec}': '{key}' is given twice")
+        args[key] = value.strip()
+    return args
 
 
 def _number(key: str, text: str, lo: float, hi: float, unit: str, low_ok: bool = False) -> float:
@@ -116,7 +126,12 @@ def _from_file(rest: str) -> Luminaire:
     from rig.formats import read_distribution
 
     path, _, opts = rest.partition(",")
-    args = dict(p.split("=", 1) for p in opts.split(",") if "=" in p)
+    args = _spec_args(f"file:{rest}", opts)
+    if unknown := set(args) - _COMMON:
+        raise UsageError(
+            f"luminaire 'file:{rest}': unknown option(s) {', '.join(sorted(unknown))}; "
+            f"a file takes {', '.join(sorted(_COMMON))}"
+        )
     dist = read_distribution(path)
     from rig.photometry import coverage_gap
 
@@ -242,7 +257,6 @@ def sim_devices(cfg, stack: ExitStack, start: float):
 
     Of the further emulators (:data:`EMULATORS`) only those of the configured drivers are started.
     """
-    f = cfg.sim.faults
     needed = tuple(
         kind_of(role, driver_of(section)).sim_port for role in ROLES if (section := section_of(cfg, role)) is not None
     )
@@ -255,18 +269,24 @@ def sim_devices(cfg, stack: ExitStack, start: float):
         start=start,
         seed=cfg.sim.seed,
         config=world_config(cfg),
-        bus_faults=BusFaults(
-            BusFaultConfig(
-                corrupt_reply=f.dynamixel / 3, drop_reply=f.dynamixel / 3, late_reply=f.dynamixel / 3, seed=cfg.sim.seed
-            )
-        )
-        if f.dynamixel
-        else None,
-        t10a_faults=T10AFaults(garbage=f.t10a / 2, drop=f.t10a / 2, seed=cfg.sim.seed),
-        modbus_faults=ModbusFaults(exception=f.modbus / 3, drop=f.modbus / 3, garbage=f.modbus / 3, seed=cfg.sim.seed),
         more=needed,
+        **sim_faults(cfg),
     )
     return services, sim_ports(cfg, services.port_map())
+
+
+def sim_faults(cfg) -> dict:
+    """The emulators' injected faults from ``[sim.faults]`` (probability per exchange, seeded by
+    ``[sim] seed``), as :func:`start_sim`'s keyword arguments: for ``rig scan --sim`` and ``rig sim serve``."""
+    f, seed = cfg.sim.faults, cfg.sim.seed
+    bus = BusFaultConfig(
+        corrupt_reply=f.dynamixel / 3, drop_reply=f.dynamixel / 3, late_reply=f.dynamixel / 3, seed=seed
+    )
+    return {
+        "bus_faults": BusFaults(bus) if f.dynamixel else None,
+        "t10a_faults": T10AFaults(garbage=f.t10a / 2, drop=f.t10a / 2, seed=seed),
+        "modbus_faults": ModbusFaults(exception=f.modbus / 3, drop=f.modbus / 3, garbage=f.modbus / 3, seed=seed),
+    }
 
 
 def sim_transports(cfg, services: SimServices) -> dict[str, object]:
@@ -296,7 +316,12 @@ def serve(cfg, luminaire: str | None, speedup: float, seed: int | None, started,
     lum = parse_luminaire(luminaire if luminaire is not None else cfg.sim.luminaire)
     with ExitStack() as stack:
         services = start_sim(
-            lum, stack, speedup=speedup, seed=cfg.sim.seed if seed is None else seed, config=world_config(cfg)
+            lum,
+            stack,
+            speedup=speedup,
+            seed=cfg.sim.seed if seed is None else seed,
+            config=world_config(cfg),
+            **sim_faults(cfg),
         )
         started(services.port_map())
         while not stop.wait(0.2):

@@ -166,8 +166,19 @@ SPECS_BAD = [
     "file:FIFO",
     "file:ZERO",
     "file:PARTIAL",
+    "spot:flux=10,flux=20",  # a key given twice: the last would silently win
+    "spot:s=8,S=9",
+    "file:GOOD,bogus=1",  # an option a file SPEC does not take
+    "file:GOOD,tilt=10,tilt=20",
 ]
-SPECS_GOOD = ["spot:flux=1000,s=8", "lambert:flux=500", "iso:flux=1", "disk:flux=800,radius=0.05", "spot:tilt=180"]
+SPECS_GOOD = [
+    "spot:flux=1000,s=8",
+    "lambert:flux=500",
+    "iso:flux=1",
+    "disk:flux=800,radius=0.05",
+    "spot:tilt=180",
+    "file:GOOD,tilt=10",
+]
 
 GRIDS_BAD = ["0x0", "-5x5", "0.01x0.01", "0.05x0.05", "abc", "7x5", "15x7", "1e308x5", "nanxnan", "15x5x5", "", "x"]
 GRIDS_GOOD = ["15x5", "30x10", "90x45", "1x1"]
@@ -219,6 +230,8 @@ def _ies_mutants() -> dict[str, tuple[str, int]]:
             ),
             2,
         ),
+        "arabic-indic-digits": (g.replace("1000 800", "\u0661\u0660\u0660\u0660 800"), 2),
+        "fullwidth-digits": (g.replace("1000 800", "\uff11\uff10\uff10\uff10 800"), 2),
         "near-duplicate-vertical": (g.replace("0 30 60 90", "0 1e-12 60 90"), 2),
         "subnormal-vertical-steps": (g.replace("0 30 60 90", "0 1e-300 2e-300 3e-300"), 2),
         "luminous-size-1e308": (g.replace("1 -1 1 4 1 1 2 0 0 0", "1 -1 1 4 1 1 2 1e308 0 0"), 2),
@@ -279,6 +292,7 @@ def corpus(folder: Path, db: Path, run_id: str) -> list[Case]:
     fifo_toml = folder / "fifo.toml"
     os.mkfifo(fifo_toml)
     partial = file("partial.ies", GOOD_IES.replace("0 30 60 90", "0 6 12 18"))
+    good = file("good.ies", GOOD_IES)
 
     # configs: every float key with every nonsense value, for `config check` and `scan --dry-run`
     for section, key in FLOAT_KEYS:
@@ -316,10 +330,17 @@ def corpus(folder: Path, db: Path, run_id: str) -> list[Case]:
     # SPECs
     for spec in SPECS_BAD:
         spec = spec.replace("FIFO", str(fifo)).replace("ZERO", str(zero)).replace("PARTIAL", partial)
+        spec = spec.replace("GOOD", good)
         cases.append(Case(f"spec {spec[:40]}", ("scan", "--sim", "--dry-run", "--luminaire", spec), 2))
         cases.append(Case(f"serve spec {spec[:40]}", ("sim", "serve", "--luminaire", spec), 2))
     for spec in SPECS_GOOD:
-        cases.append(Case(f"spec {spec}", ("scan", "--sim", "--dry-run", "--luminaire", spec), 0))
+        spec = spec.replace("GOOD", good)
+        cases.append(Case(f"spec {spec[:40]}", ("scan", "--sim", "--dry-run", "--luminaire", spec), 0))
+    for height in ("inf", "nan", "0", "-3", "1e-320"):
+        out = str(folder / "iso.png")
+        cases.append(
+            Case(f"isolux height {height}", ("plot", good, "--kind", "isolux", "--height", height, "--out", out), 2)
+        )
 
     # grids
     for grid in GRIDS_BAD:

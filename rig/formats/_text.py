@@ -85,7 +85,7 @@ def line_tokens(line: str, n: int) -> list[Token]:
 
 #: a number as LM-63 and EULUMDAT write them: sign, digits with one decimal point, an exponent —
 #: not Python's wider float syntax (``1_000``, ``inf``, ``nan``, ``0x1p3``)
-_NUMBER = re.compile(r"^[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?$")
+_NUMBER = re.compile(r"^[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?$")  # ASCII digits only
 
 
 def number(path: str, tok: Token, what: str) -> float:
