@@ -16,6 +16,7 @@ encodes, so tests can check what is drawn, not just that a file exists:
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 
@@ -31,6 +32,18 @@ from rig.photometry import beam_angles, flux, intensity_at, plane_pair_profile  
 
 KINDS = ("polar", "cartesian", "isocandela", "isolux", "fit", "corner", "cct")
 _PLANES = {"C0–C180": (0.0, 180.0, "-"), "C90–C270": (90.0, 270.0, "--")}
+
+
+def _plain_text(draw):
+    """Draw with text as it is: a title or label taken from a file or a run (a luminaire's name, a
+    file name) may hold ``$``, which matplotlib would parse as mathtext (and fail on, or garble)."""
+
+    @functools.wraps(draw)
+    def drawn(*args, **kwargs):
+        with matplotlib.rc_context({"text.parse_math": False}):
+            return draw(*args, **kwargs)
+
+    return drawn
 
 
 def check_out(path: str | Path) -> Path:
@@ -73,6 +86,7 @@ def _scale(dist: Distribution, units: str) -> tuple[float | None, float]:
     return phi, 1000.0 / phi if units == "cd/klm" else 1.0
 
 
+@_plain_text
 def polar(dist: Distribution, out: str | Path, units: str = "cd/klm", title: str = "") -> dict:
     out = check_out(out)
     phi, scale = _scale(dist, units)
@@ -103,6 +117,7 @@ def polar(dist: Distribution, out: str | Path, units: str = "cd/klm", title: str
     return {"units": units, "peak": peak, "beam_angle_deg": b0, "flux_lm": phi}
 
 
+@_plain_text
 def cartesian(dist: Distribution, out: str | Path, units: str = "cd", title: str = "") -> dict:
     out = check_out(out)
     phi, scale = _scale(dist, units)
@@ -141,6 +156,7 @@ def _hemispheres(dist: Distribution) -> list[tuple[str, float, float]]:
     return out
 
 
+@_plain_text
 def isocandela(dist: Distribution, out: str | Path, title: str = "") -> dict:
     out = check_out(out)
     halves = _hemispheres(dist)
@@ -203,6 +219,7 @@ def isocandela(dist: Distribution, out: str | Path, title: str = "") -> dict:
     return {"levels_cd": levels, "labelled_cd": labelled}
 
 
+@_plain_text
 def isolux(dist: Distribution, out: str | Path, height_m: float = 3.0, title: str = "") -> dict:
     if not height_m > 0:
         raise UsageError(f"mounting height must be positive, got {height_m}")
@@ -254,6 +271,7 @@ def _nice_levels(top: float) -> list[float]:
     return out[-8:]
 
 
+@_plain_text
 def fit_plot(res, data, out: str | Path, title: str = "") -> dict:
     """Measured intensities against γ, the posterior median model and its 68 %/95 % bands (no tilt)."""
     out = check_out(out)
@@ -288,6 +306,7 @@ def fit_plot(res, data, out: str | Path, title: str = "") -> dict:
     return {"median_curve_cd": q[2], "gamma_deg": g_line}
 
 
+@_plain_text
 def corner_plot(res, out: str | Path, title: str = "") -> dict:
     out = check_out(out)
     import corner
@@ -312,6 +331,7 @@ def corner_plot(res, out: str | Path, title: str = "") -> dict:
     return {"parameters": keys, "n_samples": int(samples.shape[0])}
 
 
+@_plain_text
 def cct_plot(colour, out: str | Path, title: str = "") -> dict:
     """T_cp against γ: each C plane's points, the ring means, and Δu′v′ from the average (right axis).
 

@@ -139,8 +139,6 @@ def write_pdf(html_text: str, out: str | Path, paper: str = "a4", footer: str = 
 
     matplotlib.use("Agg")
     import matplotlib.image as mpimg
-    import matplotlib.pyplot as plt
-    from matplotlib.backends.backend_pdf import PdfPages
 
     if paper not in PAPERS:
         raise ValueError(f"paper must be one of {', '.join(PAPERS)}, got {paper!r}")
@@ -194,9 +192,23 @@ def write_pdf(html_text: str, out: str | Path, paper: str = "a4", footer: str = 
                 pages[-1].append(("text", "p", b.caption, y - 0.08))
                 y -= 0.3
     pages = [p for p in pages if p] or [[]]
-    out = Path(out)
-    tmp = out.with_name(out.name + ".part")  # written whole, then put in place (no half-written report)
-    with PdfPages(tmp, metadata={"Title": footer or "goniorig report", "Creator": "goniorig"}) as pdf:
+    from rig.files import write_atomic
+
+    def write(f) -> None:
+        _pages(f, pages, footer, w_in, h_in)
+
+    # written whole to a new temporary file beside it (never a fixed name a link could be planted
+    # at), then put in place: no half-written report
+    write_atomic(Path(out), write)
+    return len(pages)
+
+
+def _pages(f, pages, footer: str, w_in: float, h_in: float) -> None:
+    """Draw the laid-out pages into the PDF file object ``f`` (text drawn as it is: no mathtext)."""
+    import matplotlib.pyplot as plt  # (deferred: matplotlib is heavy, and write_pdf set the Agg backend)
+    from matplotlib.backends.backend_pdf import PdfPages
+
+    with PdfPages(f, metadata={"Title": footer or "goniorig report", "Creator": "goniorig"}) as pdf:
         for k, items in enumerate(pages, start=1):
             fig = plt.figure(figsize=(w_in, h_in))
             for item in items:
@@ -210,13 +222,23 @@ def write_pdf(html_text: str, out: str | Path, paper: str = "a4", footer: str = 
                         family="monospace" if kind == "table" else "sans-serif",
                         weight="bold" if kind in ("h1", "h2", "h3") else "normal",
                         va="top",
+                        parse_math=False,
                     )
                 else:
                     _, img, x, yy, w, h = item
                     ax = fig.add_axes((x / w_in, yy / h_in, w / w_in, h / h_in))
                     ax.imshow(img)
                     ax.set_axis_off()
-            fig.text(MARGIN_IN / w_in, 0.4 / h_in, footer, fontsize=7, color="#555", va="bottom", family="sans-serif")
+            fig.text(
+                MARGIN_IN / w_in,
+                0.4 / h_in,
+                footer,
+                fontsize=7,
+                color="#555",
+                va="bottom",
+                family="sans-serif",
+                parse_math=False,
+            )
             fig.text(
                 1 - MARGIN_IN / w_in,
                 0.4 / h_in,
@@ -228,5 +250,3 @@ def write_pdf(html_text: str, out: str | Path, paper: str = "a4", footer: str = 
             )
             pdf.savefig(fig)
             plt.close(fig)
-    tmp.replace(out)
-    return len(pages)

@@ -28,7 +28,9 @@ def test_planted_links_at_the_old_temporary_names_and_at_the_target_are_not_foll
     assert victim.read_text() == "precious"
     assert not (tmp_path / "Y.csv").is_symlink() and (tmp_path / "Y.csv").read_text().startswith("index")
     assert (tmp_path / "X.csv").read_text().startswith("index") and (tmp_path / "X.png").read_bytes()[:4] == b"\x89PNG"
-    assert oct((tmp_path / "X.csv").stat().st_mode & 0o777) == "0o644"
+    mask = os.umask(0o022)
+    os.umask(mask)
+    assert (tmp_path / "X.csv").stat().st_mode & 0o777 == 0o666 & ~mask  # as the umask says (0644 under 022)
     leftovers = [p.name for p in tmp_path.iterdir() if p.name.startswith(".") and p.name.endswith(".tmp")]
     assert leftovers == []
 
