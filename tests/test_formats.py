@@ -67,6 +67,43 @@ def test_ies_tilt_include_more_and_user_keywords(tmp_path):
     assert d.extra["tilt"] == {"geometry": 1, "angles": [0, 45, 90], "factors": [1.0, 0.9, 0.8]}
 
 
+def _tilted(block: str) -> str:
+    return _lambert_text().replace("TILT=NONE\r\n", block)
+
+
+def test_ies_tilt_multipliers_are_applied_at_the_photometered_orientation(tmp_path):
+    """Issue 29: TILT=INCLUDE data were parsed and never applied. A table whose factor at 0° (the
+    luminaire as photometered) is 0.8 scales the intensities by 0.8; one normalised there changes
+    nothing; writing the file back keeps the table, normalised, so a second read applies nothing."""
+    plain = read_ies(write(tmp_path, "plain.ies", _lambert_text()))
+    d = read_ies(write(tmp_path, "t.ies", _tilted("TILT=INCLUDE\r\n1\r\n3\r\n-10 0 90\r\n0.9 0.8 0.4\r\n")))
+    assert d.cd == pytest.approx(0.8 * plain.cd)
+    again = read_ies(write(tmp_path, "again.ies", ies_text(d)))
+    assert again.cd == pytest.approx(d.cd, rel=1e-6)
+    assert again.extra["tilt"]["factors"] == pytest.approx([0.9 / 0.8, 1.0, 0.5])
+    one = read_ies(write(tmp_path, "one.ies", _tilted("TILT=INCLUDE\r\n1\r\n2\r\n0 90\r\n1 0.5\r\n")))
+    assert one.cd == pytest.approx(plain.cd)
+    from rig.formats.ies import ies_text_ab  # a Type B file of it keeps the block too
+
+    b = read_ies(write(tmp_path, "b.ies", ies_text_ab(d, "B", 5.0)))
+    assert b.extra["tilt"]["factors"] == pytest.approx([0.9 / 0.8, 1.0, 0.5])
+    assert flux(b).flux_lm == pytest.approx(flux(d).flux_lm, rel=0.01)
+
+
+@pytest.mark.parametrize(
+    ("block", "message"),
+    [
+        ("TILT=INCLUDE\r\n1\r\n2\r\n10 90\r\n1 0.5\r\n", "do not reach 0°"),
+        ("TILT=INCLUDE\r\n1\r\n2\r\n0 0\r\n1 0.5\r\n", "must ascend"),
+        ("TILT=INCLUDE\r\n1\r\n2\r\n0 90\r\n1 -0.5\r\n", "must be positive"),
+        ("TILT=lamp.tlt\r\n", "separate tilt file, which is not read"),
+    ],
+)
+def test_ies_tilt_data_that_cannot_be_applied_are_refused(tmp_path, block, message):
+    with pytest.raises(ParseError, match=message):
+        read_ies(write(tmp_path, "bad.ies", _tilted(block)))
+
+
 def test_ies_multiplier_and_relative_photometry(tmp_path):
     text = _lambert_text().replace("1 -1 1.0 37", "2 1500 2.5 37")
     d = read_ies(write(tmp_path, "rel.ies", text))

@@ -90,6 +90,7 @@ def read_ies(path: str | Path) -> Distribution:
     tilt = tilt_text.split("=", 1)[1].strip()
     toks = _Tokens(path, lines, tilt_line + 1)
     extra: dict[str, object] = {"format": "ies", "version": version, "labels": labels}
+    tilt_factor = 1.0
     if tilt.upper() == "NONE":
         extra["tilt"] = "NONE"
     elif tilt.upper() == "INCLUDE":
@@ -102,8 +103,14 @@ def read_ies(path: str | Path) -> Distribution:
         angles = [toks.number("TILT angle") for _ in range(n)]
         factors = [toks.number("TILT multiplying factor") for _ in range(n)]
         extra["tilt"] = {"geometry": geometry, "angles": angles, "factors": factors}
+        tilt_factor = measured_tilt_factor(path, tilt_line, angles, factors)
     else:
-        extra["tilt"] = {"file": tilt}
+        raise ParseError(
+            path,
+            tilt_line,
+            f"TILT={tilt[:40]} names a separate tilt file, which is not read: its lamp-output multipliers "
+            "are unknown; include them (TILT=INCLUDE) or, if they do not apply, write TILT=NONE",
+        )
 
     n_lamps = toks.integer("number of lamps")
     lumens = toks.number("lumens per lamp")
@@ -175,7 +182,7 @@ def read_ies(path: str | Path) -> Distribution:
             f"{left} values after the last candela value: the counts ({n_v} vertical × {n_h} "
             "horizontal angles) do not match the data",
         )
-    cd = cd * mult
+    cd = cd * mult * tilt_factor
     check_intensities(path, cd, line1, f"the candela multiplier {mult:g}")
     if symmetry is Symmetry.AXIAL:
         h = np.array([0.0])
@@ -380,8 +387,8 @@ def ies_text(dist: Distribution, version: str = "2019", filegen: float | None = 
         if key == "FILEGENINFO" and version != "2019":
             continue
         out.extend(_keyword_lines(key, value))
-    out.append("TILT=NONE")
     ex = dist.extra
+    out.extend(_tilt_lines(ex.get("tilt")))
     n_lamps = int(ex.get("n_lamps", 1)) if dist.lamp_lumens is not None else 1
     lumens = -1 if dist.lamp_lumens is None else dist.lamp_lumens / n_lamps
     units = int(ex.get("units", 2))
@@ -410,6 +417,41 @@ def _with_data(head: list[str], vertical: np.ndarray, horizontal: np.ndarray, cd
 #: the largest luminous width, length or height of a file (feet or meters, either sign: LM-63's
 #: negative values name round and other shapes)
 MAX_LUMINOUS_SIZE = 1000.0
+
+
+def _tilt_lines(tilt) -> list[str]:
+    """The TILT line, and a TILT=INCLUDE block read from a file (its factors divided by the factor at
+    0°, which the reader applied to the intensities, so that reading the written file again does not
+    apply it twice)."""
+    if not isinstance(tilt, dict) or "factors" not in tilt:
+        return ["TILT=NONE"]
+    a, f = np.asarray(tilt["angles"], dtype=float), np.asarray(tilt["factors"], dtype=float)
+    f0 = float(np.interp(0.0, a, f))
+    return [
+        "TILT=INCLUDE",
+        str(int(tilt["geometry"])),
+        str(a.size),
+        " ".join(f"{x:g}" for x in a),
+        " ".join(f"{x / f0:.6g}" for x in f),
+    ]
+
+
+def measured_tilt_factor(path: str, line: int, angles: list[float], factors: list[float]) -> float:
+    """The lamp-output multiplier of TILT=INCLUDE data at the orientation the file's candela values
+    describe, the luminaire as photometered (tilt 0°), interpolated linearly in the table: applied to
+    the intensities, so a table not normalised to 1 there is not silently ignored (in a well-formed
+    file it is 1 and nothing changes). The file is refused where the table does not reach 0°, its
+    angles do not ascend, or a factor is not positive. Reading 0° as the photometered orientation is
+    our reading of LM-63's TILT block, UNVERIFIED against the standard's text (not available here)."""
+    a = np.asarray(angles, dtype=float)
+    f = np.asarray(factors, dtype=float)
+    if a.size > 1 and np.any(np.diff(a) <= 0):
+        raise ParseError(path, line, "TILT angles must ascend")
+    if np.any(f <= 0) or np.any(f > 10):
+        raise ParseError(path, line, "TILT multiplying factors must be positive and at most 10")
+    if not a[0] - 1e-9 <= 0.0 <= a[-1] + 1e-9:
+        raise ParseError(path, line, f"TILT angles {a[0]:g}–{a[-1]:g}° do not reach 0°, the luminaire as photometered")
+    return float(np.interp(0.0, a, f))
 
 
 def resampled_ab(dist: Distribution, system: str, step_deg: float = 2.5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -454,6 +496,7 @@ def ies_text_ab(
     )
     lines = ies_text(as_c, version, FILEGEN_INTERPOLATED if filegen is None else filegen).split("\r\n")
     k = next(i for i, line in enumerate(lines) if line.startswith("TILT="))
+    k += 4 if lines[k] == "TILT=INCLUDE" else 0  # past the tilt block (geometry, count, angles, factors)
     first = lines[k + 1].split()
     first[3], first[4], first[5] = str(v.size), str(h.size), "2" if system == "B" else "3"
     return _with_data([*lines[: k + 1], " ".join(first), lines[k + 2]], v, h, cd)
