@@ -38,6 +38,13 @@ class DataError(RigError):
     exit_code = 2
 
 
+class WriteError(RigError):
+    """An output that could not be written: a full disk, a lost permission (exit 1); nothing half
+    written is left in its place."""
+
+    exit_code = 1
+
+
 class Interrupted(Exception):
     """A run stopped on request (first Ctrl-C / SIGTERM after the point, or a second Ctrl-C at once)."""
 

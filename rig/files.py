@@ -16,7 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import BinaryIO
 
-from rig.errors import UsageError
+from rig.errors import UsageError, WriteError
 
 
 def _umask() -> int:
@@ -29,7 +29,10 @@ def _umask() -> int:
 def write_atomic(path: str | Path, data: bytes | Callable[[BinaryIO], None]) -> None:
     """Write ``data`` (bytes, or a function writing to a binary file) to ``path`` atomically."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise WriteError(f"{path}: cannot write: {exc.strerror or exc}") from None
     try:
         with os.fdopen(fd, "wb") as f:
             if callable(data):
@@ -40,9 +43,11 @@ def write_atomic(path: str | Path, data: bytes | Callable[[BinaryIO], None]) -> 
             os.fsync(f.fileno())
         os.chmod(tmp, 0o666 & ~_umask())  # as a plain open() would make it (mkstemp's is 0600)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
+        if isinstance(exc, OSError) and exc.errno is not None:  # a full disk, a lost permission
+            raise WriteError(f"{path}: cannot write: {exc.strerror or exc}; nothing was left in its place") from None
         raise
 
 

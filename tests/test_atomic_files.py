@@ -45,3 +45,40 @@ def test_a_failed_write_leaves_neither_a_file_nor_a_temporary(tmp_path):
     assert list(tmp_path.iterdir()) == []
     write_atomic(tmp_path / "out.bin", np.arange(3, dtype="u1").tobytes())
     assert (tmp_path / "out.bin").read_bytes() == b"\x00\x01\x02" and len(list(tmp_path.iterdir())) == 1
+
+
+@pytest.mark.wire
+def test_a_full_disk_is_one_line_and_leaves_nothing(sim_run_copy, tmp_path):
+    """Issue 29: export and plot onto a full disk gave a traceback. The file-size limit stands in for
+    a full disk (the write fails with an OS error part-way): one line, exit 1, no file and no hidden
+    temporary file left, the store untouched."""
+    import resource
+    import signal
+    import subprocess
+    import sys
+
+    db, run_id = sim_run_copy
+    before = db.read_bytes()
+
+    def small_disk():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # the write then fails with EFBIG, as ENOSPC would
+        resource.setrlimit(resource.RLIMIT_FSIZE, (65536, resource.RLIM_INFINITY))
+
+    out = tmp_path / "out"
+    out.mkdir()
+    for args in (
+        ["export", run_id, "--format", "json", "--out", str(out / "run.json")],
+        ["plot", run_id, "--kind", "polar", "--out", str(out / "polar.png")],
+    ):
+        r = subprocess.run(
+            [sys.executable, "-m", "rig", *args, "--db", str(db)],
+            capture_output=True,
+            text=True,
+            preexec_fn=small_disk,
+            timeout=120,
+        )
+        assert r.returncode == 1, r.stderr
+        assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+        assert "cannot write" in r.stderr and "nothing was left in its place" in r.stderr
+    assert list(out.iterdir()) == []
+    assert db.read_bytes() == before
