@@ -579,11 +579,13 @@ class Run(_Measured):
 
     def write_files(self, out_dir: str | Path) -> list[str]:
         """The run's IES and LDT files (measured grid) and its HTML report, into ``out_dir``."""
+        from rig import files as files_mod
+
         d = Path(out_dir)
         d.mkdir(parents=True, exist_ok=True)
         files = []
         for fmt in ("ies", "ldt"):
-            name = d / f"{self.run_id}.{fmt}"
+            name = d / f"{files_mod.file_stem(self.run_id)}.{fmt}"
             self.export(fmt, name, grid=None)
             files.append(str(name))
         files.append(str(self.report(d)))

@@ -11,12 +11,22 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import BinaryIO
 
 from rig.errors import UsageError, WriteError
+
+_UNSAFE = re.compile(r"[^A-Za-z0-9._-]")
+
+
+def file_stem(name: str) -> str:
+    """A run id (or any stored name) made safe as part of a file name: characters other than letters,
+    digits, ``.``, ``_`` and ``-`` become ``_``, and no leading dot, so a crafted id (``../x``,
+    ``a/b``) cannot put a file outside the folder asked for, nor hide it."""
+    return _UNSAFE.sub("_", name).lstrip(".") or "_"
 
 
 def _umask() -> int:

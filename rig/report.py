@@ -13,7 +13,7 @@ from pathlib import Path
 from rig import diagrams
 from rig.analysis import run_flux
 from rig.errors import DataError
-from rig.files import write_atomic
+from rig.files import file_stem, write_atomic
 from rig.fit import PRIORS_TEXT
 from rig.opening import opening_from_config
 from rig.photometry import summary
@@ -254,7 +254,7 @@ def build(
         )
     )
     parts.append("</body></html>")
-    out = out_dir / f"report-{run_id}.html"
+    out = out_dir / f"report-{file_stem(run_id)}.html"
     write_atomic(out, "\n".join(parts).encode("utf-8"))
     return out
 

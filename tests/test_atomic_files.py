@@ -82,3 +82,25 @@ def test_a_full_disk_is_one_line_and_leaves_nothing(sim_run_copy, tmp_path):
         assert "cannot write" in r.stderr and "nothing was left in its place" in r.stderr
     assert list(out.iterdir()) == []
     assert db.read_bytes() == before
+
+
+def test_a_crafted_run_id_cannot_put_a_file_outside_the_folder(sim_run_copy, tmp_path):
+    """Issue 29: the report of a run id holding '/' (a crafted database) was a traceback, and its
+    name could reach outside the folder. Output names take the id made safe (rig.files.file_stem)."""
+    import sqlite3
+
+    from rig import api
+    from rig.files import file_stem
+
+    db, run_id = sim_run_copy
+    crafted = "../../evil/" + run_id
+    con = sqlite3.connect(db)
+    with con:
+        for table in ("runs", "points", "samples", "events", "fits", "stability"):
+            con.execute(f"UPDATE {table} SET run_id=? WHERE run_id=?", (crafted, run_id))
+    con.close()
+    out = tmp_path / "a" / "b"
+    path = api.open_run(crafted, db).report(out, max_steps=400)
+    assert path.parent == out and path.name == f"report-{file_stem(crafted)}.html"
+    assert "/" not in file_stem(crafted) and not file_stem(crafted).startswith(".")
+    assert not (tmp_path / "evil").exists()
