@@ -209,6 +209,7 @@ def _ies_mutants() -> dict[str, tuple[str, int]]:
         "zero-ballast": (g.replace("\n1 1 10\n", "\n0 1 10\n"), 2),
         "absurd-watts": (g.replace("\n1 1 10\n", "\n1 1 1e12\n"), 2),
         "negative-watts": (g.replace("\n1 1 10\n", "\n1 1 -10\n"), 2),
+        "watts-1e-300": (g.replace("\n1 1 10\n", "\n1 1 1e-300\n"), 2),  # an efficacy of 1e303 lm/W
         "type-b": (g.replace("1 -1 1 4 1 1 2", "1 -1 1 4 1 2 2"), 0),  # a valid Type B file (issue 13)
         "type-b-h-200": (
             g.replace("1 -1 1 4 1 1 2", "1 -1 1 4 2 2 2").replace(
@@ -265,6 +266,7 @@ def _ldt_mutants() -> dict[str, tuple[str, int]]:
         "ldt-flux-1e308": (_ldt(flux="1e308"), 2),
         "ldt-flux-negative": (_ldt(flux="-5"), 2),
         "ldt-watts-absurd": (_ldt(watts="1e15"), 2),
+        "ldt-watts-1e-300": (_ldt(watts="1e-300"), 2),
         "ldt-denormal": (_ldt(cd="1e-320 0 0 0"), 2),
         "ldt-nan": (_ldt(cd="nan 1 1 1"), 2),
         "ldt-underscore": (_ldt(cd="8_00 700 300 0"), 2),

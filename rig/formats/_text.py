@@ -102,6 +102,9 @@ def number(path: str, tok: Token, what: str) -> float:
 
 #: no luminaire draws more (W); a larger input wattage is a wrong field, not a lamp
 MAX_WATTS = 1e6
+#: the least input power a file may state when it states one (W): below it an efficacy is nonsense
+#: (a 1e-300 W input gave 2.7e303 lm/W)
+MIN_WATTS = 1e-3
 
 #: the brightest luminaires (searchlights) reach about 1e9 cd
 MAX_CD = 1e10

@@ -20,6 +20,7 @@ from rig.distribution import Distribution, Symmetry
 from rig.errors import DataError, ParseError
 from rig.formats._text import (
     MAX_WATTS,
+    MIN_WATTS,
     Token,
     angle_decimals,
     ascii_text,
@@ -146,6 +147,10 @@ def read_ies(path: str | Path) -> Distribution:
         raise ParseError(path, toks.line, f"input watts must not be negative, got {watts:g}")
     if watts > MAX_WATTS:
         raise ParseError(path, toks.line, f"input watts {watts:g} is beyond any luminaire (at most {MAX_WATTS:g} W)")
+    if 0 < watts < MIN_WATTS:
+        raise ParseError(
+            path, toks.line, f"input watts {watts:g} is below any luminaire (0, or {MIN_WATTS:g} W or more)"
+        )
     if not 0 < ballast <= 10:
         raise ParseError(path, toks.line, f"ballast factor must be positive and at most 10, got {ballast:g}")
     if lumens > 1e8 or mult > 1e8:

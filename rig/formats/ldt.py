@@ -21,6 +21,7 @@ from rig.distribution import Distribution, Symmetry
 from rig.errors import ParseError
 from rig.formats._text import (
     MAX_WATTS,
+    MIN_WATTS,
     Token,
     angle_decimals,
     ascii_text,
@@ -120,8 +121,8 @@ def read_ldt(path: str | Path) -> Distribution:
             raise ParseError(path, ln, "number of lamps must not be 0 (use -1 for absolute photometry)")
         if not 0 < lamp_flux <= 1e8:
             raise ParseError(path, ln + 2, f"lamp flux must be positive and at most 1e8 lm, got {lamp_flux:g}")
-        if not 0 <= watts <= MAX_WATTS:
-            raise ParseError(path, ln + 5, f"wattage must be 0 to {MAX_WATTS:g} W, got {watts:g}")
+        if not (watts == 0 or MIN_WATTS <= watts <= MAX_WATTS):
+            raise ParseError(path, ln + 5, f"wattage must be 0 or {MIN_WATTS:g} to {MAX_WATTS:g} W, got {watts:g}")
         sets.append({"n_lamps": n_lamps, "type": lamp_type, "flux": lamp_flux, "cct": cct, "cri": cri, "watts": watts})
         ln += 6
     dr = [one_number(ln + k, "direct ratio") for k in range(10)]
