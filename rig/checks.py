@@ -49,10 +49,26 @@ def run_warnings(cfg, run, model, gammas: np.ndarray, i_cd: np.ndarray) -> list[
             )
         )
     out += coverage_warnings(cfg.scan.gamma_span(), gammas, i_cd)
-    nf = near_field_warning(cfg)
+    nf = near_field_warning(cfg, simulated_size_m(cfg, run))
     if nf:
         out.append(nf)
     return out
+
+
+def simulated_size_m(cfg, run) -> float:
+    """The largest luminous dimension (m) of a simulated run's luminaire when ``[luminaire]`` gives
+    none: the simulator knows its disk's diameter, so a 1 m disk at 1 m is warned about as a real
+    one entered in the config would be; 0 for point-like models, files and real runs."""
+    source = getattr(run, "config_source", None) or {}
+    if not source.get("sim") or cfg.luminaire.largest_dimension_m() > 0:
+        return 0.0
+    from rig.simrig import parse_luminaire
+
+    try:
+        lum = parse_luminaire(cfg.sim.luminaire)
+    except Exception:  # noqa: BLE001 - a file luminaire gone since: nothing to say about its size
+        return 0.0
+    return 2.0 * float(getattr(lum, "radius_m", 0.0))
 
 
 def coverage_warnings(span: tuple[float, float], gammas: np.ndarray, i_cd: np.ndarray) -> list[dict]:
@@ -83,9 +99,10 @@ def coverage_warnings(span: tuple[float, float], gammas: np.ndarray, i_cd: np.nd
     return out
 
 
-def near_field_warning(cfg) -> dict | None:
-    """A warning when d < ratio · D (D the largest luminous dimension), with the expected bias."""
-    big = cfg.luminaire.largest_dimension_m()
+def near_field_warning(cfg, size_m: float = 0.0) -> dict | None:
+    """A warning when d < ratio · D (D the largest luminous dimension, or ``size_m`` when the config
+    gives none), with the expected bias."""
+    big = cfg.luminaire.largest_dimension_m() or size_m
     d = cfg.arm.distance_m
     ratio = cfg.arm.min_distance_ratio
     if big <= 0 or d >= ratio * big:

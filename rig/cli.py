@@ -550,11 +550,9 @@ def sim_serve(
     from rig import config as rc
     from rig.simrig import serve
 
-    cfg = rc.load(config)[0] if config else rc.RigConfig()
-    if luminaire is not None:
-        from rig.simrig import parse_luminaire
-
-        parse_luminaire(luminaire)  # a bad SPEC is refused before anything starts
+    cfg, raw = rc.load(config) if config else (rc.RigConfig(), {})
+    if luminaire is not None:  # a bad SPEC (or one outside the arm's sphere) is refused before anything starts
+        cfg = rc.from_dict(rc.merge(raw, {"sim.luminaire": luminaire}), "--luminaire")
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
 

@@ -469,6 +469,24 @@ class RigConfig(_Section):
         return data
 
     @model_validator(mode="after")
+    def _sim_luminaire_inside(self) -> RigConfig:
+        """The simulated luminaire's photometric centre (its SPEC's ``offset``) stays well inside the
+        sphere the meter sweeps, as the configured centre offset must (a 0.999 m offset at 1 m put
+        the source at the meter's path)."""
+        spec = self.sim.luminaire
+        if not spec.strip().lower().startswith("file:"):
+            from rig.simrig import parse_luminaire
+
+            off = math.hypot(*parse_luminaire(spec).offset_m)
+            if off >= 0.5 * self.arm.distance_m:
+                raise _KeyError(
+                    "sim.luminaire",
+                    f"offset {off:g} m of the simulated luminaire must be below half the distance "
+                    f"({0.5 * self.arm.distance_m:g} m)",
+                )
+        return self
+
+    @model_validator(mode="after")
     def _stops_within_limits(self) -> RigConfig:
         """Where the arm parks and where it takes references lie within both axes' soft limits."""
         for key in ("park_deg", "reference_deg"):

@@ -167,6 +167,8 @@ SPECS_BAD = [
     "file:ZERO",
     "file:PARTIAL",
     "spot:flux=10,flux=20",  # a key given twice: the last would silently win
+    "spot:offset=0.999/0/0",  # the source at the meter's path (the arm is 1 m)
+    "spot:offset=0/0/-0.5",
     "spot:s=8,S=9",
     "file:GOOD,bogus=1",  # an option a file SPEC does not take
     "file:GOOD,tilt=10,tilt=20",
