@@ -233,6 +233,10 @@ def _fit(src: _Measured, model, tilt, offset, gain, fixed_noise, seed, max_steps
         out["warnings"].append(
             warning("fit_inadequate", f"the {chosen} fit does not describe the data: " + "; ".join(ad["reasons"]))
         )
+    for why in chains.damaged if chains else []:
+        out["warnings"].append(
+            warning("saved_chain_damaged", f"{why}; that fit started afresh, and its new chain replaces it")
+        )
     if not results[chosen].converged:
         out["warnings"].append(
             warning(
@@ -248,12 +252,17 @@ class _Chains:
 
     def __init__(self, db: str, run_id: str):
         self.db, self.run_id = db, run_id
+        self.damaged: list[str] = []  # what could not be read back (the fit then starts afresh)
 
     def load(self, key: dict):
-        from rig.store import load_chain
+        from rig.store import DamagedChain, load_chain
 
         with open_store(self.db, create=False) as store:
-            return load_chain(store, self.run_id, key)
+            try:
+                return load_chain(store, self.run_id, key)
+            except DamagedChain as exc:
+                self.damaged.append(str(exc))
+                return None
 
     def save(self, key: dict, result) -> None:
         from rig.store import save_chain

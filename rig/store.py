@@ -352,6 +352,10 @@ class RunBusy(UsageError):
     """Another live process holds the run's lease (exit 2)."""
 
 
+class DamagedChain(RigError):
+    """A saved MCMC chain (``rig fit --save``) whose stored bytes cannot be read back."""
+
+
 class DamagedStore(UsageError):
     """A run database that is damaged, foreign or unreadable: ``FILE: what is wrong`` (exit 2)."""
 
@@ -1032,12 +1036,15 @@ def save_chain(store: Store, run_id: str, spec: dict, chain, log_prob) -> None:
     buf = io.BytesIO()
     np.savez_compressed(buf, chain=chain, log_prob=log_prob)
     key = json.dumps(spec, sort_keys=True)
-    with store.transaction() as db:
+
+    def write(db) -> None:
         db.execute("DELETE FROM fits WHERE run_id=? AND spec=?", (run_id, key))
         db.execute(
             "INSERT INTO fits (run_id, spec, created, n_steps, chain) VALUES (?,?,?,?,?)",
             (run_id, key, _now(), int(chain.shape[0]), buf.getvalue()),
         )
+
+    store._write(write)  # a store another process holds is retried, then StoreError (one line)
 
 
 def load_chain(store: Store, run_id: str, spec: dict):
@@ -1052,8 +1059,14 @@ def load_chain(store: Store, run_id: str, spec: dict):
     ).fetchone()
     if row is None:
         return None
-    z = np.load(io.BytesIO(row[0]))
-    return z["chain"], z["log_prob"]
+    try:
+        z = np.load(io.BytesIO(row[0]))
+        chain, log_prob = z["chain"], z["log_prob"]
+    except Exception as exc:  # noqa: BLE001 - any damage to the stored bytes
+        raise DamagedChain(f"run {run_id}: the saved {spec.get('model', '')} chain cannot be read ({exc})") from None
+    if chain.ndim != 3 or log_prob.shape != chain.shape[:2] or not np.all(np.isfinite(chain)):
+        raise DamagedChain(f"run {run_id}: the saved {spec.get('model', '')} chain has the wrong shape or values")
+    return chain, log_prob
 
 
 def default_db() -> str:
