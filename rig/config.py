@@ -639,7 +639,7 @@ def load(path: str | Path) -> tuple[RigConfig, dict]:
 #: the most parts a dotted key or table name of a config may have (the rig's deepest is 3:
 #: ``scan.stabilisation.window_s``); tomllib takes time quadratic in a key's parts
 MAX_KEY_PARTS = 16
-_KEY = re.compile(r"^\s*\[*\s*([^=\[\]\"']*)")
+_KEY = re.compile(r"^\s*\[{0,2}\s*([A-Za-z0-9_-]+(?:\s*\.\s*[A-Za-z0-9_-]+)+)\s*(?:\]|=)")
 
 
 def _check_key_depth(text: str, p: Path) -> None:

@@ -191,7 +191,7 @@ class VirtualPortHandler(PortHandler):
         self.line.reset_input_buffer()
 
     def setBaudRate(self, baudrate) -> bool:  # noqa: N802
-        if self.getCFlagBaud(baudrate) <= 0 and baudrate not in (1_000_000, 2_000_000, 3_000_000, 4_000_000):
+        if self.getCFlagBaud(baudrate) <= 0:  # the SDK's own list of rates
             return False
         self.baudrate = baudrate
         self.line.baudrate = baudrate
