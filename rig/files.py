@@ -36,11 +36,42 @@ def _umask() -> int:
     return mask
 
 
-def write_atomic(path: str | Path, data: bytes | Callable[[BinaryIO], None]) -> None:
-    """Write ``data`` (bytes, or a function writing to a binary file) to ``path`` atomically."""
-    path = Path(path)
+def _remove_orphans(path: Path) -> None:
+    """Remove the temporary files of writes to ``path`` whose writer process no longer exists."""
     try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        names = os.listdir(path.parent)
+    except OSError:
+        return
+    head = f".{path.name}."
+    for name in names:
+        if not (name.startswith(head) and name.endswith(".tmp")):
+            continue
+        pid = name[len(head) :].split(".", 1)[0]
+        if not pid.isdigit() or _alive(int(pid)):
+            continue
+        with contextlib.suppress(OSError):
+            os.unlink(path.parent / name)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True  # another user's process: not ours to judge
+    return True
+
+
+def write_atomic(path: str | Path, data: bytes | Callable[[BinaryIO], None]) -> None:
+    """Write ``data`` (bytes, or a function writing to a binary file) to ``path`` atomically.
+
+    The temporary file is ``.NAME.PID.XXXX.tmp`` beside it; those a killed writer left (its process
+    gone) are removed first, so SIGKILLs do not pile hidden files up."""
+    path = Path(path)
+    _remove_orphans(path)
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp")
     except OSError as exc:
         raise WriteError(f"{path}: cannot write: {exc.strerror or exc}") from None
     try:

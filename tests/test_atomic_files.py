@@ -104,3 +104,24 @@ def test_a_crafted_run_id_cannot_put_a_file_outside_the_folder(sim_run_copy, tmp
     assert path.parent == out and path.name == f"report-{file_stem(crafted)}.html"
     assert "/" not in file_stem(crafted) and not file_stem(crafted).startswith(".")
     assert not (tmp_path / "evil").exists()
+
+
+def test_temporary_files_a_killed_writer_left_are_removed(tmp_path):
+    """Issue 29: killed writers left hidden .tmp files behind. A later write to the same name removes
+    those whose process is gone, and leaves a live writer's alone."""
+    import subprocess
+    import sys
+
+    from rig.files import write_atomic
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    gone = int(dead.stdout)
+    target = tmp_path / "x.csv"
+    orphan = tmp_path / f".x.csv.{gone}.abc123.tmp"
+    live = tmp_path / f".x.csv.{os.getpid()}.def456.tmp"  # this process: a write in progress
+    other = tmp_path / f".y.csv.{gone}.ghi789.tmp"  # another file's
+    for p in (orphan, live, other):
+        p.write_text("partial")
+    write_atomic(target, b"index\n")
+    assert target.read_bytes() == b"index\n"
+    assert not orphan.exists() and live.exists() and other.exists()
