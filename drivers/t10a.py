@@ -154,6 +154,10 @@ class T10A:
             asked += 1
             self.link.note(f"T-10A head {head:02d}: over range in range {asked - 1}; re-reading in range {asked}")
             r = self._read_in(head, asked)
+        finer = self._finest_range(r.value) if r.ok and asked > self.cfg.range > 0 else asked
+        if finer < asked:  # started high after a bright point: read again where the resolution is finest
+            self.link.note(f"T-10A head {head:02d}: {r.value:g} lx fits range {finer}; re-reading there")
+            r = self._read_in(head, finer)
         self._last_value[head] = r.value if r.ok else (math.inf if "over_range" in r.flags else None)
         if "over_range" in r.flags and self.cfg.over_range == "error":
             raise OverRange(
@@ -170,6 +174,11 @@ class T10A:
         while rng and last is not None and rng < 5 and last > START_MARGIN * FULL_SCALE_LX[rng]:
             rng += 1
         return rng
+
+    def _finest_range(self, value: float) -> int:
+        """The lowest range, at or above the configured one, whose full scale holds ``value`` with the
+        margin (:data:`START_MARGIN`)."""
+        return next((k for k in range(self.cfg.range, 5) if value <= START_MARGIN * FULL_SCALE_LX[k]), 5)
 
     def _change_range(self, head: int, rng: int) -> None:
         """Command 10 with the new range, its reply discarded (measured under the previous conditions),

@@ -140,3 +140,16 @@ def test_a_fixed_range_run_over_its_top_is_measured_within_its_u(tmp_path):
     rows = list(csv.DictReader(table.open()))
     ranges = {row["range"] for row in rows if row["kind"] == "measure"}
     assert "4" in ranges and "3" in ranges  # the bright points read in range 4, the rest in range 3
+
+
+def test_after_a_bright_point_a_dim_one_is_read_back_in_the_finest_range():
+    """A head that started high after a bright point (range 4) reads a dim value again in the
+    configured range (3), where the display resolves 1 lx rather than 10 lx."""
+    world = _world(5000.0)
+    with T10AEmulator(world, free_running=False, transport="virtual") as emu:
+        with T10A(T10AConfig(emu.port, range=3), clock=world.clock, transport=emu.line()) as m:
+            assert m.read().range == "4"
+            world.luminaire = Isotropic(flux_lm=1234.5 * 4 * math.pi)
+            world.clock.sleep(0.6)
+            r = m.read()
+    assert r.ok and r.range == "3" and r.value == pytest.approx(1234.5, abs=1.0)
