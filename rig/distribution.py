@@ -100,11 +100,10 @@ class Distribution:
         """The γ interpolant (:class:`rig.interp.Piecewise`, "linear" mode, even at the poles) of every
         plane of :meth:`expanded`, built once: a distribution is immutable, and evaluating it at many
         directions (exports, designer tables) would otherwise build every plane's spline per call."""
-        from rig.interp import Piecewise
+        from rig.interp import gamma_profile
 
         _, cd = self.expanded()
-        even = (abs(self.gamma_deg[0]) < 1e-9, abs(self.gamma_deg[-1] - 180.0) < 1e-9)
-        return [Piecewise(self.gamma_deg, row, mode="linear", even_ends=even) for row in cd]
+        return [gamma_profile(self.gamma_deg, row) for row in cd]
 
     @cached_property
     def c_basis(self):

@@ -67,6 +67,12 @@ def _spline(x: np.ndarray, y: np.ndarray, even_lo: bool, even_hi: bool) -> Calla
     return CubicSpline(x, y, bc_type=(left, right))
 
 
+def gamma_profile(gamma_deg, values, mode: str = "linear") -> Piecewise:
+    """The γ interpolant of one plane's values: even about a pole (0° or 180°) the grid reaches."""
+    even = (abs(gamma_deg[0]) < 1e-9, abs(gamma_deg[-1] - 180.0) < 1e-9)
+    return Piecewise(gamma_deg, values, mode=mode, even_ends=even)
+
+
 class Piecewise:
     """A kink-aware interpolant of samples (x ascending, degrees), evaluated and integrated in radians.
 

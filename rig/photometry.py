@@ -30,7 +30,7 @@ from scipy.spatial import SphericalVoronoi
 
 from rig.distribution import Distribution
 from rig.errors import DataError
-from rig.interp import Piecewise, zero_breaks
+from rig.interp import Piecewise, gamma_profile, zero_breaks
 
 #: Zones of the zonal lumen summary (deg), as IES test reports print them (0–30 … 0–180, with the
 #: 60–90 glare zone and the 70–100 and 90–120 zones around the horizontal), then the 10° zones.
@@ -185,8 +185,7 @@ def plane(dist: Distribution, c_deg: float) -> np.ndarray:
 
 
 def _gamma_profile(gamma_deg, values, mode: str) -> Piecewise:
-    even = (abs(gamma_deg[0]) < 1e-9, abs(gamma_deg[-1] - 180.0) < 1e-9)
-    return Piecewise(gamma_deg, values, mode=mode, even_ends=even)
+    return gamma_profile(gamma_deg, values, mode)
 
 
 def _half_indices(values: np.ndarray) -> np.ndarray:
