@@ -176,7 +176,17 @@ class _Measured:
 
 def _fit(src: _Measured, model, tilt, offset, gain, fixed_noise, seed, max_steps, save, progress=None) -> FitOutcome:
     from rig.checks import warning
-    from rig.fit import PRIORS_TEXT, adequacy, candidate_specs, compare, fit, result_dict, screen
+    from rig.fit import (
+        PRIORS_TEXT,
+        Posterior,
+        _with_scale,
+        adequacy,
+        candidate_specs,
+        compare,
+        fit,
+        result_dict,
+        screen,
+    )
 
     data, quad = src.fit_data(), src.quadrature()
     chains = src._chain_store(save)
@@ -189,7 +199,7 @@ def _fit(src: _Measured, model, tilt, offset, gain, fixed_noise, seed, max_steps
     )
     if model != "auto":
         specs = {model: specs[model]} | {k: v for k, v in specs.items() if k != model}
-    specs, dropped, modes = screen(data, specs)
+    specs, dropped, modes = screen(data, specs, keep=None if model == "auto" else model)
     if model != "auto" and model not in specs:
         raise DataError(
             f"{src.label}: the {model} model is far from these data (its best log-likelihood is "
@@ -198,7 +208,7 @@ def _fit(src: _Measured, model, tilt, offset, gain, fixed_noise, seed, max_steps
     results = {}
     for name, spec in specs.items():
         key = {k: getattr(spec, k) for k in ("model", "tilt", "offset", "gain", "noise")} | {"seed": seed}
-        previous = chains.load(key) if chains else None
+        previous = chains.load(key, Posterior(_with_scale(spec, data), data)) if chains else None
         step = (lambda *a, _name=name: progress(_name, *a)) if progress is not None else None
         results[name] = fit(
             data, spec, seed=seed, max_steps=max_steps, previous=previous, mode=modes.get(name), progress=step
@@ -254,20 +264,33 @@ class _Chains:
         self.db, self.run_id = db, run_id
         self.damaged: list[str] = []  # what could not be read back (the fit then starts afresh)
 
-    def load(self, key: dict):
+    def load(self, key: dict, post):
+        """The saved (chain, log_prob) of this fit, or None. A chain saved before the gain was sampled
+        in ln g (its key has no ``parametrisation``) is carried over exactly (:func:`rig.fit.migrate_chain`)."""
+        from rig.fit import CHAIN_PARAMETRISATION, migrate_chain
         from rig.store import DamagedChain, load_chain
 
         with open_store(self.db, create=False) as store:
             try:
-                return load_chain(store, self.run_id, key)
+                found = load_chain(store, self.run_id, key | {"parametrisation": CHAIN_PARAMETRISATION})
+                if found is None:
+                    old = load_chain(store, self.run_id, key)
+                    found = None if old is None else migrate_chain(*old, post, from_version=1)
+                if found is not None and found[0].shape[2] != len(post.names):
+                    n, m = found[0].shape[2], len(post.names)
+                    raise DamagedChain(f"the saved chain has {n} parameters where the fit has {m}")
+                return found
             except DamagedChain as exc:
-                self.damaged.append(str(exc))
+                why = str(exc)
+                self.damaged.append(why if why.startswith("run ") else f"run {self.run_id}: {why}")
                 return None
 
     def save(self, key: dict, result) -> None:
+        from rig.fit import CHAIN_PARAMETRISATION
         from rig.store import save_chain
 
         with open_store(self.db, create=False) as store:
+            key = key | {"parametrisation": CHAIN_PARAMETRISATION}
             save_chain(store, self.run_id, key, result.chain.full, result.chain.full_log_prob)
 
 

@@ -47,6 +47,8 @@ from rig.models import MODELS
 LOG_PHI = (math.log(1e-3), math.log(1e7))
 TILT_MAX = math.radians(30.0)
 GAIN_SIGMA = 0.03
+LOG_GAIN = (math.log(0.7), math.log(1.3))
+TAU_SETTLED = 0.05  # the relative change of τ between two checks (a tenth of the chain apart) that counts as settled
 LOG_F = (math.log(1e-4), math.log(0.5))
 PRIORS_TEXT = {
     "flux_lm": "log-uniform on [1e-3, 1e7] lm",
@@ -211,8 +213,8 @@ class ModelSpec:
         if self.offset:
             base.append("offset")
         if self.gain or self.scale_prior > 0:
-            base.append("gain")
-        base += ["log_f", "log_sigma0"] if self.noise else ["log_sigma"]
+            base.append("log_gain")  # sampled in ln g: the ridge g·I₀ = const is then a straight line
+        base += ["log_noise", "noise_mix"] if self.noise else ["log_sigma"]
         return base
 
 
@@ -231,6 +233,8 @@ class Posterior:
         self.gain_sigma = math.hypot(GAIN_SIGMA if spec.gain else 0.0, spec.scale_prior)
         self.offset_range = (-0.05 * e, 0.2 * e)
         self.log_sigma0 = (math.log(1e-5 * e), math.log(0.1 * e))
+        pos = data.lux[data.lux > 0]
+        self.e_ref = float(np.median(pos))  # the illuminance at which the noise is parametrised
 
     # ---------------------------------------------------------------- model
     def _col(self, x: np.ndarray, name: str, default: float) -> np.ndarray:
@@ -265,15 +269,34 @@ class Posterior:
             self.data.u = saved
 
     def model_lux(self, x: np.ndarray) -> np.ndarray:
-        g = self._col(x, "gain", 1.0)
+        g = np.exp(self._col(x, "log_gain", 0.0))
         b = self._col(x, "offset", 0.0)
         return g[:, None] * self.intensity(x) * self.data.geom[None, :] + b[:, None]
 
+    def noise_terms(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(ln f, ln σ₀) of each row, from the sampled (ln σ_ref, v): σ_ref² = f²E_ref² + σ₀² is the
+        noise at the reference illuminance E_ref, and v = logit w, w = f²E_ref²/σ_ref² the share of it
+        that scales with E. So ln f = ln σ_ref + ½ ln w − ln E_ref and ln σ₀ = ln σ_ref + ½ ln(1 − w).
+
+        Where the readings span little of E (an isotropic source on a sphere), f and σ₀ cannot be
+        told apart: in (ln f, ln σ₀) that is a bent ridge no ensemble sampler crosses, in (ln σ_ref, v)
+        a straight band. The Jacobian of (ln σ_ref, v) → (ln f, ln σ₀) is the constant −½, so the
+        log-uniform priors on f and σ₀ stay uniform here (bounded where f or σ₀ reach theirs).
+        """
+        lr, v = x[:, self.ix["log_noise"]], x[:, self.ix["noise_mix"]]
+        log_w, log_1mw = -np.logaddexp(0.0, -v), -np.logaddexp(0.0, v)
+        return lr + 0.5 * log_w - math.log(self.e_ref), lr + 0.5 * log_1mw
+
+    def noise_params(self, log_f, log_sigma0):
+        """(ln σ_ref, v) for given (ln f, ln σ₀): the inverse of :meth:`noise_terms`."""
+        a = 2.0 * (np.asarray(log_f) + math.log(self.e_ref))
+        b = 2.0 * np.asarray(log_sigma0)
+        return 0.5 * np.logaddexp(a, b), a - b
+
     def sigma(self, x: np.ndarray, model: np.ndarray) -> np.ndarray:
         if self.spec.noise:
-            f = np.exp(x[:, self.ix["log_f"]])
-            s0 = np.exp(x[:, self.ix["log_sigma0"]])
-            return np.sqrt((f[:, None] * model) ** 2 + s0[:, None] ** 2)
+            lf, ls0 = self.noise_terms(x)
+            return np.sqrt((np.exp(lf)[:, None] * model) ** 2 + np.exp(2 * ls0)[:, None])
         return np.repeat(np.exp(x[:, self.ix["log_sigma"]])[:, None], model.shape[1], axis=1)
 
     # ---------------------------------------------------------------- densities
@@ -289,12 +312,13 @@ class Posterior:
         if "offset" in self.ix:
             b = x[:, self.ix["offset"]]
             ok &= (b >= self.offset_range[0]) & (b <= self.offset_range[1])
-        if "gain" in self.ix:
-            g = x[:, self.ix["gain"]]
-            ok &= (g >= 0.7) & (g <= 1.3)
-            lp += -0.5 * ((g - 1.0) / self.gain_sigma) ** 2
+        if "log_gain" in self.ix:
+            u = x[:, self.ix["log_gain"]]
+            ok &= (u >= LOG_GAIN[0]) & (u <= LOG_GAIN[1])
+            # the prior is normal in g = eᵘ; sampled in u it gains the Jacobian dg/du = eᵘ
+            lp += -0.5 * ((np.exp(u) - 1.0) / self.gain_sigma) ** 2 + u
         if self.spec.noise:
-            lf, ls0 = x[:, self.ix["log_f"]], x[:, self.ix["log_sigma0"]]
+            lf, ls0 = self.noise_terms(x)
             ok &= (lf >= LOG_F[0]) & (lf <= LOG_F[1]) & (ls0 >= self.log_sigma0[0]) & (ls0 <= self.log_sigma0[1])
         else:
             lsg = x[:, self.ix["log_sigma"]]
@@ -311,8 +335,8 @@ class Posterior:
         """Σᵢ log N(Eᵢ | modelᵢ, σᵢ²), summed over points, for each row of parameters."""
         model = self.model_lux(x)
         if self.spec.noise:
-            f = np.exp(x[:, self.ix["log_f"]])[:, None]
-            var = (f * model) ** 2 + np.exp(2 * x[:, self.ix["log_sigma0"]])[:, None]
+            lf, ls0 = self.noise_terms(x)
+            var = (np.exp(lf)[:, None] * model) ** 2 + np.exp(2 * ls0)[:, None]
         else:
             var = np.exp(2 * x[:, self.ix["log_sigma"]])[:, None]
         r2 = (self.data.lux[None, :] - model) ** 2
@@ -325,6 +349,12 @@ class Posterior:
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         x = np.atleast_2d(x)
+        finite = np.all(np.isfinite(x), axis=1)  # an optimiser's step can be NaN: no density there
+        if not finite.all():
+            out = np.full(x.shape[0], -np.inf)
+            if finite.any():
+                out[finite] = self(x[finite])
+            return out
         lp = self.log_prior(x)
         out = np.full(x.shape[0], -np.inf)
         good = np.isfinite(lp)
@@ -346,11 +376,12 @@ def _initial(post: Posterior) -> np.ndarray:
         x[ix[name]] = value
     if "offset" in ix:
         x[ix["offset"]] = max(0.0, float(np.min(d.lux)))
-    if "gain" in ix:
-        x[ix["gain"]] = 1.0
+    if "log_gain" in ix:
+        x[ix["log_gain"]] = 0.0
     if post.spec.noise:
-        x[ix["log_f"]] = math.log(0.01)
-        x[ix["log_sigma0"]] = math.log(max(1e-3 * d.e_max, math.exp(post.log_sigma0[0]) * 10))
+        x[ix["log_noise"]], x[ix["noise_mix"]] = post.noise_params(
+            math.log(0.01), math.log(max(1e-3 * d.e_max, math.exp(post.log_sigma0[0]) * 10))
+        )
     else:
         x[ix["log_sigma"]] = math.log(0.01 * d.e_max)
     return x
@@ -364,7 +395,7 @@ def least_squares_fit(post: Posterior, x0: np.ndarray | None = None) -> np.ndarr
     from scipy.optimize import least_squares
 
     x0 = _initial(post) if x0 is None else x0
-    noise = [n for n in ("log_f", "log_sigma0", "log_sigma") if n in post.ix]
+    noise = [n for n in ("log_noise", "noise_mix", "log_sigma") if n in post.ix]
     free = [i for i, n in enumerate(post.names) if n not in noise]
     d = post.data
     sigma = 0.01 * d.lux + 1e-3 * d.e_max
@@ -382,8 +413,8 @@ def least_squares_fit(post: Posterior, x0: np.ndarray | None = None) -> np.ndarr
             lo[k], hi[k] = -TILT_MAX / math.sqrt(2), TILT_MAX / math.sqrt(2)
         elif n in post.model.bounds:
             lo[k], hi[k] = post.model.bounds[n]
-        elif n == "gain":
-            lo[k], hi[k] = 0.7, 1.3
+        elif n == "log_gain":
+            lo[k], hi[k] = LOG_GAIN
         elif n == "offset":
             lo[k], hi[k] = post.offset_range
     start = np.clip(x0[free], lo + 1e-9, hi - 1e-9)
@@ -403,8 +434,9 @@ def find_mode(post: Posterior) -> np.ndarray:
         f = float(np.clip(np.median(rel[bright]) * 1.48 if bright.any() else 0.01, 2e-4, 0.4))
         dim = model < 1e-3 * post.data.e_max
         s0 = float(np.median(np.abs(post.data.lux - model)[dim]) * 1.48) if dim.sum() > 3 else 1e-3 * post.data.e_max
-        x0[post.ix["log_f"]] = math.log(f)
-        x0[post.ix["log_sigma0"]] = float(np.clip(math.log(max(s0, 1e-300)), *post.log_sigma0))
+        lo, hi = post.log_sigma0
+        ls0 = float(np.clip(math.log(max(s0, 1e-300)), lo + 1e-6, hi - 1e-6))  # inside, after the round trip
+        x0[post.ix["log_noise"]], x0[post.ix["noise_mix"]] = post.noise_params(math.log(f), ls0)
     elif "log_sigma" in post.ix:
         model = post.model_lux(x0[None, :])[0]
         x0[post.ix["log_sigma"]] = math.log(max(float(np.std(post.data.lux - model)), 1e-3 * post.data.e_max))
@@ -419,11 +451,91 @@ def find_mode(post: Posterior) -> np.ndarray:
         return 1e300 if not np.isfinite(v) else -v
 
     best = x0
-    for method in ("L-BFGS-B", "Nelder-Mead"):
-        r = minimize(f, best, method=method, options={"maxiter": 4000})
+    # Nelder–Mead polishes what L-BFGS-B leaves (a kink at a prior's edge); on data a model does not
+    # describe it would wander for tens of thousands of evaluations, so it has a budget
+    for method, options in (("L-BFGS-B", {"maxiter": 4000}), ("Nelder-Mead", {"maxfev": 400 * x0.size})):
+        r = minimize(f, best, method=method, options=options)
         if np.isfinite(post(r.x)[0]) and post(r.x)[0] >= post(best)[0]:
             best = r.x
     return best
+
+
+def integrated_time(chain: np.ndarray, c: float = 5.0) -> np.ndarray:
+    """The integrated autocorrelation time τ of each parameter of a chain (steps × walkers × params).
+
+    emcee's estimator (``emcee.autocorr.integrated_time``: the normalised autocorrelation function
+    of each walker by FFT, averaged over the walkers, summed as τ(M) = 2 Σ ρ − 1 up to Sokal's
+    window, the least M ≥ c·τ(M)), with every walker and parameter in one FFT rather than one each.
+    """
+    n_t = chain.shape[0]
+    n = 1 << max(0, (n_t - 1).bit_length())
+    x = chain - chain.mean(axis=0)
+    f = np.fft.rfft(x, n=2 * n, axis=0)
+    acf = np.fft.irfft(f * np.conjugate(f), n=2 * n, axis=0)[:n_t]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        acf = acf / acf[0]
+    taus = 2.0 * np.cumsum(acf.mean(axis=1), axis=0) - 1.0  # (steps, params)
+    out = np.empty(taus.shape[1])
+    for d in range(taus.shape[1]):
+        m = np.arange(n_t) < c * taus[:, d]
+        out[d] = taus[np.argmin(m) if np.any(m) else n_t - 1, d]
+    return out
+
+
+def laplace_covariance(post: Posterior, mode: np.ndarray) -> np.ndarray:
+    """The Laplace approximation's covariance at the mode: the inverse of the Fisher information
+    plus the prior's curvature.
+
+    For Eᵢ ~ N(μᵢ(θ), σᵢ(θ)²) the Fisher information is Σᵢ (∂μᵢ/∂θ ∂μᵢ/∂θᵀ + 2 ∂σᵢ/∂θ ∂σᵢ/∂θᵀ)/σᵢ²
+    (first derivatives only, by central differences, so it stays positive semi-definite however
+    sharp the posterior); the gain's normal prior adds (2e²ᵘ − eᵘ)/σ_g² on ln g (the other priors
+    are flat inside their bounds). Directions the data and priors leave undetermined (eigenvalues
+    ≤ 10⁻¹² of the largest) get 100 times the largest variance of the determined ones, so the
+    walkers spread along them rather than not at all.
+    """
+    n = mode.size
+    h = 1e-6 * np.maximum(np.abs(mode), 1.0)
+    if "offset" in post.ix:
+        h[post.ix["offset"]] = 1e-6 * max(post.data.e_max, abs(mode[post.ix["offset"]]))
+    rows = np.vstack([mode + np.diag(h), mode - np.diag(h)])
+    mu = post.model_lux(rows)
+    sig = post.sigma(rows, mu)
+    d_mu = (mu[:n] - mu[n:]) / (2 * h[:, None])
+    d_sig = (sig[:n] - sig[n:]) / (2 * h[:, None])
+    s0 = post.sigma(mode[None, :], post.model_lux(mode[None, :]))[0]
+    fisher = (d_mu / s0) @ (d_mu / s0).T + 2 * (d_sig / s0) @ (d_sig / s0).T
+    if "log_gain" in post.ix:
+        i, u = post.ix["log_gain"], mode[post.ix["log_gain"]]
+        fisher[i, i] += (2 * math.exp(2 * u) - math.exp(u)) / post.gain_sigma**2
+    if not np.all(np.isfinite(fisher)):
+        return np.diag(np.maximum(h * 1e3, 1e-4) ** 2)
+    lam, vec = np.linalg.eigh(0.5 * (fisher + fisher.T))
+    good = lam > 1e-12 * max(float(np.max(lam)), 0.0)
+    if not good.any():
+        return np.diag(np.maximum(h * 1e3, 1e-4) ** 2)
+    lam = np.where(good, lam, np.min(lam[good]) / 100.0)
+    return (vec / lam) @ vec.T
+
+
+def _start(post: Posterior, mode: np.ndarray, nwalkers: int, rng: np.random.Generator) -> np.ndarray:
+    """The walkers' first positions: draws from the Laplace approximation (:func:`laplace_covariance`)
+    inside the prior's support, so that the ensemble starts with the posterior's size and shape and
+    the burn-in is short. A draw outside the support is drawn again, from a covariance halved each
+    round; after 30 rounds the rest start in a tiny ball at the mode."""
+    cov = laplace_covariance(post, mode)
+    out = np.empty((0, mode.size))
+    for _ in range(30):
+        need = nwalkers - out.shape[0]
+        if need <= 0:
+            break
+        x = rng.multivariate_normal(mode, cov, size=2 * need, method="eigh")
+        out = np.vstack([out, x[np.isfinite(post(x))][:need]])
+        cov = 0.5 * cov
+    need = nwalkers - out.shape[0]
+    if need > 0:
+        scale = np.maximum(np.abs(mode) * 1e-6, 1e-8)
+        out = np.vstack([out, mode + scale * rng.standard_normal((need, mode.size))])
+    return out
 
 
 @dataclass
@@ -467,13 +579,7 @@ def sample(
     rng = np.random.default_rng(seed)
     if start is None:
         mode = find_mode(post) if mode is None else mode
-        scale = np.maximum(np.abs(mode) * 1e-4, 1e-4)
-        p0 = mode + scale * rng.standard_normal((nwalkers, ndim))
-        for _ in range(100):
-            bad = ~np.isfinite(post(p0))
-            if not bad.any():
-                break
-            p0[bad] = mode + 0.1 * scale * rng.standard_normal((bad.sum(), ndim))
+        p0 = _start(post, mode, nwalkers, rng)
     else:
         p0 = np.asarray(start, dtype=float)
         nwalkers = p0.shape[0]
@@ -485,17 +591,21 @@ def sample(
     converged = False
     steps = 0
     tau = np.full(ndim, np.nan)
+    next_check = chunk
     while steps < max_steps:
         n = min(chunk, max_steps - steps)
         state = sampler.run_mcmc(state, n, progress=False)
         steps += n
-        tau = sampler.get_autocorr_time(tol=0)
+        if steps < next_check and steps < max_steps:
+            if progress is not None:
+                _report(progress, steps, max_steps, tau, t0)
+            continue
+        # τ costs an FFT of the whole chain: it is estimated at steps growing by a tenth each time
+        next_check = max(steps + chunk, int(1.1 * steps))
+        tau = integrated_time(sampler.get_chain())
         if progress is not None:
-            t_max = float(np.max(tau)) if np.all(np.isfinite(tau)) else float("nan")
-            need = min(max_steps, 50 * t_max) if math.isfinite(t_max) else max_steps
-            per_step = (time.perf_counter() - t0) / steps
-            progress(steps, max_steps, t_max, max(0.0, need - steps) * per_step)
-        if np.all(np.isfinite(tau)) and steps > 50 * np.max(tau) and np.all(np.abs(old_tau - tau) / tau < 0.01):
+            _report(progress, steps, max_steps, tau, t0)
+        if np.all(np.isfinite(tau)) and steps > 50 * np.max(tau) and np.all(np.abs(old_tau - tau) / tau < TAU_SETTLED):
             converged = True
             break
         old_tau = tau
@@ -503,7 +613,7 @@ def sample(
     if previous is not None:
         full = np.concatenate([previous[0], full], axis=0)
         full_lp = np.concatenate([previous[1], full_lp], axis=0)
-        tau = emcee.autocorr.integrated_time(full, tol=0)
+        tau = integrated_time(full)
         converged = bool(np.all(np.isfinite(tau)) and full.shape[0] > 50 * np.max(tau) and converged)
     n_total = full.shape[0]
     tau_max = float(np.nanmax(tau)) if np.any(np.isfinite(tau)) else float(n_total)
@@ -526,6 +636,47 @@ def sample(
     )
 
 
+#: how a saved chain's columns are defined: 1 sampled the gain g itself, 2 samples ln g
+CHAIN_PARAMETRISATION = 2
+
+
+def migrate_chain(chain: np.ndarray, log_prob: np.ndarray, post: Posterior, from_version: int):
+    """A chain saved under an older parametrisation, as the same draws in today's (exactly).
+
+    Version 1 → 2: the gain column g becomes u = ln g, its log-density gaining the Jacobian
+    ln |dg/du| = u; the noise columns (ln f, ln σ₀) become (ln σ_ref, v) (:meth:`Posterior.noise_terms`),
+    gaining ln ½. The draws, and the posterior they sample, are unchanged.
+    """
+    from rig.store import DamagedChain
+
+    names = post.names
+    if from_version == CHAIN_PARAMETRISATION:
+        return chain, log_prob
+    if chain.shape[2] != len(names):
+        raise DamagedChain(f"the saved chain has {chain.shape[2]} parameters where the fit has {len(names)}")
+    chain, log_prob = chain.copy(), log_prob.copy()
+    if "log_gain" in names:
+        i = names.index("log_gain")
+        g = chain[:, :, i]
+        if not np.all(g > 0):
+            raise DamagedChain("the saved chain has a gain that is not positive")
+        chain[:, :, i] = np.log(g)
+        log_prob += chain[:, :, i]
+    if "log_noise" in names:
+        i, j = names.index("log_noise"), names.index("noise_mix")
+        chain[:, :, i], chain[:, :, j] = post.noise_params(chain[:, :, i], chain[:, :, j])
+        log_prob += math.log(0.5)
+    return chain, log_prob
+
+
+def _report(progress, steps: int, max_steps: int, tau: np.ndarray, t0: float) -> None:
+    """progress(steps, max_steps, τ_max, ETA s) after a chunk (τ the latest estimate, NaN until known)."""
+    t_max = float(np.max(tau)) if np.all(np.isfinite(tau)) else float("nan")
+    need = min(max_steps, 50 * t_max) if math.isfinite(t_max) else max_steps
+    per_step = (time.perf_counter() - t0) / steps
+    progress(steps, max_steps, t_max, max(0.0, need - steps) * per_step)
+
+
 def _widened(p: dict[str, float], u: float) -> dict[str, float]:
     """An interval combined in quadrature with a systematic standard uncertainty u (Gaussian: the
     68 % half-width grows by u, the 95 % one by 1.96 u, each in quadrature)."""
@@ -542,12 +693,33 @@ def interval(v: np.ndarray) -> dict[str, float]:
     return {"median": float(q[2]), "lo68": float(q[1]), "hi68": float(q[3]), "lo95": float(q[0]), "hi95": float(q[4])}
 
 
-def _fibonacci(n: int = 6000) -> np.ndarray:
-    k = np.arange(n) + 0.5
-    z = 1 - 2 * k / n
-    r = np.sqrt(1 - z * z)
-    a = math.pi * (1 + 5**0.5) * k
-    return np.column_stack([r * np.cos(a), r * np.sin(a), z])
+def _alpha_nodes(n: int = 256) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss–Legendre nodes and weights in the angle α from the optical axis, n on each of [0, 90°]
+    and [90°, 180°] (a model's edge at 90° is then no kink inside an interval)."""
+    x, w = np.polynomial.legendre.leggauss(n)
+    a = 0.25 * math.pi * (x + 1)
+    return np.concatenate([a, a + 0.5 * math.pi]), np.concatenate([w, w]) * 0.25 * math.pi
+
+
+_ALPHA, _ALPHA_W = _alpha_nodes()
+
+
+def lower_fraction(post: Posterior, x: np.ndarray) -> np.ndarray:
+    """The fraction of each sample's flux below the horizontal, for an axial model tilted by θ = |t|.
+
+    A cone at angle α about an axis θ from nadir lies below the horizontal over the share
+    1 − acos(cot θ · cot α)/π of its azimuths (clipped to 0…1), so the fraction is
+    ∫ I(α) sin α · share dα / ∫ I(α) sin α dα, by Gauss–Legendre quadrature in α (:func:`_alpha_nodes`).
+    """
+    th = np.hypot(x[:, post.ix["tilt_x"]], x[:, post.ix["tilt_y"]])[:, None]
+    _, s, _ = post.phi_s_i0(x)
+    ca, sa = np.cos(_ALPHA)[None, :], np.sin(_ALPHA)[None, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = np.cos(th) * ca / (np.sin(th) * sa)
+    k = np.where(np.isnan(k), 1.0, k)  # θ = 0 at α = 90°: the cone is the horizon itself
+    share = 1.0 - np.arccos(np.clip(k, -1.0, 1.0)) / math.pi
+    w = post.model.relative(np.broadcast_to(ca, (x.shape[0], _ALPHA.size)), s) * sa * _ALPHA_W[None, :]
+    return np.sum(w * share, axis=1) / np.maximum(np.sum(w, axis=1), 1e-300)
 
 
 def derived(post: Posterior, x: np.ndarray) -> dict[str, np.ndarray]:
@@ -560,18 +732,16 @@ def derived(post: Posterior, x: np.ndarray) -> dict[str, np.ndarray]:
         out["field_angle_deg"] = 2 * np.degrees(np.arccos(0.1 ** (1 / s)))
     if "tilt_x" in post.ix:
         out["tilt_deg"] = np.degrees(np.hypot(x[:, post.ix["tilt_x"]], x[:, post.ix["tilt_y"]]))
-        sph = _fibonacci()
-        lower = sph[:, 2] < 0
-        i = post.intensity_towards(x, sph)
-        out["flux_hemisphere_lm"] = phi * (i[:, lower].sum(axis=1) / np.maximum(i.sum(axis=1), 1e-300))
+        out["flux_hemisphere_lm"] = phi * lower_fraction(post, x)
     else:
         out["flux_hemisphere_lm"] = phi * post.model.down_fraction
-    for name, key in (("offset", "offset_lx"), ("gain", "gain")):
-        if name in post.ix:
-            out[key] = x[:, post.ix[name]]
+    if "offset" in post.ix:
+        out["offset_lx"] = x[:, post.ix["offset"]]
+    if "log_gain" in post.ix:
+        out["gain"] = np.exp(x[:, post.ix["log_gain"]])
     if post.spec.noise:
-        out["noise_f"] = np.exp(x[:, post.ix["log_f"]])
-        out["noise_sigma0_lx"] = np.exp(x[:, post.ix["log_sigma0"]])
+        lf, ls0 = post.noise_terms(x)
+        out["noise_f"], out["noise_sigma0_lx"] = np.exp(lf), np.exp(ls0)
     return out
 
 
@@ -650,7 +820,9 @@ def fit(
         }
         for i in np.nonzero(np.abs(r) > 3)[0]
     ]
-    return FitResult(spec, params, chain, waic(post, chain.samples), flagged, post.names, data)
+    # the spec as sampled (with a run's scale prior, hence its gain column): every later reading of
+    # the chain (adequacy, the ring check of the comparison) must index the same columns
+    return FitResult(post.spec, params, chain, waic(post, chain.samples), flagged, post.names, data)
 
 
 def compare(results: dict[str, FitResult]) -> tuple[str, dict]:
@@ -696,6 +868,24 @@ def compare(results: dict[str, FitResult]) -> tuple[str, dict]:
     return preferred, table
 
 
+def _named_tau(r: FitResult) -> dict[str, float]:
+    """τ of each sampled parameter, and (as before the gain and noise were reparametrised, so that
+    ``tau`` keeps its keys) of the gain g, ln f and ln σ₀ themselves."""
+    c = r.chain
+    out = dict(zip(r.names, (float(t) for t in c.tau), strict=True))
+    if r.data is None or not {"log_gain", "log_noise"} & set(r.names):
+        return out
+    post = Posterior(r.spec, r.data)
+    x = c.full.reshape(-1, c.full.shape[2])
+    cols = {}
+    if "log_gain" in post.ix:
+        cols["gain"] = np.exp(x[:, post.ix["log_gain"]])
+    if "log_noise" in post.ix:
+        cols["log_f"], cols["log_sigma0"] = post.noise_terms(x)
+    tau = integrated_time(np.stack(list(cols.values()), axis=-1).reshape(*c.full.shape[:2], len(cols)))
+    return out | {k: float(t) for k, t in zip(cols, tau, strict=True)}
+
+
 def result_dict(r: FitResult) -> dict:
     """The JSON-ready summary of one fit."""
     c = r.chain
@@ -704,7 +894,7 @@ def result_dict(r: FitResult) -> dict:
         "nuisance": {k: getattr(r.spec, k) for k in ("tilt", "offset", "gain", "noise")},
         "params": r.params,
         "converged": c.converged,
-        "tau": dict(zip(r.names, (float(t) for t in c.tau), strict=True)),
+        "tau": _named_tau(r),
         "n_steps": c.n_steps,
         "n_over_tau": float(c.n_steps / np.nanmax(c.tau)) if np.any(np.isfinite(c.tau)) else None,
         "acceptance": c.acceptance,
@@ -752,16 +942,51 @@ def candidate_specs(
 SCREEN_MARGIN = 50.0
 
 
-def screen(data: FitData, specs: dict[str, ModelSpec], margin: float = SCREEN_MARGIN):
-    """(kept specs, screened-out {name: reason}, the posterior mode of each kept model): models whose
-    maximum log-likelihood (at the posterior mode) lies more than ``margin`` below the best are not
-    sampled.
+#: a nuisance parameter whose Laplace standard deviation is above this share of its prior's is not
+#: determined by the data (:func:`screen`): the readings narrow it less than tenfold
+UNDETERMINED_SHARE = 0.1
 
-    Their elpd is below their maximum log-likelihood, so they trail the best by far more than any
-    comparison's standard error; sampling them would only spend minutes on chains that cannot
-    converge on data they do not describe. The modes found here start the kept models' samplers.
+
+def _undetermined(post: Posterior, mode: np.ndarray) -> str | None:
+    """The nuisance parameter (offset or tilt) the data do not determine, or None.
+
+    Judged by the Laplace approximation at the mode (:func:`laplace_covariance`), two ways:
+
+    - its posterior standard deviation is above :data:`UNDETERMINED_SHARE` of its prior's (offset:
+      uniform on [−0.05, 0.2]·max E, σ = 0.25·max E/√12; each tilt component on the 30° disk,
+      σ = 15°): the readings cannot tell it from the others, as a tilt across the plane of a file
+      that has one C plane changes no value to first order;
+    - or its mode lies within two of those standard deviations of its prior's edge: the edge, not
+      the data, holds it (an offset on a sphere at one distance, told from the flux only by the
+      few per cent the geometry varies, runs to its bound along a bent ridge with the flux).
     """
-    best_ll, modes = {}, {}
+    sd = np.sqrt(np.diag(laplace_covariance(post, mode)))
+    if "offset" in post.ix:
+        i = post.ix["offset"]
+        lo, hi = post.offset_range
+        vague = not sd[i] <= UNDETERMINED_SHARE * 0.25 * post.data.e_max / math.sqrt(12)
+        if vague or min(mode[i] - lo, hi - mode[i]) < 2 * sd[i]:
+            return "offset"
+    if "tilt_x" in post.ix:
+        i, j = post.ix["tilt_x"], post.ix["tilt_y"]
+        s_t = max(sd[i], sd[j])
+        if not s_t <= UNDETERMINED_SHARE * TILT_MAX / 2 or TILT_MAX - math.hypot(mode[i], mode[j]) < 2 * s_t:
+            return "tilt"
+    return None
+
+
+def screen(data: FitData, specs: dict[str, ModelSpec], margin: float = SCREEN_MARGIN, keep: str | None = None):
+    """(kept specs, screened-out {name: reason}, the posterior mode of each kept model).
+
+    Not sampled: models whose maximum log-likelihood (at the posterior mode) lies more than
+    ``margin`` below the best: their elpd is below their maximum log-likelihood, so they trail the
+    best by far more than any comparison's standard error. Nor a variant whose offset or tilt the
+    data do not determine (:func:`_undetermined`; ``undetermined`` names it): its chain would only
+    wander along the ridge between that parameter and the others, and the model without it says
+    the same. ``keep``: a model the user asked for by name, never screened as undetermined.
+    The modes found here start the kept models' samplers.
+    """
+    best_ll, modes, vague = {}, {}, {}
     for name, spec in specs.items():
         post = Posterior(_with_scale(spec, data), data)
         try:
@@ -769,9 +994,17 @@ def screen(data: FitData, specs: dict[str, ModelSpec], margin: float = SCREEN_MA
             best_ll[name] = float(post.loglike(modes[name][None, :])[0])
         except DataError:
             best_ll[name] = -math.inf
+            continue
+        if name != keep and (spec.offset or spec.tilt):
+            vague[name] = _undetermined(post, modes[name])
     top = max(best_ll.values())
-    kept = {n: s for n, s in specs.items() if best_ll[n] >= top - margin}
-    out = {n: {"loglike_at_mode": best_ll[n], "below_best": top - best_ll[n]} for n in specs if n not in kept}
+    kept = {n: s for n, s in specs.items() if best_ll[n] >= top - margin and not vague.get(n)}
+    out = {}
+    for n in specs:
+        if n not in kept:
+            out[n] = {"loglike_at_mode": best_ll[n], "below_best": top - best_ll[n]}
+            if vague.get(n) and best_ll[n] >= top - margin:
+                out[n]["undetermined"] = vague[n]
     return kept, out, {n: modes.get(n) for n in kept}
 
 

@@ -250,7 +250,8 @@ def fit(out: dict) -> list:
     rows = []
     for name, v in out["comparison"].items():
         if v.get("screened"):
-            rows.append((name, "screened", f"{-v['below_best']:.0f}*", "", "", "", ""))
+            mark = "†" if v.get("undetermined") else f"{-v['below_best']:.0f}*"
+            rows.append((name, "screened", mark, "", "", "", ""))
             continue
         rows.append(
             (
@@ -276,8 +277,15 @@ def fit(out: dict) -> list:
         posterior,
         comparison,
     ]
-    if any(v.get("screened") for v in out["comparison"].values()):
+    screened = [v for v in out["comparison"].values() if v.get("screened")]
+    if any(not v.get("undetermined") for v in screened):
         lines.append("* screened out, not sampled: its best log-likelihood lies this far below the best")
+    vague = sorted({v["undetermined"] for v in screened if v.get("undetermined")})
+    if vague:
+        lines.append(
+            f"† screened out, not sampled: the data do not determine its {' or '.join(vague)} "
+            "(as uncertain as its prior), and the model without it says the same"
+        )
     lines.append(out["adequacy"])
     lines.append(f"{r['n_beyond_3sigma']} of {r['n_points']} points beyond 3σ of the posterior-predictive median")
     return lines

@@ -137,7 +137,11 @@ def test_cli_fit_on_files_and_bad_input(tmp_path):
     assert out["params"]["flux_lm"]["median"] == pytest.approx(2 * np.pi * 1000 / 9, rel=0.01)
     assert {"spot", "spot+offset", "spot+tilt", "spot+tilt+offset"} <= set(out["comparison"])
     assert set(out["comparison"]) == set(candidate_specs()) and out["model_adequate"] and out["adequate"]
-    assert out["warnings"] == [] and all(not v.get("screened") for k, v in out["comparison"].items() if "spot" in k)
+    assert out["warnings"] == []
+    assert not out["comparison"]["spot"].get("screened") and not out["comparison"]["spot+offset"].get("screened")
+    # an axial file has one C plane: a tilt across it changes no value to first order, so the tilted
+    # variants are not sampled, and the table says why
+    assert all(out["comparison"][k].get("undetermined") == "tilt" for k in ("spot+tilt", "spot+tilt+offset"))
     zero = tmp_path / "zero.ies"
     write_ies(spot(8, step=5.0, i0=0.0), zero)
     r = runner.invoke(app, ["fit", str(zero)])
@@ -213,3 +217,82 @@ def test_a_model_registered_from_a_test_is_fitted_and_searched(tmp_path):
         assert r.exit_code == 2 and "--model must be spot, lambert, iso, dome or auto" in r.stderr
     finally:
         MODELS.pop("dome", None)
+
+
+# ------------------------------------------------------------------ the sampler's own parts (issue 28)
+
+
+def test_a_gain_the_data_cannot_tell_from_the_flux_keeps_exactly_its_prior():
+    """The readings fix only g·I₀; with I₀ flat in log, the posterior of g is its prior, a normal
+    (1, σ) truncated to [0.7, 1.3]. Sampled in ln g, this holds only with the Jacobian e^u: without
+    it the draws would follow N(g)/g, whose mean lies 0.04 lower at σ = 0.2."""
+    from scipy.stats import truncnorm
+
+    data = synthetic(WarnSpot(600.0, s=5.0), noise=0.01, seed=12)
+    data.scale_u = 0.2
+    r = fit(data, ModelSpec("spot"), seed=4, max_steps=8000)
+    assert r.converged
+    g = np.exp(r.chain.samples[:, r.names.index("log_gain")])
+    prior = truncnorm((0.7 - 1) / 0.2, (1.3 - 1) / 0.2, loc=1.0, scale=0.2)
+    ess = r.chain.n_steps * r.chain.full.shape[1] / np.max(r.chain.tau)
+    se = prior.std() / np.sqrt(ess)
+    assert abs(g.mean() - prior.mean()) < 4 * se, (g.mean(), prior.mean(), se)
+    assert g.std() == pytest.approx(prior.std(), rel=0.08)
+
+
+def test_the_autocorrelation_time_is_emcees_estimator():
+    import emcee
+
+    from rig.fit import integrated_time
+
+    rng = np.random.default_rng(3)
+    x = rng.standard_normal((1500, 12, 4))
+    for i in range(1, x.shape[0]):
+        x[i] = np.array([0.0, 0.5, 0.9, 0.97]) * x[i - 1] + x[i]
+    assert np.allclose(integrated_time(x), emcee.autocorr.integrated_time(x, tol=0), rtol=1e-12)
+
+
+def test_the_share_of_a_tilted_model_below_the_horizon_is_exact():
+    """A Lambertian tilted by θ sends (1 + cos θ)/2 of its flux below the horizontal; a spot's share
+    against a direct sum over 400,000 Fibonacci directions."""
+    from rig.fit import lower_fraction
+
+    data = synthetic(WarnSpot(1000.0, s=12.0), dc=30, dg=10)
+    th = np.radians([0.0, 5.0, 20.0, 30.0, 60.0])
+    post = Posterior(ModelSpec("lambert", tilt=True), data)
+    x = np.zeros((th.size, len(post.names)))
+    x[:, post.ix["tilt_x"]] = th
+    assert np.allclose(lower_fraction(post, x), (1 + np.cos(th)) / 2, atol=1e-4)
+    post = Posterior(ModelSpec("spot", tilt=True), data)
+    x = np.zeros((th.size, len(post.names)))
+    x[:, post.ix["tilt_y"]] = th
+    x[:, post.ix["log_s"]] = np.log([2.0, 0.3, 1.0, 50.0, 3.0])
+    n = 400_000
+    k = np.arange(n) + 0.5
+    z = 1 - 2 * k / n
+    a = np.pi * (1 + 5**0.5) * k
+    sph = np.column_stack([np.sqrt(1 - z * z) * np.cos(a), np.sqrt(1 - z * z) * np.sin(a), z])
+    i = post.intensity_towards(x, sph)
+    direct = i[:, sph[:, 2] < 0].sum(axis=1) / i.sum(axis=1)
+    assert np.allclose(lower_fraction(post, x), direct, atol=2e-4)
+
+
+def test_the_adequacy_of_a_run_fit_reads_the_columns_it_sampled():
+    """A run's fit carries a gain (its drift normalisation's prior). The adequacy and the comparison
+    read the chain again; they once built the posterior without that gain and so read the gain
+    column as ln f: every σ was e times the reading, and no ring could ever show structure."""
+    from rig.fit import adequacy
+
+    data = synthetic(WarnSpot(800.0, s=8.0), noise=0.005, dc=30, dg=5, seed=21)
+    data.scale_u = 0.01
+    data.ring_deg = data.gamma_deg
+    data.lux = data.lux * np.where(np.isclose(data.gamma_deg, 25.0), 1.05, 1.0)  # one ring 5 % bright
+    r = fit(data, ModelSpec("spot"), seed=2, max_steps=6000)
+    assert "log_gain" in r.names and Posterior(r.spec, r.data).names == r.names
+    quad = {"down_lm": 800.0, "flux_u_lm": 1.0}
+    ad = adequacy(r, quad)
+    ring = [q for q in ad["checks"]["rings"] if q["gamma_deg"] == 25.0][0]
+    assert ring["z"] > 4 and not ad["adequate"], ad
+    # the dim rings' standardised means scatter as N(0, 1) would (misread, σ was far too large there)
+    dim = [q["z"] for q in ad["checks"]["rings"] if q["gamma_deg"] >= 60]
+    assert float(np.sqrt(np.mean(np.square(dim)))) > 0.3, dim
