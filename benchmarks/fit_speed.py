@@ -1,60 +1,96 @@
-"""Fit speed: a 1,441-point hemisphere scan (7.5° × 3°) of a tilted cos¹² spot with 1 % noise, fitted
-with the spot model plus tilt and the noise model (6 parameters) to convergence.
+"""Fit speed (issue 28): wall seconds of the fits a lab runs, on this machine, now and before.
 
-Prints the wall time, the effective samples per second (steps × walkers / max τ, per second), and
-the time of a plain scipy least-squares fit on the same data, for scale. Target: converged in under
-10 s on 2 cores.
+Data: the default simulated scan (15° × 5° hemisphere, 452 points with the drift references) of a
+tilted cos¹² spot, a Lambertian and an isotropic source; and a 4,000-direction photometric file
+(a tilted cos²⁰ spot on a 4° × 2° grid, noise-free, as a file's values are). Printed per data set:
+each family fitted alone (its plain variant, rig.fit.fit), and `rig fit --model auto`
+(rig.api: the screen, every kept variant sampled, the comparison and the adequacy checks), with
+whether the chosen chain converged. Targets: auto ≤ 10 s on a scan, ≤ 30 s on the file.
 
-Run: python benchmarks/fit_speed.py [--seed N]
+"Before" is the same script run on commit 2e156a4 (2026-12-17, this machine, idle), with the code
+of that commit on PYTHONPATH; it is printed beside each figure.
+
+Run: python benchmarks/fit_speed.py [--only scan|file]
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from test_fit import synthetic  # noqa: E402
+SCANS = {
+    "tilted spot": "spot:flux=1000,s=12,tilt=3,tilt_azimuth=40",
+    "Lambertian": "lambert:flux=800",
+    "isotropic": "iso:flux=900",
+}
+TARGET_SCAN_S, TARGET_FILE_S = 10.0, 30.0
+#: seconds measured at 2e156a4 (family alone: spot, lambert, iso; then auto), idle
+BEFORE = {
+    "tilted spot": ({"spot": 80.3, "lambert": 72.7, "iso": 64.9}, 299.1),
+    "Lambertian": ({"spot": 71.8, "lambert": 53.5, "iso": 64.0}, 579.7),
+    "isotropic": ({"spot": 76.3, "lambert": 67.9, "iso": 72.8}, 172.1),
+    "4,000-direction file": ({"spot": 148.2, "lambert": 3.9, "iso": 5.5}, 228.6),
+}
 
-from rig.fit import ModelSpec, Posterior, fit, least_squares_fit  # noqa: E402
-from sim.luminaires import WarnSpot  # noqa: E402
+
+def _file(folder: Path) -> Path:
+    from rig.distribution import Distribution, Symmetry
+    from rig.formats import write_ies
+    from sim.luminaires import WarnSpot
+
+    lum = WarnSpot(1500.0, s=20.0, tilt_deg=2.0, tilt_azimuth_deg=30.0)
+    c, g = np.arange(0, 360, 4.0), np.arange(0, 90.1, 2.0)
+    cd = lum.intensity_cg(c[:, None], g[None, :])
+    p = folder / "spot4000.ies"
+    write_ies(Distribution(c, g, cd, Symmetry.NONE), p)
+    return p
+
+
+def _row(label: str, source) -> None:
+    from rig.fit import ModelSpec, fit
+
+    data = source.fit_data()
+    alone = {}
+    for family in ("spot", "lambert", "iso"):
+        t = time.perf_counter()
+        r = fit(data, ModelSpec(family), seed=0)
+        alone[family] = (time.perf_counter() - t, r.converged)
+    t = time.perf_counter()
+    out = source.fit(seed=0)
+    auto = time.perf_counter() - t
+    before_alone, before_auto = BEFORE[label]
+    target = TARGET_FILE_S if "file" in label else TARGET_SCAN_S
+    fams = ", ".join(
+        f"{f} {s:.1f} s{'' if ok else ' (NOT converged)'} (before {before_alone[f]:.1f})"
+        for f, (s, ok) in alone.items()
+    )
+    conv = "converged" if out.summary["converged"] else "NOT converged"
+    print(f"{label} ({data.lux.size} points): {fams}")
+    print(
+        f"  --model auto: {auto:.1f} s (before {before_auto:.1f} s, {before_auto / auto:.0f}× faster), chose "
+        f"{out.chosen}, {conv}; target ≤ {target:.0f} s: "
+        f"{auto / target:.2f}× of the limit"
+    )
 
 
 def main() -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--only", choices=("scan", "file"), default=None)
     args = ap.parse_args()
-    data = synthetic(
-        WarnSpot(1000.0, s=12.0, tilt_deg=3.0, tilt_azimuth_deg=40.0), noise=0.01, dc=7.5, dg=3.0, seed=args.seed
-    )
-    spec = ModelSpec("spot", tilt=True)
-    t = time.perf_counter()
-    least_squares_fit(Posterior(spec, data))
-    t_ls = time.perf_counter() - t
-    t = time.perf_counter()
-    r = fit(data, spec, seed=args.seed)
-    wall = time.perf_counter() - t
-    c = r.chain
-    walkers = c.full.shape[1]
-    ess = c.n_steps * walkers / float(np.max(c.tau))
-    print(
-        f"{data.lux.size} points, spot + tilt + noise (6 parameters): {'converged' if c.converged else 'NOT converged'}"
-        f" in {wall:.2f} s ({c.n_steps} steps × {walkers} walkers, max τ {np.max(c.tau):.1f}, N/τ "
-        f"{c.n_steps / np.max(c.tau):.0f}); target < 10 s: {wall / 10:.2f}× of the limit"
-    )
-    print(
-        f"effective samples: {ess:.0f} ({ess / wall:.0f} per second); scipy least squares on the same data: "
-        f"{t_ls * 1e3:.1f} ms (the MCMC takes {wall / t_ls:.0f}× as long)"
-    )
-    print(
-        f"flux {r.params['flux_lm']['median']:.1f} lm (95 % {r.params['flux_lm']['lo95']:.1f}–"
-        f"{r.params['flux_lm']['hi95']:.1f}; truth 1000), s {r.params['s']['median']:.3f} (truth 12), tilt "
-        f"{r.params['tilt_deg']['median']:.2f}° (truth 3)"
-    )
+    from rig import api
+
+    with tempfile.TemporaryDirectory() as tmp:
+        if args.only != "file":
+            for label, spec in SCANS.items():
+                db = Path(tmp) / f"{label}.sqlite"
+                run = api.scan(sim=True, luminaire=spec, db=db)
+                _row(label, run)
+        if args.only != "scan":
+            _row("4,000-direction file", api.PhotometricFile(_file(Path(tmp))))
     return 0
 
 

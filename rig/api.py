@@ -21,20 +21,22 @@ import os
 from collections import Counter
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rig import __all__ as _PACKAGE_NAMES
-from rig.analysis import RunFlux, run_flux
-from rig.distribution import Distribution
 from rig.errors import DataError, UsageError
-from rig.exports import MAX_EXPORT_VALUES
 from rig.store import Store, default_db
+
+if TYPE_CHECKING:  # (the photometry is imported where it is used: a refusal need not load numpy and scipy)
+    from rig.analysis import RunFlux
+    from rig.distribution import Distribution
 
 #: the package's names (``rig.__all__``: what ``import rig`` offers) and the checks the CLI calls first
 __all__ = [*_PACKAGE_NAMES, "check_model", "check_plot", "is_file"]
 
 
-def open_store(db: str | Path | None = None, create: bool = True) -> Store:
-    """The run database ``db`` (default: $RIG_DB or ./rig-runs.sqlite).
+def open_store(db: str | Path | None = None, create: bool = True, pages: str = "all") -> Store:
+    """The run database ``db`` (default: $RIG_DB or ./rig-runs.sqlite); ``pages`` as :class:`Store`'s.
 
     GONIORIG_DEBUG_COMMIT_DELAY_S (tests only) sleeps inside each point's transaction;
     GONIORIG_DEBUG_WRITE_RETRIES_S (tests only, e.g. "0.1,0.2") replaces the pauses between write retries.
@@ -45,7 +47,11 @@ def open_store(db: str | Path | None = None, create: bool = True) -> Store:
     retries = os.environ.get("GONIORIG_DEBUG_WRITE_RETRIES_S")
     pauses = tuple(float(x) for x in retries.split(",")) if retries else WRITE_RETRIES_S
     return Store(
-        str(db) if db is not None else default_db(), create=create, commit_delay_s=delay, write_retries_s=pauses
+        str(db) if db is not None else default_db(),
+        create=create,
+        commit_delay_s=delay,
+        write_retries_s=pauses,
+        pages=pages,
     )
 
 
@@ -399,6 +405,8 @@ class Run(_Measured):
     def flux(self) -> RunFlux:
         """The total flux (lm) with its uncertainty budget and warnings (:func:`rig.analysis.run_flux`)."""
         run, points, _ = self._load()
+        from rig.analysis import run_flux
+
         return run_flux(run, points)
 
     def flux_or_none(self, run=None, points=None) -> RunFlux | None:
@@ -406,6 +414,8 @@ class Run(_Measured):
         try:
             if run is None or points is None:
                 return self.flux()
+            from rig.analysis import run_flux
+
             return run_flux(run, points)
         except DataError:
             return None
@@ -555,7 +565,7 @@ class Run(_Measured):
         """Write an IES (LM-63-2019 or 2002), LDT, CSV or JSON export; returns what was written.
         ``system`` "B" or "A": an IES file of Type B or A photometry (rig.exports.export_run)."""
         from rig.config import parse_grid
-        from rig.exports import export_run
+        from rig.exports import MAX_EXPORT_VALUES, export_run
 
         if isinstance(grid, str):
             try:
@@ -641,9 +651,9 @@ def open_run(run_id: str, db: str | Path | None = None) -> Run:
 
 
 def runs(db: str | Path | None = None) -> list[dict]:
-    """The summary of every run in the database."""
-    with open_store(db, create=False) as store:
-        return [r.summary() for r in store.runs()]
+    """The summary of every run in the database (its pages checked where the listing reads them)."""
+    with open_store(db, create=False, pages="runs") as store:
+        return store.listing()
 
 
 # ------------------------------------------------------------------------------------------ scanning

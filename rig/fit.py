@@ -25,10 +25,15 @@ Priors (proper, weakly informative; printed in the report):
   that normalisation's relative uncertainty (combined with the 0.03 when ``gain`` is asked for);
 - f log-uniform on [1e-4, 0.5]; σ₀ log-uniform on [1e-5, 0.1]·max E.
 
-Sampler: start at the posterior mode (scipy L-BFGS-B), walkers in a small ball around it; run
-in chunks until the chain is longer than 50 × the largest autocorrelation time τ and τ changed by
-less than 1 %, or the step budget runs out (then ``converged`` is false). Burn-in 2τ, thin τ/2.
-Model comparison by WAIC from the pointwise log-likelihood.
+Sampled coordinates: the gain as ln g (the readings fix g·I₀, a straight ridge in ln g, a bent one
+in g) and the noise as (ln σ_ref, logit w) (:meth:`Posterior.noise_terms`); the priors above are
+kept, with their Jacobians.
+
+Sampler: find the posterior mode (scipy least squares, L-BFGS-B, Nelder–Mead), start the walkers
+from the Laplace approximation there (:func:`laplace_covariance`), run in chunks until the chain is
+longer than 50 × the largest autocorrelation time τ and τ, estimated at steps a tenth apart, changed
+by less than 5 % (:data:`TAU_SETTLED`), or the step budget runs out (then ``converged`` is false).
+Burn-in 2τ, thin τ/2. Model comparison by PSIS-LOO and WAIC from the pointwise log-likelihood.
 """
 
 from __future__ import annotations

@@ -26,7 +26,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 MODES = ("linear", "log")
 
@@ -64,6 +63,8 @@ def _spline(x: np.ndarray, y: np.ndarray, even_lo: bool, even_hi: bool) -> Calla
     right = (1, 0.0) if even_hi else "not-a-knot"
     if x.size == 3 and left == right == "not-a-knot":
         left = right = "natural"
+    from scipy.interpolate import CubicSpline  # (here: importing scipy costs a second at every start)
+
     return CubicSpline(x, y, bc_type=(left, right))
 
 

@@ -25,8 +25,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicSpline
-from scipy.spatial import SphericalVoronoi
 
 from rig.distribution import Distribution
 from rig.errors import DataError
@@ -99,6 +97,8 @@ def _periodic_c_spline(c_deg: np.ndarray, v: np.ndarray):
         return None
     c = np.radians(np.append(c_deg, c_deg[0] + 360.0))
     vv = np.concatenate([v, v[:1]], axis=0)
+    from scipy.interpolate import CubicSpline  # (here: importing scipy costs a second at every start)
+
     return CubicSpline(c, vv, bc_type="periodic", axis=0)
 
 
@@ -326,6 +326,8 @@ def flux_scattered(directions, intensity_cd, hemisphere: bool = False) -> float:
 
 def voronoi_areas(points: np.ndarray) -> np.ndarray:
     """Solid angle (sr) of each unit vector's spherical Voronoi cell; DataError if degenerate."""
+    from scipy.spatial import SphericalVoronoi
+
     try:
         return SphericalVoronoi(points, radius=1.0).calculate_areas()
     except ValueError as exc:  # e.g. all directions in one plane

@@ -114,14 +114,30 @@ _SCHEMA += _STABILITY + ";\n"
 _EXTRA = ("ALTER TABLE points ADD COLUMN extra TEXT", "ALTER TABLE samples ADD COLUMN extra TEXT")
 
 
+def canonical_json(data) -> str:
+    """The canonical JSON of ``data``: keys sorted, no spaces (what the content hashes are taken of)."""
+    return json.dumps(data, sort_keys=True, separators=(",", ":"))
+
+
 def content_hash(data) -> str:
     """SHA-256 of the canonical JSON of ``data`` (first 16 hex digits; :func:`rig.config.dict_hash`'s rule)."""
-    text = json.dumps(data, sort_keys=True, separators=(",", ":"))
+    return _sha16(canonical_json(data))
+
+
+def _sha16(text: str) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def plan_hash(plan: list[dict]) -> str:
     return content_hash({"plan": plan})
+
+
+def plan_text_matches(text: str, stored_hash: str) -> bool:
+    """Whether a plan stored as canonical JSON (runs made since the listing was made fast) has the
+    stored hash, from its text alone: the canonical JSON of {"plan": p} is '{"plan":' + text + '}',
+    so no parse is needed. False for an edited plan, and for one stored in the older, spaced form
+    (whose check then parses it: :func:`_integrity`)."""
+    return _sha16('{"plan":' + text + "}") == stored_hash
 
 
 def config_digest(config: dict, prefix: str = "") -> dict[str, str]:
@@ -393,7 +409,11 @@ class Store:
         create: bool = True,
         commit_delay_s: float = 0.0,
         write_retries_s: tuple[float, ...] = WRITE_RETRIES_S,
+        pages: str = "all",
     ):
+        if pages not in ("all", "runs"):
+            raise ValueError("pages must be 'all' or 'runs'")
+        self.pages = pages
         self.path = Path(path)
         self.commit_delay_s = commit_delay_s
         self.write_retries_s = write_retries_s
@@ -469,8 +489,18 @@ class Store:
             )
 
     def _check_content(self, create: bool) -> None:
-        """Before anything is written: the file's pages are sound and it is a goniorig database."""
-        result = [r[0] for r in self.db.execute("PRAGMA quick_check")]
+        """Before anything is written: the file's pages are sound and it is a goniorig database.
+
+        ``pages`` "all" (every command that reads or writes a run) checks every page, which takes
+        about 3 s per GB; "runs" (the listing) checks the pages of the runs and meta tables only,
+        since a listing reads nothing else but the points' index, whose damage its query then meets
+        (one line, like any damage met on a read).
+        """
+        if self.pages == "runs" and self.db.execute("SELECT 1 FROM sqlite_master WHERE name='runs'").fetchone():
+            result = [r[0] for r in self.db.execute("PRAGMA quick_check(runs)")]
+            result = result if result != ["ok"] else [r[0] for r in self.db.execute("PRAGMA quick_check(meta)")]
+        else:
+            result = [r[0] for r in self.db.execute("PRAGMA quick_check")]
         if result != ["ok"]:
             first = " ".join(str(result[0]).replace("*** in database main ***", "").split())
             raise DamagedStore(f"{self.path}: damaged run database (quick_check: {first})")
@@ -681,7 +711,7 @@ class Store:
                     json.dumps(config),
                     config_hash,
                     json.dumps(source),
-                    json.dumps(plan),
+                    canonical_json(plan),  # so that a listing checks its hash without parsing it
                     len(plan),
                     luminaire,
                     operator,
@@ -761,6 +791,57 @@ class Store:
             return json.loads(text)
         except (TypeError, ValueError):
             raise DamagedStore(f"{self.path}: run {run_id}: column {name} holds bad JSON") from None
+
+    @_reads
+    def listing(self) -> list[dict]:
+        """Every run's :meth:`RunRow.summary`, without reading its points, samples or gate readings.
+
+        The points are counted in one query; the config is parsed (it is small) and its hash
+        checked; the plan's hash is checked from its stored text (:func:`plan_text_matches`), and
+        only a plan that fails that is parsed and checked in full. So a problem shows here as in
+        :meth:`runs`, at the cost of hashing each plan's text once.
+        """
+        done = dict(self.db.execute("SELECT run_id, COUNT(*) FROM points GROUP BY run_id"))
+        rows = self.db.execute(
+            "SELECT run_id, created, status, config, config_hash, plan, points_planned, luminaire, plan_hash, "
+            "config_digest, lease FROM runs ORDER BY created, run_id"
+        ).fetchall()
+        out = []
+        for run_id, created, status, config_text, config_hash, plan_text, planned, lum, p_hash, digest, lease in rows:
+            config = self._json(run_id, "config", config_text)
+            if not isinstance(config, dict):
+                raise DamagedStore(f"{self.path}: run {run_id}: its config, source or plan has the wrong shape")
+            if not isinstance(planned, int) or isinstance(planned, bool):
+                raise DamagedStore(f"{self.path}: run {run_id}: points_planned holds {planned!r}, not a number")
+            if status not in STATUSES:
+                raise DamagedStore(f"{self.path}: run {run_id}: unknown status {status!r}")
+            if p_hash is not None and isinstance(plan_text, str) and plan_text_matches(plan_text, p_hash):
+                plan, p_hash = [], None  # intact: nothing more to check
+            else:
+                plan = self._json(run_id, "plan", plan_text)
+                if not isinstance(plan, list):
+                    raise DamagedStore(f"{self.path}: run {run_id}: its config, source or plan has the wrong shape")
+            row = RunRow(
+                run_id,
+                created,
+                "",
+                status,
+                config,
+                config_hash,
+                {},
+                plan,
+                planned,
+                done.get(run_id, 0),
+                lum,
+                "",
+                "",
+                0.0,
+                [],
+                Lease.from_json(lease),
+                _integrity(run_id, config, config_hash, plan, p_hash, digest),
+            )
+            out.append(row.summary())
+        return out
 
     @_reads
     def runs(self) -> list[RunRow]:

@@ -214,3 +214,30 @@ def test_a_version_1_database_is_migrated(tmp_path):
         tables = {r[0] for r in st.db.execute("SELECT name FROM sqlite_master WHERE type='table'")}
         assert "fits" in tables
         assert st.db.execute("SELECT value FROM meta WHERE key='schema_version'").fetchone()[0] == str(SCHEMA_VERSION)
+
+
+def test_the_fast_listing_says_what_the_full_reading_says(tmp_path):
+    """`rig runs` lists from :meth:`Store.listing`, which hashes a plan's stored text instead of
+    parsing it (issue 29: 50 runs of 13,000 points took 7–9 s). It must find every problem the full
+    reading finds: an edited plan, an edited config, and a plan stored in the older, spaced JSON."""
+    import json
+
+    plan = [{"index": i, "kind": "measure", "c": 0.0, "gamma": float(i)} for i in range(20)]
+    cfg = {"arm": {"distance_m": 1.0}}
+    db = tmp_path / "r.sqlite"
+    with Store(db) as st:
+        ids = [st.create_run(cfg, content_hash(cfg), {"file": None}, plan, "lum", "op", "v") for _ in range(5)]
+        for i in range(3):
+            st.record_point(ids[1], _rec(i))
+    c = sqlite3.connect(db)
+    with c:
+        c.execute("UPDATE runs SET plan=json_set(plan, '$[3].gamma', 45.5) WHERE run_id=?", (ids[2],))
+        c.execute("UPDATE runs SET config=json_set(config, '$.arm.distance_m', 2.0) WHERE run_id=?", (ids[3],))
+        c.execute("UPDATE runs SET plan=? WHERE run_id=?", (json.dumps(plan), ids[4]))  # spaced, as before
+    c.close()
+    with Store(db) as st:
+        fast, full = st.listing(), [r.summary() for r in st.runs()]
+    assert fast == full
+    assert [r["problem"] is None for r in fast] == [True, True, False, False, True]
+    assert "plan does not match" in fast[2]["problem"] and "arm.distance_m" in fast[3]["problem"]
+    assert fast[1]["points_done"] == 3 and fast[0]["points_done"] == 0

@@ -68,3 +68,22 @@ def test_a_damaged_store_gets_one_line_and_is_not_touched(damaged, tmp_path):
 
 def test_the_corpus_is_big_enough():
     assert len(DAMAGES) >= 30
+
+
+@pytest.mark.parametrize("damaged", sorted(DAMAGES), indirect=True)
+def test_the_listing_of_a_damaged_store_is_a_list_or_one_line_and_touches_nothing(damaged):
+    """`rig runs` checks only the pages it reads (the runs and meta tables; issue 29: a full check
+    of a 700 MB store took 2.3 s). Whatever the damage, it lists or refuses in one line, and
+    leaves the file as it was."""
+    from rig import api
+    from rig.errors import RigError
+
+    db, _ = damaged
+    before = _fingerprint(db.parent)
+    try:
+        rows = api.runs(db)
+    except RigError as exc:
+        assert "\n" not in str(exc) and str(exc).startswith(str(db)), str(exc)
+    else:
+        assert isinstance(rows, list)
+    assert _fingerprint(db.parent) == before
