@@ -10,14 +10,20 @@ import re
 
 from rich.table import Table
 
-from rig.ugr import format_ugr as _ugr
-
 
 def _deg(v) -> str:
     return "—" if v is None else f"{v:.1f}°"
 
 
 _CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f-\x9f]")
+
+
+def _ugr(value) -> str:
+    """A UGR value as the tables print it (:func:`rig.ugr.format_ugr`; imported here, since rig.ugr
+    loads numpy and a listing need not)."""
+    from rig.ugr import format_ugr
+
+    return format_ugr(value)
 
 
 def printable(text: str) -> str:

@@ -132,12 +132,15 @@ def plan_hash(plan: list[dict]) -> str:
     return content_hash({"plan": plan})
 
 
-def plan_text_matches(text: str, stored_hash: str) -> bool:
+def plan_text_matches(text: bytes, stored_hash: str) -> bool:
     """Whether a plan stored as canonical JSON (runs made since the listing was made fast) has the
-    stored hash, from its text alone: the canonical JSON of {"plan": p} is '{"plan":' + text + '}',
-    so no parse is needed. False for an edited plan, and for one stored in the older, spaced form
-    (whose check then parses it: :func:`_integrity`)."""
-    return _sha16('{"plan":' + text + "}") == stored_hash
+    stored hash, from its UTF-8 text alone: the canonical JSON of {"plan": p} is '{"plan":' + text
+    + '}', so no parse is needed. False for an edited plan, and for one stored in the older, spaced
+    form (whose check then parses it: :func:`_integrity`)."""
+    h = hashlib.sha256(b'{"plan":')
+    h.update(text)  # (not concatenated: a plan of 13,000 points is a megabyte)
+    h.update(b"}")
+    return h.hexdigest()[:16] == stored_hash
 
 
 def config_digest(config: dict, prefix: str = "") -> dict[str, str]:
@@ -803,8 +806,8 @@ class Store:
         """
         done = dict(self.db.execute("SELECT run_id, COUNT(*) FROM points GROUP BY run_id"))
         rows = self.db.execute(
-            "SELECT run_id, created, status, config, config_hash, plan, points_planned, luminaire, plan_hash, "
-            "config_digest, lease FROM runs ORDER BY created, run_id"
+            "SELECT run_id, created, status, config, config_hash, CAST(plan AS BLOB), points_planned, luminaire, "
+            "plan_hash, config_digest, lease FROM runs ORDER BY created, run_id"
         ).fetchall()
         out = []
         for run_id, created, status, config_text, config_hash, plan_text, planned, lum, p_hash, digest, lease in rows:
@@ -815,7 +818,7 @@ class Store:
                 raise DamagedStore(f"{self.path}: run {run_id}: points_planned holds {planned!r}, not a number")
             if status not in STATUSES:
                 raise DamagedStore(f"{self.path}: run {run_id}: unknown status {status!r}")
-            if p_hash is not None and isinstance(plan_text, str) and plan_text_matches(plan_text, p_hash):
+            if p_hash is not None and isinstance(plan_text, bytes) and plan_text_matches(plan_text, p_hash):
                 plan, p_hash = [], None  # intact: nothing more to check
             else:
                 plan = self._json(run_id, "plan", plan_text)
