@@ -21,7 +21,7 @@ def test_a_simulated_source_at_the_meters_path_is_refused(spec):
 
 def test_a_one_metre_disk_at_one_metre_is_near_field(tmp_path):
     db = tmp_path / "runs.sqlite"
-    args = ["scan", "--sim", "--grid", "45x15", "--db", str(db), "--json", "--luminaire"]
+    args = ["scan", "--sim", "--grid", "90x30", "--db", str(db), "--json", "--luminaire"]
     big = json.loads(CliRunner().invoke(app, [*args, "disk:flux=800,radius=0.5"]).stdout)
     small = json.loads(CliRunner().invoke(app, [*args, "disk:flux=800,radius=0.05"]).stdout)
     near = next(w for w in big["warnings"] if w["code"] == "near_field")
