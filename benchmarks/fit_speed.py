@@ -1,14 +1,15 @@
 """Fit speed (issue 28): wall seconds of the fits a lab runs, on this machine, now and before.
 
 Data: the default simulated scan (15° × 5° hemisphere, 452 points with the drift references) of a
-tilted cos¹² spot, a Lambertian and an isotropic source; and a 4,000-direction photometric file
-(a tilted cos²⁰ spot on a 4° × 2° grid, noise-free, as a file's values are). Printed per data set:
+tilted cos¹² spot, a Lambertian and an isotropic source; and a photometric file of about 4,000
+directions (a tilted cos²⁰ spot, 80 C planes 4.5° apart × γ 0–90° by 2°: 3,601 directions, noise-free, as a
+file's values are). Printed per data set:
 each family fitted alone (its plain variant, rig.fit.fit), and `rig fit --model auto`
 (rig.api: the screen, every kept variant sampled, the comparison and the adequacy checks), with
 whether the chosen chain converged. Targets: auto ≤ 10 s on a scan, ≤ 30 s on the file.
 
-"Before" is the same script run on commit 2e156a4 (2026-12-17, this machine, idle), with the code
-of that commit on PYTHONPATH; it is printed beside each figure.
+"Before" is the same script run with the code of commit 2e156a4 on PYTHONPATH (2026-12-17, this
+machine; see BEFORE); it is printed beside each figure.
 
 Run: python benchmarks/fit_speed.py [--only scan|file]
 """
@@ -28,12 +29,14 @@ SCANS = {
     "isotropic": "iso:flux=900",
 }
 TARGET_SCAN_S, TARGET_FILE_S = 10.0, 30.0
-#: seconds measured at 2e156a4 (family alone: spot, lambert, iso; then auto), idle
+#: seconds measured with this script on the code of 2e156a4 (family alone: spot, lambert, iso; then
+#: auto), on this machine on 2026-12-17: the scans while this version's run used the other core (as
+#: its own figures were then taken), the file alone
 BEFORE = {
-    "tilted spot": ({"spot": 80.3, "lambert": 72.7, "iso": 64.9}, 299.1),
-    "Lambertian": ({"spot": 71.8, "lambert": 53.5, "iso": 64.0}, 579.7),
-    "isotropic": ({"spot": 76.3, "lambert": 67.9, "iso": 72.8}, 172.1),
-    "4,000-direction file": ({"spot": 148.2, "lambert": 3.9, "iso": 5.5}, 228.6),
+    "tilted spot": ({"spot": 5.9, "lambert": 5.5, "iso": 8.1}, 19.2),
+    "Lambertian": ({"spot": 6.7, "lambert": 4.5, "iso": 5.8}, 47.0),
+    "isotropic": ({"spot": 66.1, "lambert": 8.7, "iso": 54.0}, 123.8),
+    "4,000-direction file": ({"spot": 19.1, "lambert": 7.8, "iso": 11.3}, 45.9),
 }
 
 
@@ -43,7 +46,7 @@ def _file(folder: Path) -> Path:
     from sim.luminaires import WarnSpot
 
     lum = WarnSpot(1500.0, s=20.0, tilt_deg=2.0, tilt_azimuth_deg=30.0)
-    c, g = np.arange(0, 360, 4.0), np.arange(0, 90.1, 2.0)
+    c, g = np.arange(0, 360, 4.5), np.arange(0, 90.1, 2.0)  # 80 planes × 46 angles
     cd = lum.intensity_cg(c[:, None], g[None, :])
     p = folder / "spot4000.ies"
     write_ies(Distribution(c, g, cd, Symmetry.NONE), p)
