@@ -512,12 +512,13 @@ def laplace_covariance(post: Posterior, mode: np.ndarray) -> np.ndarray:
     if "log_gain" in post.ix:
         i, u = post.ix["log_gain"], mode[post.ix["log_gain"]]
         fisher[i, i] += (2 * math.exp(2 * u) - math.exp(u)) / post.gain_sigma**2
+    fallback = np.diag(np.maximum(h * 1e3, 1e-4) ** 2)  # nothing known: a small ball at the mode
     if not np.all(np.isfinite(fisher)):
-        return np.diag(np.maximum(h * 1e3, 1e-4) ** 2)
+        return fallback
     lam, vec = np.linalg.eigh(0.5 * (fisher + fisher.T))
     good = lam > 1e-12 * max(float(np.max(lam)), 0.0)
     if not good.any():
-        return np.diag(np.maximum(h * 1e3, 1e-4) ** 2)
+        return fallback
     lam = np.where(good, lam, np.min(lam[good]) / 100.0)
     return (vec / lam) @ vec.T
 

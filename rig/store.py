@@ -759,13 +759,12 @@ class Store:
         config, source, plan = (
             self._json(run_id, name, row[k]) for name, k in (("config", 4), ("config_source", 6), ("plan", 7))
         )
-        if not isinstance(config, dict) or not isinstance(source, dict) or not isinstance(plan, list):
-            raise DamagedStore(f"{self.path}: run {run_id}: its config, source or plan has the wrong shape")
-        for name, k, kind in (("points_planned", 8, int), ("rig_time_s", 12, (int, float))):
-            if not isinstance(row[k], kind) or isinstance(row[k], bool):
-                raise DamagedStore(f"{self.path}: run {run_id}: {name} holds {row[k]!r}, not a number")
-        if row[3] not in STATUSES:
-            raise DamagedStore(f"{self.path}: run {run_id}: unknown status {row[3]!r}")
+        self._check_row(
+            run_id,
+            row[3],
+            isinstance(config, dict) and isinstance(source, dict) and isinstance(plan, list),
+            {"points_planned": (row[8], int), "rig_time_s": (row[12], (int, float))},
+        )
         run = RunRow(
             row[0],
             row[1],
@@ -788,6 +787,17 @@ class Store:
         if check and run.problem:
             raise DataError(run.problem)
         return run
+
+    def _check_row(self, run_id: str, status, shapes_ok: bool, numbers: dict) -> None:
+        """What every reading of a run's row checks (DamagedStore otherwise): its JSON columns of the
+        right shape, ``numbers`` {column: (value, type)} numbers, and a known status."""
+        if not shapes_ok:
+            raise DamagedStore(f"{self.path}: run {run_id}: its config, source or plan has the wrong shape")
+        for name, (value, kind) in numbers.items():
+            if not isinstance(value, kind) or isinstance(value, bool):
+                raise DamagedStore(f"{self.path}: run {run_id}: {name} holds {value!r}, not a number")
+        if status not in STATUSES:
+            raise DamagedStore(f"{self.path}: run {run_id}: unknown status {status!r}")
 
     def _json(self, run_id: str, name: str, text):
         try:
@@ -812,18 +822,12 @@ class Store:
         out = []
         for run_id, created, status, config_text, config_hash, plan_text, planned, lum, p_hash, digest, lease in rows:
             config = self._json(run_id, "config", config_text)
-            if not isinstance(config, dict):
-                raise DamagedStore(f"{self.path}: run {run_id}: its config, source or plan has the wrong shape")
-            if not isinstance(planned, int) or isinstance(planned, bool):
-                raise DamagedStore(f"{self.path}: run {run_id}: points_planned holds {planned!r}, not a number")
-            if status not in STATUSES:
-                raise DamagedStore(f"{self.path}: run {run_id}: unknown status {status!r}")
             if p_hash is not None and isinstance(plan_text, bytes) and plan_text_matches(plan_text, p_hash):
                 plan, p_hash = [], None  # intact: nothing more to check
             else:
                 plan = self._json(run_id, "plan", plan_text)
-                if not isinstance(plan, list):
-                    raise DamagedStore(f"{self.path}: run {run_id}: its config, source or plan has the wrong shape")
+            shapes_ok = isinstance(config, dict) and isinstance(plan, list)
+            self._check_row(run_id, status, shapes_ok, {"points_planned": (planned, int)})
             row = RunRow(
                 run_id,
                 created,

@@ -383,20 +383,15 @@ class World:
         c = np.array([self.arm_deg(ax["azimuth"].servo_id, tk) for tk in times])
         g = np.array([self.arm_deg(ax["elevation"].servo_id, tk) for tk in times])
         d = self.config.distance_m
-        u = direction(c, g)
         mo = self.config.meter
         stray = mo.stray_fraction * self.luminaire.flux_lm / (4 * math.pi * d * d)
         if not self.light_on:
             return np.full(len(times), mo.ambient_lx + stray)
         # a meter held still (a gate reading, a settled point) sees one direction many times: the
         # luminaire (a disk integrates over its face) is evaluated once per distinct direction
-        cg = np.column_stack([c, g])
-        distinct, back = np.unique(cg, axis=0, return_inverse=True)
-        if distinct.shape[0] < cg.shape[0]:
-            ud = direction(distinct[:, 0], distinct[:, 1])
-            e = np.asarray(self.luminaire.illuminance(ud * d, -ud), dtype=float)[np.ravel(back)]
-        else:
-            e = np.asarray(self.luminaire.illuminance(u * d, -u), dtype=float)
+        distinct, back = np.unique(np.column_stack([c, g]), axis=0, return_inverse=True)
+        ud = direction(distinct[:, 0], distinct[:, 1])
+        e = np.asarray(self.luminaire.illuminance(ud * d, -ud), dtype=float)[np.ravel(back)]
         factor = np.array([self.flux_factor(tk) for tk in times])
         return e * factor + mo.ambient_lx + stray
 
