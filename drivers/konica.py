@@ -102,7 +102,7 @@ class KonicaLink:
             self._buf.clear()
             self.ser.write(request)
             try:
-                f = self._read_frame()
+                f = self._read_frame(32 if expect_long else 14)
             except FrameError as exc:
                 f, last = None, str(exc)
             else:
@@ -129,12 +129,16 @@ class KonicaLink:
         if self.on_note:
             self.on_note(message)
 
-    def _read_frame(self) -> Frame | None:
+    def _read_frame(self, length: int) -> Frame | None:
+        """The next whole frame within ``timeout_s``, None if none came. ``length``: the bytes the
+        expected reply has (14 short, 32 long): once a first byte has come, the rest is asked for in
+        one read, which returns when they are there or at the port's timeout (a shorter or garbled
+        reply is still taken, on the next STX)."""
         deadline = self.clock.wall() + self.timeout_s
         while self.clock.wall() < deadline:
             chunk = self.ser.read(1)  # waits up to the port timeout (10 ms) for a first byte
             if chunk:
-                chunk += self.ser.read(self.ser.in_waiting)
+                chunk += self.ser.read(max(self.ser.in_waiting, length - len(self._buf) - 1, 0))
                 self._buf += chunk
                 f = take_frame(self._buf)
                 if f is not None:

@@ -165,6 +165,48 @@ class ServoMotion:
         """Shaft position (ticks, unquantised) at rig time t."""
         return self.state(t)[0]
 
+    def positions(self, times) -> np.ndarray:
+        """Shaft positions (ticks, unquantised) at many rig times at once: :meth:`position` of each,
+        vectorised (a meter window's path is hundreds of times). Each time takes the segment that
+        was under way then, as :meth:`state` does."""
+        t = np.asarray(times, dtype=float)
+        segs = [*self.past, self]
+        starts = np.array([s.t0 for s in segs])
+        which = np.maximum(np.searchsorted(starts, t, side="right") - 1, 0)
+        out = np.empty(t.shape)
+        for k in np.unique(which):
+            sel = which == k
+            out[sel] = segs[k]._own_positions(t[sel])
+        return out
+
+    def _own_positions(self, t: np.ndarray) -> np.ndarray:
+        """This segment's positions at ``t`` (its own formula, however early t is)."""
+        tau = t - self.t0
+        if self.frozen_at is not None:
+            return np.full(tau.shape, self.goal)
+        a, ta, tt = self.a, self.t_acc, self.t_total
+        vp = a * ta
+        total = a * ta * ta + vp * (tt - 2 * ta)
+        r = tt - tau
+        d = np.select(
+            [tau <= 0, tau < ta, tau < tt - ta, tau < tt],
+            [0.0, 0.5 * a * tau * tau, 0.5 * a * ta * ta + vp * (tau - ta), total - 0.5 * a * r * r],
+            total,
+        )
+        out = self.p0 + self.sign * d
+        dt = tau - tt
+        dyn = self.dyn
+        if abs(self.goal - self.p0) > 0.5:
+            w = 2 * math.pi * dyn.settle_freq_hz
+            env = dyn.settle_amplitude_ticks * np.exp(-np.maximum(dt, 0.0) / dyn.settle_tau_s)
+            settled = self.goal + self.sign * env * np.cos(w * dt)
+        else:
+            settled = np.full(tau.shape, self.goal)
+        out = np.where(tau < tt, out, settled)
+        if tt == 0 and self.goal == self.p0:
+            out = np.where(tau >= 0, self.goal, out)
+        return out
+
     def state(self, t: float) -> tuple[float, float, bool]:
         """(position ticks, velocity ticks/s, profile ongoing) at rig time t (an earlier segment's, for a past t)."""
         if t < self.t0 and self.past:
@@ -290,6 +332,17 @@ class World:
                 return ticks * 360.0 / TICKS_PER_REV
             return mech.to_deg(ticks) - mech.direction * m.last_dir * 0.5 * mech.backlash_deg
 
+    def arm_path_deg(self, servo_id: int, times) -> np.ndarray:
+        """Where the arm really was on this servo's axis (deg) at each of ``times``: :meth:`arm_deg`
+        vectorised (the backlash side is the servo's latest direction, as there)."""
+        with self.lock:
+            m = self.motion[servo_id]
+            mech = self.mech_by_id.get(servo_id)
+            ticks = m.positions(times)
+            if mech is None:
+                return ticks * 360.0 / TICKS_PER_REV
+            return mech.to_deg(ticks) - mech.direction * m.last_dir * 0.5 * mech.backlash_deg
+
     # ------------------------------------------------------------------ optics
     def meter_angles(self, t: float | None = None) -> tuple[float, float]:
         """The meter's true arm angles (C, γ) in degrees."""
@@ -380,8 +433,9 @@ class World:
     def illuminance_series(self, times) -> np.ndarray:
         """True illuminance (lx) at the meter at each of ``times`` (vectorised over the arm's path)."""
         ax = self.config.axes
-        c = np.array([self.arm_deg(ax["azimuth"].servo_id, tk) for tk in times])
-        g = np.array([self.arm_deg(ax["elevation"].servo_id, tk) for tk in times])
+        times = np.asarray(times, dtype=float)
+        c = self.arm_path_deg(ax["azimuth"].servo_id, times)
+        g = self.arm_path_deg(ax["elevation"].servo_id, times)
         d = self.config.distance_m
         mo = self.config.meter
         stray = mo.stray_fraction * self.luminaire.flux_lm / (4 * math.pi * d * d)
@@ -392,7 +446,8 @@ class World:
         distinct, back = np.unique(np.column_stack([c, g]), axis=0, return_inverse=True)
         ud = direction(distinct[:, 0], distinct[:, 1])
         e = np.asarray(self.luminaire.illuminance(ud * d, -ud), dtype=float)[np.ravel(back)]
-        factor = np.array([self.flux_factor(tk) for tk in times])
+        e_warm = self.config.electrical
+        factor = 1.0 + e_warm.warmup_flux_rel * np.exp(-times / e_warm.warmup_tau_s)  # flux_factor, vectorised
         return e * factor + mo.ambient_lx + stray
 
     # ------------------------------------------------------------------ electrical

@@ -4,6 +4,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from drivers.base import Clock, ManualClock
 from rig.distribution import Distribution, Symmetry
@@ -100,6 +102,37 @@ def test_trapezoidal_profile():
     pos, vel, ongoing = m.state(m.t_total / 2)
     assert pos == pytest.approx(1000.0) and vel == pytest.approx(v) and ongoing
     assert m.state(m.t_total + 1)[:2] == (2000.0, 0.0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    moves=st.lists(
+        st.tuples(
+            st.floats(-3000, 3000),  # goal, ticks
+            st.floats(0.0, 3.0),  # when, after the previous move (s)
+            st.integers(0, 400),  # Profile Velocity units
+            st.integers(0, 200),  # Profile Acceleration units
+            st.booleans(),  # frozen a quarter second later (torque off)
+        ),
+        min_size=1,
+        max_size=8,
+    ),
+    amplitude=st.sampled_from([0.0, 3.0]),
+)
+def test_the_vectorised_path_is_the_shafts_position_at_every_time(moves, amplitude):
+    # a meter window's path (ServoMotion.positions) against the scalar position it vectorises, at
+    # times before, within and after every segment, the history's earlier segments included
+    m = ServoMotion(100.0, ServoDynamics(settle_amplitude_ticks=amplitude))
+    t = 0.0
+    for goal, gap, v, a, frozen in moves:
+        t += gap
+        m.start(goal, t, v, a)
+        if frozen:  # rig time only runs forward
+            t += 0.25
+            m.freeze(t)
+    times = np.linspace(-1.0, t + 5.0, 701)
+    want = np.array([m.position(tk) for tk in times])
+    np.testing.assert_allclose(m.positions(times), want, rtol=0, atol=1e-9 * (1 + np.abs(want).max()))
 
 
 def test_backlash_depends_on_the_direction_of_approach():
