@@ -71,6 +71,7 @@ class RunFlux:
     lower_bound: bool = False
     null_reason: str | None = None  # why there is no total flux (an incomplete run); None when there is one
     zone: dict | None = None  # an incomplete run's flux of its whole measured γ bands, labelled as such
+    notes: list[dict] = field(default_factory=list)  # what could not be checked (rig.checks.run_notes)
 
     @property
     def complete(self) -> bool:
@@ -611,6 +612,7 @@ def run_flux(run: RunRow, points: list[PointRecord]) -> RunFlux:
         epoch_source=model.epoch_source,
         warnings=warnings,
         lower_bound=any(w["code"] in checks.LOWER_BOUND_CODES for w in warnings),
+        notes=checks.run_notes(cfg, run),
     )
 
 
@@ -678,6 +680,7 @@ def _incomplete(run: RunRow, cfg: RigConfig, points, model: DriftModel, measured
         warnings=warnings,
         null_reason=reason,
         zone=_zone_flux(run, cfg, good, dirs, i_cd, u_cd, drift_rel),
+        notes=checks.run_notes(cfg, run),
     )
 
 

@@ -486,6 +486,7 @@ class Run(_Measured):
                 "flux_zone": rf.zone,
                 "stabilised": rf.stabilised,
                 "warnings": rf.warnings,
+                "notes": rf.notes,
             }
         if rf.distribution is None:
             raise DataError(
@@ -502,6 +503,7 @@ class Run(_Measured):
             "flux_is_lower_bound": rf.lower_bound,
             "stabilised": rf.stabilised,
             "warnings": rf.warnings,
+            "notes": rf.notes,
         }
 
     def flux_fields(self, rf: RunFlux | None = None, run=None, points=None) -> dict:
@@ -518,6 +520,7 @@ class Run(_Measured):
             "epoch_s": rf.epoch_s if rf else None,
             "epoch_source": rf.epoch_source if rf else None,
             "warnings": rf.warnings if rf else [],
+            "notes": rf.notes if rf else [],
         }
         if run.config_source.get("sim") and rf is not None and rf.epoch_s is not None:
             from rig.analysis import run_config

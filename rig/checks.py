@@ -9,8 +9,9 @@ Each warning is ``{"code": …, "message": …}``, printed on stderr, listed in 
   range is a material fraction (≥ 1 %) of the maximum, so light beyond it was not measured and the
   flux is a lower bound;
 - ``near_field``: the photometric distance is below the configured multiple (EN 13032-1: 5) of the
-  largest luminous dimension; the expected bias is that of a uniform Lambertian disk of that
-  diameter on its axis, −r² / (r² + d²) (derived in sim.luminaires.Disk);
+  largest luminous dimension; the expected biases are those of a uniform Lambertian disk of that
+  diameter (:mod:`rig.nearfield`): −r² / (r² + d²) on its axis, and a beam angle wider than the far
+  field's 120°;
 - ``fit_inadequate``: a fitted model does not describe the data (:mod:`rig.fit`);
 - ``over_range``: readings beyond the meter's range (in every range it has), naming the points: the
   run has no total flux (:func:`rig.analysis.over_range_reason`);
@@ -18,6 +19,11 @@ Each warning is ``{"code": …, "message": …}``, printed on stderr, listed in 
 - ``fly_fell_back``: an on-the-fly scan (``scan.mode = "fly"``) read a material share (more than
   :data:`FLY_REST_SHARE`) of its points at rest, not on the fly: no blur correction and no gain in
   time for them (:func:`points_at_rest`).
+
+A run's *notes* say what could not be checked, without saying that anything is wrong (``"notes"`` in
+``--json``, the report, the exports): ``near_field_unchecked``, when the luminous dimensions are not
+known (no ``[luminaire]`` dimensions for a real run), so whether the distance is in the far field
+could not be judged.
 """
 
 from __future__ import annotations
@@ -94,13 +100,26 @@ def stated_warnings(dist) -> list[dict]:
     """The warnings a file states of itself: an export of a run carries its run's warning codes in
     ``[_WARNING_CODES]`` (IES) or in the report-number text after "WARN" (EULUMDAT), and the
     messages in ``[_WARNINGS]``; read back, each is a warning again, said to come from the file."""
+    return _stated(dist, "_WARNING_CODES", "_WARNINGS", "WARN")
+
+
+def stated_notes(dist) -> list[dict]:
+    """The notes a file states of itself (``[_NOTE_CODES]``, ``[_NOTES]``, or after "NOTE" in the
+    EULUMDAT report number), as :func:`stated_warnings` reads its warnings."""
+    return _stated(dist, "_NOTE_CODES", "_NOTES", "NOTE")
+
+
+def _stated(dist, codes_key: str, text_key: str, word: str) -> list[dict]:
     kw = getattr(dist, "keywords", {}) or {}
-    codes = [c.strip() for c in kw.get("_WARNING_CODES", "").split(",") if c.strip()]
+    codes = [c.strip() for c in kw.get(codes_key, "").split(",") if c.strip()]
     test = kw.get("TEST", "")
-    if not codes and " WARN " in f" {test} ":
-        codes = [c.strip() for c in test.split(" WARN ", 1)[1].split(",") if c.strip()]
+    if not codes and f" {word} " in f" {test} ":
+        after = test.split(f" {word} ", 1)[1]
+        for other in (" WARN ", " NOTE "):  # the other list, when it follows
+            after = after.split(other, 1)[0]
+        codes = [c.strip() for c in after.split(",") if c.strip()]
     messages = {}
-    for part in kw.get("_WARNINGS", "").split(" | "):
+    for part in kw.get(text_key, "").split(" | "):
         code, _, text = part.partition(": ")
         if text:
             messages[code.strip()] = text.strip()
@@ -109,6 +128,41 @@ def stated_warnings(dist) -> list[dict]:
         for code in codes
         if code.replace("_", "").isalnum()
     ]
+
+
+def run_notes(cfg, run) -> list[dict]:
+    """The notes of a run (what could not be checked): ``near_field_unchecked`` when its luminous
+    size is not known (:func:`known_size_m`)."""
+    if known_size_m(cfg, run) is not None:
+        return []
+    d, ratio = cfg.arm.distance_m, cfg.arm.min_distance_ratio
+    return [
+        warning(
+            "near_field_unchecked",
+            f"the luminous dimensions are not in the config ([luminaire] luminous_diameter_m, or "
+            f"luminous_length_m and luminous_width_m): whether {d:g} m is in the far field (EN 13032-1: at least "
+            f"{ratio:g} x the largest luminous dimension) could not be checked",
+        )
+    ]
+
+
+def known_size_m(cfg, run) -> float | None:
+    """The largest luminous dimension (m) of a run's luminaire, None if it is not known: the config's
+    ``[luminaire]`` dimensions; for a simulated run without them, the simulator's own luminaire
+    (a disk's diameter, 0 for a point-like model, :func:`simulated_size_m`)."""
+    entered = cfg.luminaire.largest_dimension_m()
+    if entered > 0:
+        return entered
+    source = getattr(run, "config_source", None) or {}
+    if source.get("sim"):
+        from rig.simrig import parse_luminaire
+
+        try:
+            parse_luminaire(cfg.sim.luminaire)
+        except Exception:  # noqa: BLE001 - a file luminaire gone since: its size is not known
+            return None
+        return simulated_size_m(cfg, run)
+    return None
 
 
 def simulated_size_m(cfg, run) -> float:
@@ -163,13 +217,17 @@ def near_field_warning(cfg, size_m: float = 0.0) -> dict | None:
     ratio = cfg.arm.min_distance_ratio
     if big <= 0 or d >= ratio * big:
         return None
-    r = 0.5 * big
-    bias = -(r * r) / (r * r + d * d)
+    from rig.nearfield import FAR_FIELD_BEAM_DEG, axis_bias, beam_angle_deg
+
+    d_over_r = d / (0.5 * big)
+    beam = beam_angle_deg(d_over_r)
     return warning(
         "near_field",
         f"the photometric distance {d:g} m is {d / big:.2g} × the largest luminous dimension {big:g} m, below "
-        f"the far-field minimum of {ratio:g} × (EN 13032-1): expect about {100 * bias:+.1f} % on the axis "
-        f"(a uniform Lambertian disk of that diameter); measure at {ratio * big:g} m or more",
+        f"the far-field minimum of {ratio:g} × (EN 13032-1): expect about {100 * axis_bias(d_over_r):+.1f} % on "
+        f"the axis and a beam angle {beam - FAR_FIELD_BEAM_DEG:.1f}° wider (a uniform Lambertian disk of that "
+        f"diameter reads {beam:.1f}° for its far field's {FAR_FIELD_BEAM_DEG:g}°); "
+        f"measure at {ratio * big:g} m or more",
     )
 
 

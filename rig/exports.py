@@ -104,6 +104,9 @@ def keywords(run: RunRow, rf: RunFlux) -> dict[str, str]:
         # the codes on a line of their own, so that a reader (rig integrate) can say them again
         out["_WARNING_CODES"] = ", ".join(w["code"] for w in rf.warnings)
         out["_WARNINGS"] = " | ".join(f"{w['code']}: {w['message']}" for w in rf.warnings)
+    if rf.notes:  # what could not be checked (rig.checks.run_notes), apart from what went wrong
+        out["_NOTE_CODES"] = ", ".join(w["code"] for w in rf.notes)
+        out["_NOTES"] = " | ".join(f"{w['code']}: {w['message']}" for w in rf.notes)
     return out
 
 

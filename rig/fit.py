@@ -694,6 +694,18 @@ def _widened(p: dict[str, float], u: float) -> dict[str, float]:
     return out
 
 
+def circular_interval(v_deg: np.ndarray) -> dict[str, float]:
+    """:func:`interval` of an angle (deg): the samples unwrapped around their circular mean
+    (atan2 of the mean sine and cosine), so an interval across C0 stays one interval. The median is
+    in [0°, 360°); the bounds are continuous with it (below 0° or above 360° where they cross C0)."""
+    rad = np.radians(np.asarray(v_deg, dtype=float))
+    centre = math.atan2(float(np.mean(np.sin(rad))), float(np.mean(np.cos(rad))))
+    unwrapped = np.degrees(centre + (rad - centre + math.pi) % (2 * math.pi) - math.pi)
+    q = interval(unwrapped)
+    shift = q["median"] % 360.0 - q["median"]
+    return {k: v + shift for k, v in q.items()}
+
+
 def interval(v: np.ndarray) -> dict[str, float]:
     q = np.percentile(v, [2.5, 16, 50, 84, 97.5])
     return {"median": float(q[2]), "lo68": float(q[1]), "hi68": float(q[3]), "lo95": float(q[0]), "hi95": float(q[4])}
@@ -729,7 +741,8 @@ def lower_fraction(post: Posterior, x: np.ndarray) -> np.ndarray:
 
 
 def derived(post: Posterior, x: np.ndarray) -> dict[str, np.ndarray]:
-    """Per-sample derived quantities: flux, flux in the lower hemisphere, s, I₀, beam and field angles."""
+    """Per-sample derived quantities: flux, flux in the lower hemisphere, s, I₀, beam and field
+    angles, and with a tilt its size and the C plane it leans towards (``tilt_azimuth_deg``)."""
     phi, s, i0 = post.phi_s_i0(x)
     out = {"flux_lm": phi, "i0_cd": i0}
     if post.model.cos_power:
@@ -738,6 +751,9 @@ def derived(post: Posterior, x: np.ndarray) -> dict[str, np.ndarray]:
         out["field_angle_deg"] = 2 * np.degrees(np.arccos(0.1 ** (1 / s)))
     if "tilt_x" in post.ix:
         out["tilt_deg"] = np.degrees(np.hypot(x[:, post.ix["tilt_x"]], x[:, post.ix["tilt_y"]]))
+        # the C plane the axis leans towards (deg, rig frame: C0 along +x, counter-clockwise seen
+        # from above); :func:`circular_interval` summarises it
+        out["tilt_azimuth_deg"] = np.degrees(np.arctan2(x[:, post.ix["tilt_y"]], x[:, post.ix["tilt_x"]]))
         out["flux_hemisphere_lm"] = phi * lower_fraction(post, x)
     else:
         out["flux_hemisphere_lm"] = phi * post.model.down_fraction
@@ -808,9 +824,17 @@ def fit(
 ) -> FitResult:
     post = Posterior(_with_scale(spec, data), data)
     chain = sample(post, seed=seed, max_steps=max_steps, chunk=chunk, previous=previous, mode=mode, progress=progress)
-    params = {k: interval(v) for k, v in derived(post, chain.samples).items()}
+    params = {
+        k: (circular_interval if k == "tilt_azimuth_deg" else interval)(v)
+        for k, v in derived(post, chain.samples).items()
+    }
     if "tilt_deg" in params and data.angle_u_deg > 0:
         params["tilt_deg"] = _widened(params["tilt_deg"], data.angle_u_deg)
+        # a positioning error u across the tilt T turns its direction by u/T rad
+        t_med = max(params["tilt_deg"]["median"], 1e-9)
+        params["tilt_azimuth_deg"] = _widened(
+            params["tilt_azimuth_deg"], min(180.0, math.degrees(data.angle_u_deg / t_med))
+        )
     med = np.median(chain.samples, axis=0)[None, :]
     model = post.model_lux(med)[0]
     sig = post.sigma(med, model[None, :])[0]

@@ -250,6 +250,7 @@ def show(row: dict) -> list:
         epoch = f" at {row['epoch_s']:.0f} s" if row["epoch_s"] is not None else ""
         out.append(f"{state}; the drift correction refers to the {row['epoch_source']}{epoch}")
         out += [f"warning: {w['message']} [{w['code']}]" for w in row["warnings"]]
+    out += [f"note: {w['message']} [{w['code']}]" for w in row.get("notes") or []]
     if row["colour"]:
         out.append(colour(row["colour"]))
     events = [(f"{e['t']:.1f} s" if e["t"] is not None else "", e["kind"], e["message"]) for e in row["events"][-200:]]

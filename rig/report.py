@@ -101,6 +101,16 @@ def build(
             )
             + "</ul>"
         )
+    if rf.notes:  # what could not be checked (rig.checks.run_notes): not a fault, said all the same
+        parts.append(
+            "<h2>Notes</h2><ul id='notes'>"
+            + "".join(
+                f"<li data-code='{html.escape(w['code'])}'><b>{html.escape(w['code'])}</b>: "
+                f"{html.escape(w['message'])}</li>"
+                for w in rf.notes
+            )
+            + "</ul>"
+        )
     parts.append(
         "<h2>Run</h2>"
         + _table(

@@ -59,6 +59,8 @@ def test_tilt_is_recovered():
     r = fit(synthetic(lum, noise=0.01, dc=15, dg=5, seed=4), ModelSpec("spot", tilt=True), seed=2, max_steps=8000)
     t = r.params["tilt_deg"]
     assert t["lo95"] <= 4.0 <= t["hi95"]
+    az = r.params["tilt_azimuth_deg"]  # the direction, not only the size
+    assert az["lo95"] <= 60.0 <= az["hi95"] and az["hi95"] - az["lo95"] < 60.0, az
     assert r.params["flux_lm"]["lo95"] <= 1000.0 <= r.params["flux_lm"]["hi95"]
     assert r.params["flux_hemisphere_lm"]["median"] < r.params["flux_lm"]["median"] + 1e-9
 
@@ -179,6 +181,8 @@ def test_auto_weighs_a_tilt_when_the_beam_is_tilted(tmp_path):
     assert out["variant"] == out["preferred"] == "spot+tilt"  # a file has no stray light: no offset
     t = out["params"]["tilt_deg"]
     assert t["lo95"] <= 6.0 + 1e-3 and t["hi95"] >= 6.0 - 1e-3 and t["median"] == pytest.approx(6.0, abs=0.05)
+    az = out["params"]["tilt_azimuth_deg"]  # towards C30, as the file was made
+    assert az["lo95"] <= 30.0 + 1e-3 and az["hi95"] >= 30.0 - 1e-3 and az["median"] == pytest.approx(30.0, abs=0.5)
     assert out["params"]["flux_lm"]["median"] == pytest.approx(1000.0, rel=0.005)
 
 
@@ -331,3 +335,20 @@ def test_the_residuals_beyond_3_sigma_are_judged_against_what_the_noise_allows()
     for n in (100, 842, 3601):  # the smallest k whose CDF reaches 0.999
         k = outliers_allowed(n)
         assert cdf(k, n) >= 0.999 > cdf(k - 1, n)
+
+
+@pytest.mark.parametrize("centre", [0.0, 90.0, 179.0, 355.0])
+def test_an_azimuths_interval_is_one_interval_across_c0(centre):
+    # samples of a direction around a known C, some across C0 or C180 (atan2's cut): the interval is
+    # the linear one of the same samples taken around the centre, the median within [0, 360)
+    from rig.fit import circular_interval, interval
+
+    rng = np.random.default_rng(1)
+    spread = rng.normal(0.0, 8.0, 20_000)
+    wrapped = (centre + spread + 180.0) % 360.0 - 180.0  # as atan2 gives them, in (-180, 180]
+    got, want = circular_interval(wrapped), interval(centre + spread)
+    assert 0.0 <= got["median"] < 360.0
+    shift = got["median"] - want["median"]
+    assert shift % 360.0 == pytest.approx(0.0, abs=1e-9) or shift % 360.0 == pytest.approx(360.0, abs=1e-9)
+    for k in ("lo95", "lo68", "hi68", "hi95"):
+        assert got[k] - got["median"] == pytest.approx(want[k] - want["median"], abs=1e-9), k

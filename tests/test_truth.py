@@ -280,6 +280,10 @@ def test_a_near_field_measurement_is_flagged_with_its_expected_bias(tmp_path):
         dirs, i_cd, *_ = intensities(run, st.points(run.run_id))
     nadir = i_cd[np.argmin(dirs[:, 2])]
     assert nadir / (800.0 / math.pi) - 1 == pytest.approx(-0.10, abs=0.01)  # what the warning said
+    # and the beam angle it said: a Lambertian disk at d/D = 1.5 reads 130.4° for its far field's 120°
+    assert "130.4° for its far field's 120°" in w["message"] and "10.4° wider" in w["message"]
+    measured = summary(result.flux.distribution)["beam_angle_deg"]
+    assert all(abs(v - 130.4) < 1.0 for v in measured.values() if v is not None), measured
     far = sim_cfg(**{"luminaire.luminous_diameter_m": 0.2})
     from rig.checks import near_field_warning
 
@@ -504,6 +508,7 @@ def test_fits_of_scans_hold_the_truth_and_name_the_true_family(tmp_path):
     assert _holds(p["s"], 30.0), p["s"]
     assert _holds(p["beam_angle_deg"], 2 * math.degrees(math.acos(0.5 ** (1 / 30)))), p["beam_angle_deg"]
     assert _holds(p["tilt_deg"], 4.0), p["tilt_deg"]
+    assert _holds(p["tilt_azimuth_deg"], 30.0), p["tilt_azimuth_deg"]
     assert ad["adequate"], ad["reasons"]
     preferred, r, truth, ad = _fit_scan(tmp_path, "lambert:flux=600", "30x10")
     assert preferred.split("+")[0] == "lambert" and _holds(r.params["flux_lm"], truth), (preferred, r.params)

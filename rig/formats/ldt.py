@@ -227,11 +227,14 @@ def _expect(path, toks, c, lo, hi, isym):
 
 def _report_number(kw: dict) -> str:
     """Line 8, the measurement report number: the run id and, for a run with warnings, "WARN" and as
-    many of their codes as the 78 characters hold (EULUMDAT has no other free text)."""
+    many of their codes as the 78 characters hold, then likewise "NOTE" and the codes of its notes
+    (what could not be checked), where room is left (EULUMDAT has no other free text)."""
     text = kw.get("TEST", "")
-    codes = [c.strip() for c in kw.get("_WARNING_CODES", "").split(",") if c.strip()]
-    if codes:
-        text += " WARN"
+    for key, word in (("_WARNING_CODES", "WARN"), ("_NOTE_CODES", "NOTE")):
+        codes = [c.strip() for c in kw.get(key, "").split(",") if c.strip()]
+        if not codes or len(text) + len(word) + len(codes[0]) + 2 > 78:
+            continue
+        text += f" {word}"
         for k, code in enumerate(codes):
             piece = f"{',' if k else ''} {code}"
             if len(text) + len(piece) > 78:
