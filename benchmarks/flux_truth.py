@@ -7,12 +7,14 @@ hemisphere scan of it is a lower bound, and says so). For each run the table giv
 flux and its stated standard uncertainty u (k = 1), the simulator's physical truth at the run's
 normalisation epoch (`sim_truth_flux_lm`), the error, and the truth against the spec's nominal flux.
 
-Targets (issue 10): |error| ≤ 1 % of the truth in every run; the truth within 0.3 % of the nominal
-flux (the luminaire is stabilised); |error| ≤ 2u (k = 2) in at least 90 % of runs.
-Then one run with the gate disabled: marked unstabilised, and its u covers its error against the
-stabilised (nominal) flux.
+Then the same luminaires and seeds with the gate disabled: each run is marked unstabilised, and its
+error is taken against the stabilised luminaire's flux (the nominal), which its u must cover.
 
-Run: python benchmarks/flux_truth.py [--seeds 20] [--speedup 100]
+Targets (issue 10): |error| ≤ 1 % of the truth in every run; the truth within 0.3 % of the nominal
+flux (the luminaire is stabilised). Issue 24, gate on and gate off alike: |error| ≤ 2u (k = 2) in at
+least 90 % of runs, and the RMS of error/u within [0.6, 1.1] (a u neither too narrow nor too wide).
+
+Run: python benchmarks/flux_truth.py [--seeds 20] [--speedup 100] [--gate on|off|both]
 """
 
 from __future__ import annotations
@@ -63,54 +65,71 @@ def one(db: Path, spec: str, coverage: str, seed: int, speedup: float, gate: boo
     }
 
 
+def _verdicts(rows: list[dict], label: str) -> None:
+    """Coverage at k = 1 and k = 2 and the RMS of error/u over ``rows``, against the targets."""
+    z = np.array([r["z"] for r in rows])
+    cover = float(np.mean(z <= 2.0))
+    rms = math.sqrt(float(np.mean(z**2)))
+    print(
+        f"{label}: k = 2 coverage {cover:.2f} ({int(np.sum(z <= 2))}/{z.size}; target >= 0.90): "
+        f"{'met' if cover >= 0.9 else 'NOT met'}; k = 1 coverage {float(np.mean(z <= 1)):.2f}; "
+        f"RMS error/u {rms:.2f} (target 0.6-1.1): {'met' if 0.6 <= rms <= 1.1 else 'NOT met'}"
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--speedup", type=float, default=100.0)
+    ap.add_argument("--gate", choices=["on", "off", "both"], default="both")
     args = ap.parse_args()
-    rng = np.random.default_rng(2026)
-    rows = []
+    gates = {"on": [True], "off": [False], "both": [True, False]}[args.gate]
     print(
-        f"{'seed':>4} {'luminaire':<26} {'cov':<4} {'measured':>9} {'u':>6} {'truth':>9} {'error':>8} "
-        f"{'|e|/u':>6} {'truth/nom':>9} {'wall':>5}"
+        f"{'seed':>4} {'gate':<4} {'luminaire':<26} {'cov':<4} {'measured':>9} {'u':>6} {'truth':>9} {'error':>8} "
+        f"{'|e|/u':>6} {'truth/nom':>9} {'largest terms (lm)':<34} {'wall':>5}"
     )
+    results: dict[bool, list[dict]] = {g: [] for g in gates}
     with tempfile.TemporaryDirectory() as tmp:
-        for seed in range(args.seeds):
-            spec, nominal, coverage = luminaire(rng)
-            r = one(Path(tmp) / f"s{seed}.sqlite", spec, coverage, seed, args.speedup)
-            err = (r["flux"] - r["truth"]) / r["truth"]
-            rows.append((err, abs(r["flux"] - r["truth"]) / r["u"], r["truth"] / nominal - 1, r["stabilised"]))
-            print(
-                f"{seed:>4} {spec:<26} {coverage[:4]:<4} {r['flux']:9.1f} {r['u']:6.1f} {r['truth']:9.1f} "
-                f"{100 * err:+7.3f}% {rows[-1][1]:6.2f} {100 * rows[-1][2]:+8.3f}% {r['wall']:5.1f}"
-            )
-        errs = np.array([r[0] for r in rows])
-        z = np.array([r[1] for r in rows])
-        tn = np.array([r[2] for r in rows])
-        print()
+        for gate in gates:
+            rng = np.random.default_rng(2026)  # the same luminaires with the gate on and off
+            for seed in range(args.seeds):
+                spec, nominal, coverage = luminaire(rng)
+                r = one(Path(tmp) / f"s{seed}-{gate}.sqlite", spec, coverage, seed, args.speedup, gate)
+                # with the gate on, the truth is the flux at the run's epoch; with it off, the stabilised
+                # luminaire's (the nominal flux): the run must say how far it may be from it
+                truth = r["truth"] if gate else nominal
+                err = (r["flux"] - truth) / truth
+                row = {
+                    "err": err,
+                    "z": abs(r["flux"] - truth) / r["u"],
+                    "tn": r["truth"] / nominal - 1,
+                    "stabilised": r["stabilised"],
+                }
+                results[gate].append(row)
+                top = sorted(r["budget"].items(), key=lambda kv: -kv[1])[:3]
+                terms = " ".join(f"{k[:5]} {v:.2f}" for k, v in top)
+                print(
+                    f"{seed:>4} {'on' if gate else 'off':<4} {spec:<26} {coverage[:4]:<4} {r['flux']:9.1f} "
+                    f"{r['u']:6.2f} {truth:9.1f} {100 * err:+7.3f}% {row['z']:6.2f} {100 * row['tn']:+8.3f}% "
+                    f"{terms:<34} {r['wall']:5.1f}"
+                )
+    print()
+    if True in results:
+        rows = results[True]
+        errs = np.array([r["err"] for r in rows])
+        tn = np.array([r["tn"] for r in rows])
         print(
-            f"max |error| {100 * np.max(np.abs(errs)):.3f} % (target ≤ 1 %): "
-            f"{'met' if np.max(np.abs(errs)) <= 0.01 else 'NOT met'}"
+            f"gate on: max |error| {100 * np.max(np.abs(errs)):.3f} % (target <= 1 %): "
+            f"{'met' if np.max(np.abs(errs)) <= 0.01 else 'NOT met'}; "
+            f"max |truth/nominal - 1| {100 * np.max(np.abs(tn)):.3f} % (target <= 0.3 %): "
+            f"{'met' if np.max(np.abs(tn)) <= 0.003 else 'NOT met'}; every run stabilised: "
+            f"{all(r['stabilised'] for r in rows)}"
         )
-        print(
-            f"max |truth/nominal − 1| {100 * np.max(np.abs(tn)):.3f} % (target ≤ 0.3 %): "
-            f"{'met' if np.max(np.abs(tn)) <= 0.003 else 'NOT met'}"
-        )
-        cover = float(np.mean(z <= 2.0))
-        print(
-            f"k = 2 coverage {cover:.2f} ({int(np.sum(z <= 2))}/{z.size}; target ≥ 0.90): "
-            f"{'met' if cover >= 0.9 else 'NOT met'}; k = 1 coverage {float(np.mean(z <= 1)):.2f}; "
-            f"RMS error/u {math.sqrt(float(np.mean(z**2))):.2f}"
-        )
-        print(f"every run stabilised: {all(r[3] for r in rows)}")
-        r = one(Path(tmp) / "nogate.sqlite", "spot:flux=1000,s=8", "hemisphere", 0, args.speedup, gate=False)
-        err = r["flux"] - 1000.0
-        print(
-            f"gate disabled, spot:flux=1000,s=8: {r['flux']:.1f} ± {r['u']:.1f} lm "
-            f"(stabilisation term {r['budget']['stabilisation']:.1f} lm), stabilised {r['stabilised']}, "
-            f"warnings {r['codes']}; error against the stabilised 1000 lm {err:+.1f} lm = {abs(err) / r['u']:.2f} u "
-            f"({'covered' if abs(err) <= r['u'] else 'NOT covered'} at k = 1)"
-        )
+        _verdicts(rows, "gate on (truth: the flux at the run's epoch)")
+    if False in results:
+        rows = results[False]
+        print(f"gate off: every run marked unstabilised: {not any(r['stabilised'] for r in rows)}")
+        _verdicts(rows, "gate off (truth: the stabilised luminaire's flux)")
 
 
 if __name__ == "__main__":

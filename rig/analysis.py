@@ -21,7 +21,8 @@ For each good measurement point (no ``off_position``/``no_valid_sample`` flag):
 Uncertainty (standard, k = 1): reading noise (each point's standard error, propagated with its
 solid-angle weight), discretisation (grid halving and the spread of admissible interpolants), the
 drift correction (the epoch reading's standard error, and the curvature the linear interpolation
-misses) and, for an unstabilised run, a stabilisation term (:func:`stabilisation_u`) make
+misses) and, for an unstabilised run, a stabilisation term (:func:`stabilisation_u`: the
+uncertainty of the stabilised level a warm-up model extrapolates, :mod:`rig.warmup`) make
 ``flux_u_lm``; the distance (δI/I = 2 δd/d) and the meter's DIN 5032-7 class (its total error as a
 rectangular bound, /√3) are listed in the budget and included in ``flux_u_total_lm``. The run's
 warnings (:mod:`rig.checks`) say what the rig could not know.
@@ -43,6 +44,7 @@ from rig.geometry import direction
 from rig.photometry import FluxResult, flux, flux_scattered, intensity_at, voronoi_areas
 from rig.plan import DARK, MEASURE, REFERENCE
 from rig.store import PointRecord, RunRow
+from rig.warmup import Extrapolation, extrapolate
 
 METER_CLASS_TOTAL = {"L": 0.03, "A": 0.05, "B": 0.10, "C": 0.20}
 DISTANCE_U_M = 0.001
@@ -72,6 +74,8 @@ class RunFlux:
     null_reason: str | None = None  # why there is no total flux (an incomplete run); None when there is one
     zone: dict | None = None  # an incomplete run's flux of its whole measured γ bands, labelled as such
     notes: list[dict] = field(default_factory=list)  # what could not be checked (rig.checks.run_notes)
+    #: an unstabilised run normalised to the stabilised level a warm-up model extrapolates (rig.warmup)
+    extrapolated: bool = False
 
     @property
     def complete(self) -> bool:
@@ -172,6 +176,9 @@ class DriftModel:
     sessions: np.ndarray | None = None  # each node's session (-1: stored before sessions were recorded)
     single_rel: float = 0.0  # relative SD of one reading, from the references' scatter (single_reading_se)
     raw: np.ndarray | None = None  # the nodes' levels as measured, before smoothing
+    #: an unstabilised run's stabilised level from a warm-up model (rig.warmup): then ``epoch_lux``
+    #: is that level and its uncertainty the stabilisation term
+    extrapolation: Extrapolation | None = None
 
     def at(self, t: float, session: int | None = None) -> float:
         """r(t) for a point of ``session``: interpolated between that session's own nodes only, so drift
@@ -239,6 +246,25 @@ def drift_model(run: RunRow | None, points: list[PointRecord]) -> DriftModel:
         return DriftModel(dark, t, v, se, e.t, float(v[k]), level_se, True, "stabilisation gate", sessions, rel, raw)
     if nodes:
         last = nodes[-1]
+        # the last session's own references (a restart may have cooled the lamp) give the warm-up
+        own = np.ones(t.size, bool) if sessions is None else sessions == sessions[-1]
+        ext = extrapolate(t[own], raw[own], se[own], last[0])
+        if ext is not None:
+            return DriftModel(
+                dark,
+                t,
+                v,
+                se,
+                last[0],
+                ext.level,
+                0.0,
+                False,
+                "stabilised level, extrapolated by a warm-up model from the references up to the last (unstabilised)",
+                sessions,
+                rel,
+                raw,
+                ext,
+            )
         return DriftModel(
             dark, t, v, se, last[0], v[-1], last[2], False, "last reference (unstabilised)", sessions, rel, raw
         )
@@ -511,17 +537,22 @@ def _levels_se(m: DriftModel, sessions=None, flux_w=None) -> float:
 def stabilisation_u(m: DriftModel, window_s: float) -> float:
     """Relative uncertainty of an unstabilised run's level: the luminaire had not been shown stable.
 
-    At least the largest drift the run saw relative to its epoch, and at least the change its drift
-    rate could make over one stabilisation window: the slope of a least-squares line through all the
-    run's reference levels as measured, taken one standard error steeper (the levels scatter; a short run's slope
-    is poorly known and may even point the wrong way), times the window. A warming lamp decelerates,
-    so its rate over the run bounds what it still had to drift; a short run of a drifting lamp gets a
-    large term, which is the honest answer when the rig never saw it settle. The slope's standard
-    error is σ / √Σ(t − t̄)² with σ the larger of the levels' standard errors (median) and their
+    Where a warm-up model could be fitted to the run's references (:mod:`rig.warmup`), the flux is
+    normalised to the stabilised level it extrapolates, and this is that level's standard
+    uncertainty. Otherwise a bound: at least the largest drift the run saw relative to its epoch,
+    and at least the change its drift rate could make over one stabilisation window: the slope of
+    a least-squares line through all the run's reference levels as measured, taken one standard
+    error steeper (the levels scatter; a short run's slope is poorly known and may even point the
+    wrong way), times the window. A warming lamp decelerates, so its rate over the run bounds what
+    it still had to drift; a short run of a drifting lamp gets a large term, which is the honest
+    answer when the rig never saw it settle. The slope's standard error is σ / √Σ(t − t̄)² with σ
+    the larger of the levels' standard errors (median) and their
     scatter about the line (of two levels, their difference / √2).
     """
     if m.stabilised or m.epoch_lux is None or m.t.size < 2:
         return 0.0
+    if m.extrapolation is not None:
+        return m.extrapolation.u_rel
     seen = float(np.max(np.abs(m.v / m.epoch_lux - 1.0)))
     heading = 0.0
     if np.ptp(m.t) > 0:
@@ -610,6 +641,7 @@ def run_flux(run: RunRow, points: list[PointRecord]) -> RunFlux:
         float(np.mean(powers)) if powers else None,
         stabilised=model.stabilised,
         epoch_source=model.epoch_source,
+        extrapolated=model.extrapolation is not None,
         warnings=warnings,
         lower_bound=any(w["code"] in checks.LOWER_BOUND_CODES for w in warnings),
         notes=checks.run_notes(cfg, run),
@@ -677,6 +709,7 @@ def _incomplete(run: RunRow, cfg: RigConfig, points, model: DriftModel, measured
         float(np.mean(powers)) if powers else None,
         stabilised=model.stabilised,
         epoch_source=model.epoch_source,
+        extrapolated=model.extrapolation is not None,
         warnings=warnings,
         null_reason=reason,
         zone=_zone_flux(run, cfg, good, dirs, i_cd, u_cd, drift_rel),

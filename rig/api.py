@@ -519,6 +519,7 @@ class Run(_Measured):
             "stabilised": rf.stabilised if rf else None,
             "epoch_s": rf.epoch_s if rf else None,
             "epoch_source": rf.epoch_source if rf else None,
+            "epoch_extrapolated": rf.extrapolated if rf else False,
             "warnings": rf.warnings if rf else [],
             "notes": rf.notes if rf else [],
         }
@@ -526,7 +527,8 @@ class Run(_Measured):
             from rig.analysis import run_config
             from rig.simrig import sim_truth_flux
 
-            row["sim_truth_flux_lm"] = sim_truth_flux(run_config(run), rf.epoch_s)
+            # an extrapolated run claims the stabilised luminaire's flux: the truth long after switch-on
+            row["sim_truth_flux_lm"] = sim_truth_flux(run_config(run), None if rf.extrapolated else rf.epoch_s)
         if rf is None:
             colour = None
         else:

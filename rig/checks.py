@@ -52,11 +52,18 @@ def run_warnings(cfg, run, model, gammas: np.ndarray, i_cd: np.ndarray) -> list[
             if timed_out
             else "the warm-up gate was off (scan.stabilisation.enabled = false)"
         )
+        ext = getattr(model, "extrapolation", None)
+        how = (
+            f"it is extrapolated to the stabilised level by a warm-up model fitted to the run's references "
+            f"(level = A + B exp(-t/tau), tau about {ext.tau_s:.0f} s; {100 * ext.remaining_rel:+.2f} % still to "
+            "come after the last), and the budget's stabilisation term is that extrapolation's uncertainty"
+            if ext is not None
+            else "it is normalised to the run's last reference, and the budget carries a stabilisation term"
+        )
         out.append(
             warning(
                 "unstabilised",
-                f"{why}: the flux is not the stabilised luminaire's (IES LM-79, CIE S 025); it is normalised "
-                "to the run's last reference, and the budget carries a stabilisation term",
+                f"{why}: the flux was not measured on the stabilised luminaire (IES LM-79, CIE S 025); {how}",
             )
         )
     out += coverage_warnings(cfg.scan.gamma_span(), gammas, i_cd)

@@ -223,11 +223,14 @@ def start_sim(
     return SimServices(world=world, dynamixel=dxl, t10a=t10a, modbus=modbus, more=more)
 
 
-def sim_truth_flux(cfg, t: float) -> float:
+def sim_truth_flux(cfg, t: float | None) -> float:
     """The simulated luminaire's flux (lm) at rig time t, from the world's physics: its intensity
-    integrated over the sphere, times its warm-up factor then (what a `--sim` run should measure)."""
+    integrated over the sphere, times its warm-up factor then (what a `--sim` run should measure);
+    t None: the stabilised luminaire's, its warm-up over (what an extrapolated run claims)."""
     from drivers.base import ManualClock
 
+    if t is None:
+        return float(parse_luminaire(cfg.sim.luminaire).integrated_flux())
     world = World(luminaire=parse_luminaire(cfg.sim.luminaire), config=world_config(cfg), clock=ManualClock(t))
     return world.emitted_flux(t)
 

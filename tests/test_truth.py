@@ -209,12 +209,16 @@ def test_a_scan_with_the_gate_off_is_unstabilised_and_its_u_covers_its_error(tmp
     out = json.loads(r.stdout)
     assert out["stabilised"] is False and "unstabilised" in [w["code"] for w in out["warnings"]]
     assert "rig: warning:" in r.stderr and "[unstabilised]" in r.stderr
-    # against the stabilised luminaire (1000 lm) the lamp was still 2–3 % bright: the u says so
-    assert abs(out["flux_lm"] - 1000.0) <= out["flux_u_lm"]
-    assert out["flux_lm"] > 1005.0
+    # the lamp was still 2–3 % bright: the flux is extrapolated to the stabilised luminaire's by a
+    # warm-up model of the references (rig.warmup), and its truth is the stabilised 1000 lm
+    assert out["epoch_extrapolated"] is True and "extrapolated" in out["epoch_source"]
+    assert out["sim_truth_flux_lm"] == pytest.approx(1000.0, rel=1e-6)
+    assert abs(out["flux_lm"] - 1000.0) <= 2 * out["flux_u_lm"]
+    (w,) = [w for w in out["warnings"] if w["code"] == "unstabilised"]
+    assert "warm-up model" in w["message"] and "tau about" in w["message"]
     show = json.loads(runner.invoke(app, ["show", out["run_id"], "--db", str(db), "--json"]).stdout)
     assert show["stabilised"] is False and show["warnings"] == out["warnings"]
-    assert show["budget_lm"]["stabilisation"] > 0.01 * 1000
+    assert show["budget_lm"]["stabilisation"] > 0.002 * 1000  # the extrapolation is not free
     assert show["sim_truth_flux_lm"] == pytest.approx(out["sim_truth_flux_lm"])
 
 
