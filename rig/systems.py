@@ -192,6 +192,50 @@ def _levels(lat, lon, cd, rule: str, axis: int) -> list[float]:
     return levels
 
 
+#: the least relative u of a B or A file's flux: below it the halvings' estimate is not calibrated
+#: (benchmarks/u_calibration.py: 2.5 deg grids of smooth floods err by 1e-7 Phi, 2-3 times their
+#: Richardson estimate), and no photometric use needs it
+U_FLOOR_REL = 1e-7
+
+
+def printed_precision(values) -> np.ndarray:
+    """The resolution the values were written with: the place of the last significant digit of
+    each, for as many significant digits as the most precise of them shows (up to 12). A value
+    with trailing zeros (1000 for 1000.00) cannot show its own digits, so the file's count is
+    taken for all. 0 states itself exactly."""
+    x = np.abs(np.asarray(values, dtype=float))
+    nz = x > 0
+    if not nz.any():
+        return np.zeros(x.shape)
+    e = np.floor(np.log10(np.where(nz, x, 1.0)))
+    shown = np.full(x.shape, 12)
+    todo = nz.copy()
+    for digits in range(1, 13):
+        ulp = 10.0 ** (e - digits + 1)
+        fits = todo & np.isclose(np.round(x / ulp) * ulp, x, rtol=1e-13, atol=0.0)
+        shown[fits] = digits
+        todo &= ~fits
+    most = int(np.max(shown[nz]))
+    return np.where(nz, 10.0 ** (e - most + 1), 0.0)
+
+
+def rounding_u(lat, lon, by_lat) -> float:
+    """The flux's standard uncertainty (lm) from the rounding of the file's values: each value off by
+    up to half its printed resolution (:func:`printed_precision`), uniform, so SD = resolution/√12,
+    and independent, weighted by the solid angle of its cell (trapezoid weights cos·Δlat·Δlon)."""
+    lat_r, lon_r = np.radians(np.asarray(lat, dtype=float)), np.radians(np.asarray(lon, dtype=float))
+
+    def cell(x):
+        if x.size < 2:
+            return np.full(x.size, 2 * np.pi)
+        d = np.diff(x)
+        return 0.5 * (np.concatenate([[0.0], d]) + np.concatenate([d, [0.0]]))
+
+    w = (np.cos(lat_r) * cell(lat_r))[:, None] * cell(lon_r)[None, :]
+    sd = printed_precision(by_lat) / math.sqrt(12.0)
+    return float(np.sqrt(np.sum((w * sd) ** 2)))
+
+
 def flux_hv_u(system: str, horizontal, vertical, cd, c_gamma=None):
     """The flux of a B or A grid (:func:`flux_hv`: the cubic rule) and its discretisation
     uncertainty (lm): (Φ, u, {rule: Φ} of the admissible rules, the cubic among them).
@@ -202,8 +246,9 @@ def flux_hv_u(system: str, horizontal, vertical, cd, c_gamma=None):
     log I, straight lines between the samples (integrated exactly against cos), the trapezoid of
     I·cos, and the mapping onto C-γ (``c_gamma(horizontal, vertical, cd)``: Φ of such a grid resampled
     onto C-γ and integrated there). A rule is admissible unless the data show it inferior: its own
-    change on halving the grid (both angles, in quadrature) is more than 3 × the cubic's. Φ and u
-    are at least 1e-6 Φ apart from exact: a file's values carry six significant digits or fewer.
+    change on halving the grid (both angles, in quadrature) is more than 3 × the cubic's. The
+    rounding of the file's values enters as :func:`rounding_u` (a file's values carry six
+    significant digits or fewer).
     """
     from rig.photometry import richardson_u
 
@@ -238,4 +283,5 @@ def flux_hv_u(system: str, horizontal, vertical, cd, c_gamma=None):
         if ch <= 3 * floor:
             rules["C-gamma"] = value
             spread = max(spread, abs(value - phi))
-    return phi, max(math.sqrt(u_halving**2 + spread**2 / 3), 1e-6 * abs(phi)), rules
+    u_round = rounding_u(lat, lon, by_lat)
+    return phi, max(math.sqrt(u_halving**2 + spread**2 / 3 + u_round**2), U_FLOOR_REL * abs(phi)), rules

@@ -155,12 +155,12 @@ def cases(tmp: Path):
             )
 
 
-def evaluate(tmp: Path, stated_flux, families=None):
+def evaluate(tmp: Path, stated_flux, families=None, steps=None):
     """[(system, grid class, family, name, step, Φ, u, exact, |error|/u, beam seen)] of every case
-    (of ``families`` where given): a beam is seen when a sample reaches half its peak."""
+    (of ``families`` and grid ``steps`` where given): a beam is seen when a sample reaches half its peak."""
     rows = []
     for family, name, step, make, exact, peak in cases(tmp):
-        if families is not None and family not in families:
+        if (families is not None and family not in families) or (steps is not None and step not in steps):
             continue
         dist = make()
         phi, u, system = stated_flux(dist)

@@ -186,4 +186,7 @@ def test_a_low_noise_estimate_does_not_turn_noise_into_drift():
     levels += [1441, 1416]
     times = [4.049] + [x for k in range(9) for x in (31.549 + 29.0 * k, 32.049 + 29.0 * k)]
     m = drift_model(None, _refs(levels, times))
-    assert np.ptp(m.v) < 1e-9 and m.epoch_lux == pytest.approx(np.mean(levels))
+    assert np.ptp(m.v) < 1e-9 and m.v[0] == pytest.approx(np.mean(levels))
+    # the run is unstabilised (no gate): its epoch is the stabilised level a warm-up model extrapolates
+    # (rig.warmup), which a constant lamp's mean lies within
+    assert m.extrapolation is not None and abs(m.epoch_lux - np.mean(levels)) <= 2 * m.extrapolation.u

@@ -2,8 +2,9 @@
 known flux (tests/calibration_cases.py) on grids of 1° to 22.5°, the error/u of ``rig integrate``'s
 flux. Type C: in every grid class, k = 2 coverage ≥ 95 % and the RMS of error/u within [0.5, 1.2]
 (a u neither too narrow nor too wide; benchmarks/u_calibration.py prints the table). Type B files
-(floodlights on coarse H/V grids): the stated u covers the exact flux at k = 2 and the spread of
-the admissible rules on the same data."""
+(floodlights on H/V grids): the same on grids of 2.5° to 10°, and on coarse grids the stated u covers
+the exact flux at k = 2 and the spread of the admissible rules on the same data. The rounding of a
+file's printed values enters as a term of its own (rig.systems.rounding_u)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from calibration_cases import CLASSES, class_figures, evaluate, flood_exact, flood_file
 
 from rig.formats import read_distribution
@@ -60,3 +63,52 @@ def test_the_real_floodlight_rules_enter_a_type_b_u(tmp_path):
     assert u >= spread / math.sqrt(3) * (1 - 1e-12)
     assert abs(phi - flood_exact(4, 12, 15.0)) <= 2 * u
     assert np.isfinite(u) and u > 0
+
+
+@pytest.fixture(scope="module")
+def type_b_rows(tmp_path_factory):
+    # the 1° grids (181 × 181 values, 18 s) are the benchmark's: here 2.5° to 10°
+    return evaluate(tmp_path_factory.mktemp("calb"), stated_flux, ("type B flood",), steps=(2.5, 5.0, 10.0))
+
+
+@pytest.mark.parametrize("cls", CLASSES[:3])
+def test_type_b_uncertainty_is_calibrated_on_fine_to_coarse_grids(type_b_rows, cls):
+    # five floods (tests/calibration_cases.py) on H/V grids of 2.5° to 10°: k = 2 coverage and the RMS
+    # of error/u as for Type C. The very coarse class (15°–22.5°) is not held: its u is 4–5 × wider
+    # than its errors (benchmarks/u_calibration.py), the halvings of such a grid resolving no beam
+    n, _, k2, rms, _ = class_figures(type_b_rows, "B", cls)
+    assert n >= 5
+    assert k2 >= 0.95, (cls, k2)
+    assert 0.5 <= rms <= 1.2, (cls, rms)
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    digits=st.integers(2, 8),
+    values=st.lists(st.floats(1e-3, 1e6), min_size=1, max_size=40),
+)
+def test_the_printed_precision_is_the_last_digit_of_the_files_numbers(digits, values):
+    # values as a file writes them with ``digits`` significant digits ("%.{digits}g"), one of them
+    # with all its digits shown: each value's resolution is its own last digit's place at that count
+    from rig.systems import printed_precision
+
+    shown = [float(f"{v:.{digits}g}") for v in values] + [float("1." + "7" * (digits - 1))]
+    got = printed_precision(shown)
+    want = [10.0 ** (math.floor(math.log10(abs(v))) - digits + 1) for v in shown]
+    np.testing.assert_allclose(got, want, rtol=1e-9)
+    assert printed_precision([0.0, 0.0]).tolist() == [0.0, 0.0]
+
+
+def test_the_rounding_term_is_the_scatter_of_the_flux_over_roundings(tmp_path):
+    # the flux's SD when every value is moved by up to half its printed resolution (uniform,
+    # independent) against rounding_u: Monte Carlo over 150 roundings of one flood file
+    from rig.systems import _by_latitude, flux_hv, printed_precision, rounding_u
+
+    d = read_distribution(flood_file(tmp_path / "f.ies", 2, 8, 0.0, 5.0))
+    n = d.extra["native"]
+    h, v, cd = (np.asarray(n[k], dtype=float) for k in ("horizontal", "vertical", "cd"))
+    res = printed_precision(cd)
+    rng = np.random.default_rng(11)
+    fluxes = [flux_hv("B", h, v, cd + res * rng.uniform(-0.5, 0.5, cd.shape)) for _ in range(150)]
+    lat, lon, by_lat = _by_latitude("B", h, v, cd)
+    assert rounding_u(lat, lon, by_lat) == pytest.approx(float(np.std(fluxes)), rel=0.25)
