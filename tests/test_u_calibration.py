@@ -12,9 +12,9 @@ import math
 
 import numpy as np
 import pytest
+from calibration_cases import CLASSES, class_figures, evaluate, flood_exact, flood_file
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from calibration_cases import CLASSES, class_figures, evaluate, flood_exact, flood_file
 
 from rig.formats import read_distribution
 from rig.photometry import stated_flux, summary
