@@ -101,6 +101,25 @@ def run_config(run: RunRow) -> RigConfig:
     return from_dict(run.config, f"run {run.run_id}", stored=True)
 
 
+#: the budget's terms of the measurement itself (``flux_u_lm``); the others (distance, meter class,
+#: calibration, spectral mismatch) join them in ``flux_u_total_lm``
+MEASUREMENT_TERMS = ("noise", "discretisation", "drift", "stabilisation", "blur")
+
+
+def reading_factor(cfg: RigConfig) -> float:
+    """What the photometer's calibration multiplies every reading by (``[photometer.calibration]``:
+    factor · smcf), 1 without one. The stored readings stay raw."""
+    cal = cfg.photometer.calibration
+    return cal.reading_factor() if cal is not None else 1.0
+
+
+def with_calibration(run: RunRow, calibration: dict | None) -> RunRow:
+    """The run as if its config had held ``calibration`` (a ``[photometer.calibration]`` table) or
+    none: a copy to compute with, the stored run untouched (a recalibration of an old run)."""
+    config = {**run.config, "photometer": {**run.config.get("photometer", {}), "calibration": calibration}}
+    return dataclasses.replace(run, config=config)
+
+
 def good_points(points: list[PointRecord]) -> list[PointRecord]:
     """Measurement points with at least one good sample, not read off position, none over range (a
     point with a sample over range is brighter than its good samples say: :func:`over_range_reason`)."""
@@ -430,7 +449,8 @@ def drift_corrected(
     the whole rings read on the fly deconvolved along C (:mod:`rig.blur`)."""
     m = m or drift_model(run, points)
     good = good_points(points)
-    e = np.array([(p.lux_mean - m.dark) / m.at(0.5 * (p.t_start + p.t_end), p.session) for p in good])
+    k_cal = reading_factor(run_config(run))
+    e = np.array([k_cal * (p.lux_mean - m.dark) / m.at(0.5 * (p.t_start + p.t_end), p.session) for p in good])
     e, _ = deblur(good, e)
     nodes = at_nodes(good)
     return [
@@ -457,6 +477,7 @@ def intensities(run: RunRow, points: list[PointRecord], m: DriftModel | None = N
     m = m or drift_model(run, points)
     d = cfg.arm.distance_m
     centre = np.asarray(cfg.arm.centre_offset_m, dtype=float)
+    k_cal = reading_factor(cfg)
     dirs, values, unc = [], [], []
     for p in good:
         u = direction(*_angles(p))
@@ -470,8 +491,8 @@ def intensities(run: RunRow, points: list[PointRecord], m: DriftModel | None = N
         # one reading (a fly window): its own scatter is not seen, the references' is (DriftModel.single_rel)
         se = ((p.lux_std or 0.0) / math.sqrt(p.n_ok) if p.n_ok > 1 else m.single_rel * abs(p.lux_mean)) / r
         dirs.append(e_dir)
-        values.append(e * dist * dist / cos_i)
-        unc.append(se * dist * dist / cos_i)
+        values.append(k_cal * e * dist * dist / cos_i)
+        unc.append(k_cal * se * dist * dist / cos_i)
     values_a, unc_a = np.array(values), np.array(unc)
     if deblurred:
         values_a, unc_a = deblur(good, values_a, unc_a)
@@ -617,7 +638,11 @@ def run_flux(run: RunRow, points: list[PointRecord]) -> RunFlux:
         "distance": u_dist,
         "meter_class": u_class,
     }
-    total = math.sqrt(u_meas**2 + u_dist**2 + u_class**2)
+    cal = cfg.photometer.calibration
+    if cal is not None:  # the certificate's factor and the spectral mismatch (rig.config.CalibrationConfig)
+        budget["calibration"] = phi * cal.u_rel
+        budget["spectral_mismatch"] = phi * cal.spectral_u_rel()
+    total = math.sqrt(u_meas**2 + sum(v**2 for k, v in budget.items() if k not in MEASUREMENT_TERMS))
     powers = [p.power_w for p in points if p.power_w is not None]
     gammas = np.array([p.target_gamma for p in good])
     warnings = checks.run_warnings(cfg, run, model, gammas, i_cd) + _orphan_warnings(model, points)

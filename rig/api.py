@@ -389,6 +389,9 @@ class Run(_Measured):
     outcome: object = None
     injected: dict | None = None
     driver_retries: int = 0
+    #: a photometer calibration to compute with instead of the stored one (``rig integrate RUN
+    #: --calibration FILE``; :func:`rig.config.load_calibration`): the stored run is not changed
+    calibration: dict | None = None
     _cache: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -403,7 +406,12 @@ class Run(_Measured):
 
     def _load(self):
         with open_store(self.db, create=False) as store:
-            return store.run(self.run_id), store.points(self.run_id), store.events(self.run_id)
+            run, points, events = store.run(self.run_id), store.points(self.run_id), store.events(self.run_id)
+        if self.calibration is not None:
+            from rig.analysis import with_calibration
+
+            run = with_calibration(run, self.calibration)
+        return run, points, events
 
     def row(self):
         """The stored run row (:class:`rig.store.RunRow`)."""
@@ -665,13 +673,19 @@ def check_run_id(run_id: str) -> None:
         raise UsageError(f"{shown} is not a run id (empty, too long, or not printable); see 'rig runs'")
 
 
-def open_run(run_id: str, db: str | Path | None = None) -> Run:
-    """A stored run (DataError if the database or the run does not exist)."""
+def open_run(run_id: str, db: str | Path | None = None, calibration: str | Path | dict | None = None) -> Run:
+    """A stored run (DataError if the database or the run does not exist). ``calibration``: a
+    calibration file (or its mapping) to compute the run's numbers with instead of the one it was
+    stored with; the stored rows are not touched."""
     check_run_id(run_id)
     db = str(db) if db is not None else default_db()
     with open_store(db, create=False) as store:
         store.run(run_id)
-    return Run(run_id, db)
+    if calibration is not None and not isinstance(calibration, dict):
+        from rig.config import load_calibration
+
+        calibration = load_calibration(calibration)
+    return Run(run_id, db, calibration=calibration)
 
 
 def runs(db: str | Path | None = None) -> list[dict]:

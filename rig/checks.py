@@ -3,6 +3,8 @@
 Each warning is ``{"code": …, "message": …}``, printed on stderr, listed in ``--json`` under
 ``"warnings"`` and in the report. Codes:
 
+- ``uncalibrated``: no ``[photometer.calibration]`` in the config (:func:`calibration_warnings`);
+  ``calibration_expired``: the run was made after the calibration's due date;
 - ``unstabilised``: the luminaire was not shown to be stable before the scan (gate off or timed
   out); its flux is normalised to the last reference and carries a stabilisation term;
 - ``uplight_not_measured`` / ``downlight_not_measured``: the intensity at the edge of the scanned γ
@@ -66,11 +68,43 @@ def run_warnings(cfg, run, model, gammas: np.ndarray, i_cd: np.ndarray) -> list[
                 f"{why}: the flux was not measured on the stabilised luminaire (IES LM-79, CIE S 025); {how}",
             )
         )
+    out += calibration_warnings(cfg, run)
     out += coverage_warnings(cfg.scan.gamma_span(), gammas, i_cd)
     nf = near_field_warning(cfg, simulated_size_m(cfg, run))
     if nf:
         out.append(nf)
     return out
+
+
+def calibration_warnings(cfg, run) -> list[dict]:
+    """``uncalibrated`` when the config holds no ``[photometer.calibration]`` (the readings are the
+    meter's own; a simulated meter counts as calibrated only while the simulator gives it no error
+    of its own), ``calibration_expired`` when the run was made after the calibration's ``due`` date."""
+    cal = cfg.photometer.calibration
+    source = getattr(run, "config_source", None) or {}
+    if cal is None:
+        s = cfg.sim
+        if source.get("sim") and s.meter_calibration_error_rel == 0 and s.meter_spectral_error_rel == 0:
+            return []
+        return [
+            warning(
+                "uncalibrated",
+                "no calibration of the photometer is in the config ([photometer.calibration]: factor, u_rel, "
+                "certificate, due, f1_prime): the readings are the meter's own, so the flux is uncalibrated and "
+                "only the meter's class bounds its error",
+            )
+        ]
+    made = str(getattr(run, "created", "") or "")[:10]
+    if cal.due is not None and made and made > cal.due.isoformat():
+        cert = f" (certificate {cal.certificate})" if cal.certificate else ""
+        return [
+            warning(
+                "calibration_expired",
+                f"the photometer's calibration{cert} was due on {cal.due.isoformat()}, before this run ({made}): "
+                "the factor applied may no longer hold; recalibrate, then rig integrate RUN --calibration FILE",
+            )
+        ]
+    return []
 
 
 def points_at_rest(points) -> int:

@@ -155,9 +155,20 @@ def integrate(
     source: Annotated[str, typer.Argument(help="An .ies or .ldt file, or a run id.")],
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object to stdout.")] = False,
     db: DbOpt = None,
+    calibration: Annotated[
+        str | None,
+        typer.Option(
+            "--calibration",
+            help="A photometer calibration (TOML: [photometer.calibration] or its keys) to compute a run with; "
+            "the stored run is not changed.",
+        ),
+    ] = None,
 ):
     """Total flux, zonal lumens, beam/field angles, CIE flux code and efficacy of a file or a run."""
-    result = _source(source, db).summary()
+    if calibration is not None and api.is_file(source):
+        raise UsageError(f"--calibration {calibration}: applies to a run, not to the file {source}")
+    src = api.open_run(source, db, calibration) if calibration is not None else _source(source, db)
+    result = src.summary()
     _print_warnings(result.get("warnings", []))
     if as_json:
         return _echo_json(result)

@@ -12,6 +12,7 @@ import json
 import math
 import re
 import tomllib
+from datetime import date
 from pathlib import Path
 from typing import Annotated, ClassVar, Literal
 
@@ -198,6 +199,40 @@ def _servo_reach(ax: AxisSection) -> tuple[float, float]:
     return reach_deg(ax.mode, ax.zero_offset_deg, ax.direction, ax.gear_ratio)
 
 
+class CalibrationConfig(_Section):
+    """``[photometer.calibration]``: the photometer's calibration, as its certificate states it.
+
+    Readings are multiplied by ``factor`` (the certificate's correction factor: true illuminance
+    over the meter's reading, for the calibration source) and by ``smcf``, the spectral mismatch
+    correction factor for the luminaire's spectrum where the lab has one (CIE S 023; 1 without).
+    The stored readings stay as the meter gave them, so a new calibration can be applied to an old
+    run (``rig integrate RUN --calibration FILE``). ``u_rel`` is the factor's relative standard
+    uncertainty (k = 1); ``f1_prime`` the meter's spectral mismatch index f1′ (a fraction), which
+    without a correction factor's own ``smcf_u_rel`` enters the budget as a rectangular bound
+    ±f1′ (u = f1′/√3). ``due``: the date the calibration expires (a later run warns
+    ``calibration_expired``).
+    """
+
+    factor: Annotated[float, Field(gt=0.5, lt=2.0)] = 1.0
+    u_rel: Annotated[float, Field(ge=0, le=0.5)] = 0.0
+    certificate: str = ""
+    calibrated_on: date | None = None
+    due: date | None = None
+    serial: str = ""
+    f1_prime: Annotated[float, Field(ge=0, le=0.5)] = 0.0
+    smcf: Annotated[float, Field(gt=0.5, lt=2.0)] = 1.0
+    smcf_u_rel: Annotated[float, Field(ge=0, le=0.5)] | None = None
+
+    def reading_factor(self) -> float:
+        """What every reading is multiplied by: factor · smcf."""
+        return self.factor * self.smcf
+
+    def spectral_u_rel(self) -> float:
+        """The spectral mismatch's relative standard uncertainty: the correction's own where given,
+        else the bound f1′ as a rectangular distribution."""
+        return self.smcf_u_rel if self.smcf_u_rel is not None else self.f1_prime / math.sqrt(3.0)
+
+
 class PhotometerConfig(_Section):
     """``[photometer]``: what every photometer section has. The ``driver`` key picks the section's
     class from the device registry (:mod:`rig.devices`): one class per driver, each with its own keys."""
@@ -211,6 +246,7 @@ class PhotometerConfig(_Section):
     meter_class: Literal["L", "A", "B", "C"] = "B"
     timeout_s: Annotated[float, Field(ge=0.01, le=30)] = 1.0
     retries: Annotated[int, Field(ge=0, le=20)] = 3
+    calibration: CalibrationConfig | None = None
 
     #: keys that runs stored before sections were split carried for every driver, at these defaults
     legacy: ClassVar[dict[str, object]] = {}
@@ -391,6 +427,10 @@ class SimConfig(_Section):
     # threads, on a clock at ``speedup``). ``rig sim serve`` always uses ptys.
     transport: Literal["virtual", "pty"] = "virtual"
     latency_s: Annotated[float, Field(ge=0, le=1)] = 0.001  # the host's turnaround per exchange (virtual)
+    # the simulated meter's own errors, known to the simulator: a calibration error (it reads
+    # 1 + this times the truth) and the spectral mismatch for this luminaire's spectrum (likewise)
+    meter_calibration_error_rel: Annotated[float, Field(ge=-0.3, le=0.3)] = 0.0
+    meter_spectral_error_rel: Annotated[float, Field(ge=-0.3, le=0.3)] = 0.0
     faults: SimFaultsConfig = Field(default_factory=SimFaultsConfig)
 
     @field_validator("luminaire")
@@ -619,13 +659,28 @@ def from_dict(data: dict, source: str = "config", text: str | None = None, store
 MAX_CONFIG_BYTES = 16 * 1024 * 1024
 
 
-def load(path: str | Path) -> tuple[RigConfig, dict]:
-    """Read and validate a TOML file; returns (config, the raw mapping)."""
+def load_calibration(path: str | Path) -> dict:
+    """A photometer calibration from a TOML file: its ``[photometer.calibration]`` table, or the file's
+    own keys (``factor``, ``u_rel``, ``certificate``, ``due`` …, :class:`CalibrationConfig`), checked;
+    returned as the mapping a run's config holds (dates as ISO text)."""
     p = Path(path)
+    data = _toml(p)
+    table = data.get("photometer", {}).get("calibration") if isinstance(data.get("photometer"), dict) else None
+    try:
+        cal = CalibrationConfig.model_validate(table if table is not None else data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        where = ".".join(str(x) for x in err.get("loc", ())) or "calibration"
+        raise UsageError(f"{p}: calibration {where}: {err.get('msg', 'invalid')}") from None
+    return cal.model_dump(mode="json")
+
+
+def _toml(p: Path) -> dict:
+    """A TOML file's mapping, read as a config is (size, encoding, key depth, syntax errors named)."""
     text = _read_config(p)
     _check_key_depth(text, p)
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except RecursionError:
         raise UsageError(f"{p}: nested too deeply (arrays or tables within each other); a rig config is flat") from None
     except tomllib.TOMLDecodeError as exc:
@@ -633,7 +688,13 @@ def load(path: str | Path) -> tuple[RigConfig, dict]:
         where = f"{p}:{m.group(1)}" if m else str(p)
         msg = re.sub(r"\s*\(at line \d+, column \d+\)", "", str(exc)) if m else str(exc)
         raise UsageError(f"{where}: TOML syntax error: {msg}") from None
-    return from_dict(data, str(p), text), data
+
+
+def load(path: str | Path) -> tuple[RigConfig, dict]:
+    """Read and validate a TOML file; returns (config, the raw mapping)."""
+    p = Path(path)
+    data = _toml(p)
+    return from_dict(data, str(p), _read_config(p)), data
 
 
 #: the most parts a dotted key or table name of a config may have (the rig's deepest is 3:
@@ -681,9 +742,16 @@ def _read_config(p: Path) -> str:
         raise UsageError(f"{p}: not UTF-8 text (byte {exc.start}): not a config file") from None
 
 
+def _iso(value):
+    if hasattr(value, "isoformat"):
+        return value.isoformat()
+    raise TypeError(f"{type(value).__name__} is not a config value")
+
+
 def merge(data: dict, overrides: dict) -> dict:
-    """A deep copy of ``data`` with ``overrides`` (dotted keys → values) applied."""
-    out = json.loads(json.dumps(data))
+    """A deep copy of ``data`` with ``overrides`` (dotted keys → values) applied (TOML dates and
+    times as their ISO text, which the schema reads back)."""
+    out = json.loads(json.dumps(data, default=_iso))
     for dotted, value in overrides.items():
         node = out
         keys = dotted.split(".")
@@ -755,6 +823,17 @@ range_policy = "flag"               # over range: flag the reading, or stop with
 meter_class = "B"                   # DIN 5032-7 class, for the uncertainty budget: L, A, B, C
 timeout_s = 1.0
 retries = 3
+
+# [photometer.calibration]          # the meter's calibration certificate; without it runs are "uncalibrated"
+# factor = 1.0                      # readings are multiplied by it (true / read, for the calibration source)
+# u_rel = 0.005                     # its relative standard uncertainty (k = 1)
+# certificate = "CAL-2026-117"
+# calibrated_on = 2026-06-01
+# due = 2027-06-01                  # a run after this date warns calibration_expired
+# serial = "T10A-0042"
+# f1_prime = 0.03                   # spectral mismatch index f1' (CIE S 023), a fraction
+# smcf = 1.0                        # spectral mismatch correction factor for the luminaire's spectrum
+# smcf_u_rel = 0.002                # its u; without it f1'/sqrt(3) enters the budget
 
 # [power]                           # optional: input power for efficacy
 # driver = "sdm120"                 # sdm120 or sdm230

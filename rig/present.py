@@ -176,6 +176,8 @@ def flux(row: dict) -> str:
         why = ": readings over the meter's range" if over else ""
         return f"no total flux{why}" + (f" ({zone_text(row['flux_zone'])})" if row.get("flux_zone") else "")
     bound = " (a lower bound)" if row["flux_is_lower_bound"] else ""
+    codes = {w.get("code") for w in row.get("warnings") or []}
+    bound += " (uncalibrated)" if "uncalibrated" in codes else ""
     text = f"{row['flux_lm']:.1f} ± {row['flux_u_lm']:.1f} lm{bound}"
     if "sim_truth_flux_lm" in row:
         return f"measured {text}, simulated truth {row['sim_truth_flux_lm']:.1f} lm"

@@ -240,6 +240,9 @@ class MeterOptics:
     significant_digits: int = 4  # display resolution
     ambient_lx: float = 0.05  # room light reaching the meter
     stray_fraction: float = 0.0  # uniform reflected light: fraction of Φ/(4π d²)
+    #: what the meter reads per lux at its head: its calibration and spectral mismatch errors
+    #: for this luminaire ((1 + e_cal)(1 + e_spectral); 1 for an exact meter)
+    gain: float = 1.0
 
 
 @dataclass
@@ -409,7 +412,7 @@ class World:
                     v += alpha * (e - v)
                 self._meter_value = v
             self._meter_t = t
-            seen = self._meter_value
+            seen = self._meter_value * mo.gain
             noisy = seen * (1 + self.meter_rng.normal(0, mo.noise_rel)) + self.meter_rng.normal(0, mo.noise_abs_lx)
             shown = _round_sig(noisy, mo.significant_digits)
             return MeterSample(lux=shown, over_range=noisy > mo.max_lx, true_lux=self.true_illuminance(t), t=t)
@@ -427,7 +430,8 @@ class World:
         mo = self.config.meter
         with self.lock:
             mean = self.window_illuminance(t0, t1)
-            noisy = mean * (1 + self.meter_rng.normal(0, mo.noise_rel)) + self.meter_rng.normal(0, mo.noise_abs_lx)
+            seen = mean * mo.gain
+            noisy = seen * (1 + self.meter_rng.normal(0, mo.noise_rel)) + self.meter_rng.normal(0, mo.noise_abs_lx)
         return MeterSample(_round_sig(noisy, mo.significant_digits), noisy > mo.max_lx, mean, t1)
 
     def illuminance_series(self, times) -> np.ndarray:

@@ -1,0 +1,112 @@
+"""The photometer's calibration (issue 25): applied to the readings, stated with the result, and
+applicable afresh to an old run without touching what is stored. The simulator's meter is given a
+known calibration error and a known spectral mismatch for the luminaire, so the truth is known."""
+
+import json
+import sqlite3
+
+import pytest
+from typer.testing import CliRunner
+
+from rig.cli import app
+
+runner = CliRunner()
+
+#: the simulated meter reads 2 % high for its calibration source and 1 % low for this spectrum
+ERRORS = "[sim]\nmeter_calibration_error_rel = 0.02\nmeter_spectral_error_rel = -0.01\n"
+GRID = '[scan]\ngrid = "45x15"\n'
+#: the certificate that matches: factor 1/1.02, and the lab's spectral mismatch correction 1/0.99
+MATCHING = (
+    '[photometer.calibration]\nfactor = {factor!r}\nu_rel = 0.004\ncertificate = "CAL-2026-117"\n'
+    'calibrated_on = 2026-06-01\ndue = {due}\nserial = "T10A-0042"\nf1_prime = 0.03\n'
+    "smcf = {smcf!r}\nsmcf_u_rel = 0.002\n"
+).format(factor=1 / 1.02, smcf=1 / 0.99, due="2099-06-01")
+
+
+def _scan(tmp_path, text: str, name: str = "rig.toml") -> dict:
+    cfg = tmp_path / name
+    cfg.write_text(GRID + text)
+    r = runner.invoke(app, ["scan", "--sim", "--config", str(cfg), "--db", str(tmp_path / "runs.sqlite"), "--json"])
+    assert r.exit_code == 0, r.output
+    return json.loads(r.stdout)
+
+
+def test_an_uncalibrated_meter_is_said_so_and_off_by_its_known_error(tmp_path):
+    out = _scan(tmp_path, ERRORS)
+    assert "uncalibrated" in {w["code"] for w in out["warnings"]}
+    truth = out["sim_truth_flux_lm"]
+    # off by the meter's own errors, (1.02)(0.99) − 1 = +0.98 %, within the measurement's u of that
+    assert abs(out["flux_lm"] - truth * 1.02 * 0.99) <= 2 * out["flux_u_lm"]
+    assert out["flux_lm"] > truth * 1.005
+    db = str(tmp_path / "runs.sqlite")
+    show = json.loads(runner.invoke(app, ["show", out["run_id"], "--db", db, "--json"]).stdout)
+    assert "calibration" not in show["budget_lm"] and show["budget_lm"]["meter_class"] > 0  # the class alone
+    assert "(uncalibrated)" in runner.invoke(app, ["show", out["run_id"], "--db", db]).stdout
+
+
+def test_the_matching_calibration_brings_the_flux_to_the_truth_with_its_terms_in_the_budget(tmp_path):
+    out = _scan(tmp_path, ERRORS + MATCHING)
+    codes = {w["code"] for w in out["warnings"]}
+    assert "uncalibrated" not in codes and "calibration_expired" not in codes
+    assert abs(out["flux_lm"] - out["sim_truth_flux_lm"]) <= 2 * out["flux_u_lm"]
+    show = json.loads(
+        runner.invoke(app, ["show", out["run_id"], "--db", str(tmp_path / "runs.sqlite"), "--json"]).stdout
+    )
+    b = show["budget_lm"]
+    assert b["calibration"] == pytest.approx(0.004 * out["flux_lm"], rel=1e-9)
+    assert b["spectral_mismatch"] == pytest.approx(0.002 * out["flux_lm"], rel=1e-9)  # the correction's own u
+    assert show["flux_u_total_lm"] ** 2 == pytest.approx(
+        show["flux_u_lm"] ** 2
+        + sum(b[k] ** 2 for k in ("distance", "meter_class", "calibration", "spectral_mismatch")),
+        rel=1e-9,
+    )
+
+
+def test_a_recalibration_changes_the_result_and_not_the_stored_readings(tmp_path):
+    out = _scan(tmp_path, ERRORS)
+    db = tmp_path / "runs.sqlite"
+
+    def points_bytes() -> list:
+        with sqlite3.connect(db) as con:
+            return con.execute("SELECT * FROM points ORDER BY run_id, idx").fetchall()
+
+    before = points_bytes()
+    cal = tmp_path / "cal.toml"
+    cal.write_text(MATCHING)
+    r = runner.invoke(app, ["integrate", out["run_id"], "--db", str(db), "--calibration", str(cal), "--json"])
+    assert r.exit_code == 0, r.output
+    again = json.loads(r.stdout)
+    assert "uncalibrated" not in {w["code"] for w in again["warnings"]}
+    assert again["flux_lm"] == pytest.approx(out["flux_lm"] / (1.02 * 0.99), rel=1e-9)  # the factors, exactly
+    assert abs(again["flux_lm"] - out["sim_truth_flux_lm"]) <= 2 * out["flux_u_lm"] / (1.02 * 0.99)
+    assert points_bytes() == before
+    stored = json.loads(runner.invoke(app, ["integrate", out["run_id"], "--db", str(db), "--json"]).stdout)
+    assert stored["flux_lm"] == pytest.approx(out["flux_lm"], rel=1e-12)  # the stored run is as it was
+
+
+def test_an_expired_calibration_warns_and_the_export_says_so(tmp_path):
+    out = _scan(tmp_path, ERRORS + MATCHING.replace("due = 2099-06-01", "due = 2026-07-01"))
+    (w,) = [w for w in out["warnings"] if w["code"] == "calibration_expired"]
+    assert "CAL-2026-117" in w["message"] and "2026-07-01" in w["message"]
+    ies = tmp_path / "x.ies"
+    r = runner.invoke(
+        app, ["export", out["run_id"], "--format", "ies", "--out", str(ies), "--db", str(tmp_path / "runs.sqlite")]
+    )
+    assert r.exit_code == 0, r.output
+    assert "calibration_expired" in ies.read_text()
+
+
+@pytest.mark.parametrize(
+    "text, what",
+    [("factor = 7\n", "factor"), ("u_rel = -1\n", "u_rel"), ('due = "soon"\n', "due"), ("factor = [\n", "TOML syntax")],
+)
+def test_a_bad_calibration_file_is_one_line_and_exit_2(tmp_path, text, what):
+    out = _scan(tmp_path, ERRORS)
+    cal = tmp_path / "bad.toml"
+    cal.write_text(text)
+    r = runner.invoke(
+        app, ["integrate", out["run_id"], "--db", str(tmp_path / "runs.sqlite"), "--calibration", str(cal)]
+    )
+    assert r.exit_code == 2
+    lines = [x for x in r.stderr.splitlines() if x.strip() and not x.startswith("rig: warning:")]
+    assert len(lines) == 1 and str(cal) in lines[0] and what in lines[0], r.stderr
