@@ -45,6 +45,8 @@ def _real_run(folder, luminaire: dict | None = None):
         {
             "scan": {"grid": "30x10", "reference_every": 0, "stabilisation": {"enabled": False}},
             "luminaire": luminaire or {},
+            # a calibrated meter: the LDT's 78-character report number then has room for the note
+            "photometer": {"calibration": {"factor": 1.0, "u_rel": 0.005}},
         }
     )
     plan = build(cfg)
