@@ -519,6 +519,9 @@ def test_fits_of_scans_hold_the_truth_and_name_the_true_family(tmp_path):
     assert ad["adequate"], ad["reasons"]
     preferred, r, truth, ad = _fit_scan(tmp_path, "iso:flux=900", "30x10", coverage="sphere")
     assert preferred.split("+")[0] == "iso" and _holds(r.params["flux_lm"], truth), (preferred, r.params)
+    # constant illuminance on a sphere: the reparametrised noise (rig.fit.Posterior.noise_terms) lets
+    # the chain converge, and its verdict is earned (issue 24)
+    assert r.converged and ad["adequate"], (r.chain.n_steps, ad["reasons"])
 
 
 def test_exports_carry_the_luminaire_identification_and_dimensions(tmp_path, sim_run):
