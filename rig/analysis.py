@@ -268,25 +268,14 @@ def drift_model(run: RunRow | None, points: list[PointRecord]) -> DriftModel:
         # the last session's own references (a restart may have cooled the lamp) give the warm-up
         own = np.ones(t.size, bool) if sessions is None else sessions == sessions[-1]
         ext = extrapolate(t[own], raw[own], se[own], last[0])
-        if ext is not None:
-            return DriftModel(
-                dark,
-                t,
-                v,
-                se,
-                last[0],
-                ext.level,
-                0.0,
-                False,
-                "stabilised level, extrapolated by a warm-up model from the references up to the last (unstabilised)",
-                sessions,
-                rel,
-                raw,
-                ext,
+        if ext is None:
+            level, level_se, source = v[-1], last[2], "last reference (unstabilised)"
+        else:  # the level's uncertainty is the stabilisation term (stabilisation_u), not the epoch's
+            level, level_se = ext.level, 0.0
+            source = (
+                "stabilised level, extrapolated by a warm-up model from the references up to the last (unstabilised)"
             )
-        return DriftModel(
-            dark, t, v, se, last[0], v[-1], last[2], False, "last reference (unstabilised)", sessions, rel, raw
-        )
+        return DriftModel(dark, t, v, se, last[0], level, level_se, False, source, sessions, rel, raw, ext)
     return DriftModel(dark, t, v, se, None, None, 0.0, False, "none (no reference readings)", sessions, rel, raw)
 
 

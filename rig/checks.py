@@ -70,7 +70,7 @@ def run_warnings(cfg, run, model, gammas: np.ndarray, i_cd: np.ndarray) -> list[
         )
     out += calibration_warnings(cfg, run)
     out += coverage_warnings(cfg.scan.gamma_span(), gammas, i_cd)
-    nf = near_field_warning(cfg, simulated_size_m(cfg, run))
+    nf = near_field_warning(cfg, known_size_m(cfg, run) or 0.0)
     if nf:
         out.append(nf)
     return out
@@ -189,36 +189,22 @@ def run_notes(cfg, run) -> list[dict]:
 
 def known_size_m(cfg, run) -> float | None:
     """The largest luminous dimension (m) of a run's luminaire, None if it is not known: the config's
-    ``[luminaire]`` dimensions; for a simulated run without them, the simulator's own luminaire
-    (a disk's diameter, 0 for a point-like model, :func:`simulated_size_m`)."""
+    ``[luminaire]`` dimensions; for a simulated run without them, the simulator's own luminaire (it
+    knows its disk's diameter, so a 1 m disk at 1 m is warned about as a real one entered in the
+    config would be; 0 for a point-like model); None for a real run without them, or a simulated
+    file luminaire gone since."""
     entered = cfg.luminaire.largest_dimension_m()
     if entered > 0:
         return entered
     source = getattr(run, "config_source", None) or {}
-    if source.get("sim"):
-        from rig.simrig import parse_luminaire
-
-        try:
-            parse_luminaire(cfg.sim.luminaire)
-        except Exception:  # noqa: BLE001 - a file luminaire gone since: its size is not known
-            return None
-        return simulated_size_m(cfg, run)
-    return None
-
-
-def simulated_size_m(cfg, run) -> float:
-    """The largest luminous dimension (m) of a simulated run's luminaire when ``[luminaire]`` gives
-    none: the simulator knows its disk's diameter, so a 1 m disk at 1 m is warned about as a real
-    one entered in the config would be; 0 for point-like models, files and real runs."""
-    source = getattr(run, "config_source", None) or {}
-    if not source.get("sim") or cfg.luminaire.largest_dimension_m() > 0:
-        return 0.0
+    if not source.get("sim"):
+        return None
     from rig.simrig import parse_luminaire
 
     try:
         lum = parse_luminaire(cfg.sim.luminaire)
-    except Exception:  # noqa: BLE001 - a file luminaire gone since: nothing to say about its size
-        return 0.0
+    except Exception:  # noqa: BLE001 - a file luminaire gone since: its size is not known
+        return None
     return 2.0 * float(getattr(lum, "radius_m", 0.0))
 
 

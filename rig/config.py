@@ -664,7 +664,7 @@ def load_calibration(path: str | Path) -> dict:
     own keys (``factor``, ``u_rel``, ``certificate``, ``due`` …, :class:`CalibrationConfig`), checked;
     returned as the mapping a run's config holds (dates as ISO text)."""
     p = Path(path)
-    data = _toml(p)
+    _, data = _toml(p)
     table = data.get("photometer", {}).get("calibration") if isinstance(data.get("photometer"), dict) else None
     try:
         cal = CalibrationConfig.model_validate(table if table is not None else data)
@@ -675,12 +675,13 @@ def load_calibration(path: str | Path) -> dict:
     return cal.model_dump(mode="json")
 
 
-def _toml(p: Path) -> dict:
-    """A TOML file's mapping, read as a config is (size, encoding, key depth, syntax errors named)."""
+def _toml(p: Path) -> tuple[str, dict]:
+    """A TOML file's text and mapping, read as a config is (size, encoding, key depth, syntax errors
+    named)."""
     text = _read_config(p)
     _check_key_depth(text, p)
     try:
-        return tomllib.loads(text)
+        return text, tomllib.loads(text)
     except RecursionError:
         raise UsageError(f"{p}: nested too deeply (arrays or tables within each other); a rig config is flat") from None
     except tomllib.TOMLDecodeError as exc:
@@ -693,8 +694,8 @@ def _toml(p: Path) -> dict:
 def load(path: str | Path) -> tuple[RigConfig, dict]:
     """Read and validate a TOML file; returns (config, the raw mapping)."""
     p = Path(path)
-    data = _toml(p)
-    return from_dict(data, str(p), _read_config(p)), data
+    text, data = _toml(p)
+    return from_dict(data, str(p), text), data
 
 
 #: the most parts a dotted key or table name of a config may have (the rig's deepest is 3:

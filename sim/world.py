@@ -329,22 +329,21 @@ class World:
         """Where the arm really is on this servo's axis (deg), backlash included."""
         with self.lock:
             m = self.motion[servo_id]
-            mech = self.mech_by_id.get(servo_id)
-            ticks = m.position(self.clock.now() if t is None else t)
-            if mech is None:
-                return ticks * 360.0 / TICKS_PER_REV
-            return mech.to_deg(ticks) - mech.direction * m.last_dir * 0.5 * mech.backlash_deg
+            return self._arm_of_ticks(servo_id, m.position(self.clock.now() if t is None else t))
 
     def arm_path_deg(self, servo_id: int, times) -> np.ndarray:
         """Where the arm really was on this servo's axis (deg) at each of ``times``: :meth:`arm_deg`
         vectorised (the backlash side is the servo's latest direction, as there)."""
         with self.lock:
-            m = self.motion[servo_id]
-            mech = self.mech_by_id.get(servo_id)
-            ticks = m.positions(times)
-            if mech is None:
-                return ticks * 360.0 / TICKS_PER_REV
-            return mech.to_deg(ticks) - mech.direction * m.last_dir * 0.5 * mech.backlash_deg
+            return self._arm_of_ticks(servo_id, self.motion[servo_id].positions(times))
+
+    def _arm_of_ticks(self, servo_id: int, ticks):
+        """The arm's angle (deg) for shaft positions ``ticks`` (a number or an array): the axis
+        mapping, and the backlash on the side of the servo's latest direction."""
+        m, mech = self.motion[servo_id], self.mech_by_id.get(servo_id)
+        if mech is None:
+            return ticks * 360.0 / TICKS_PER_REV
+        return mech.to_deg(ticks) - mech.direction * m.last_dir * 0.5 * mech.backlash_deg
 
     # ------------------------------------------------------------------ optics
     def meter_angles(self, t: float | None = None) -> tuple[float, float]:
@@ -353,10 +352,11 @@ class World:
         return self.arm_deg(ax["azimuth"].servo_id, t), self.arm_deg(ax["elevation"].servo_id, t)
 
     def flux_factor(self, t: float | None = None) -> float:
-        """Warm-up drift of the light output: 1 + a·exp(−t/τ)."""
+        """Warm-up drift of the light output: 1 + a·exp(−t/τ) (an array of times gives an array)."""
         e = self.config.electrical
         tt = self.clock.now() if t is None else t
-        return 1.0 + e.warmup_flux_rel * math.exp(-tt / e.warmup_tau_s)
+        exp = np.exp if isinstance(tt, np.ndarray) else math.exp
+        return 1.0 + e.warmup_flux_rel * exp(-tt / e.warmup_tau_s)
 
     def emitted_flux(self, t: float | None = None) -> float:
         """The luminaire's total flux (lm) at rig time t: its intensity integrated over the sphere, with warm-up."""
@@ -450,8 +450,7 @@ class World:
         distinct, back = np.unique(np.column_stack([c, g]), axis=0, return_inverse=True)
         ud = direction(distinct[:, 0], distinct[:, 1])
         e = np.asarray(self.luminaire.illuminance(ud * d, -ud), dtype=float)[np.ravel(back)]
-        e_warm = self.config.electrical
-        factor = 1.0 + e_warm.warmup_flux_rel * np.exp(-times / e_warm.warmup_tau_s)  # flux_factor, vectorised
+        factor = self.flux_factor(times)
         return e * factor + mo.ambient_lx + stray
 
     # ------------------------------------------------------------------ electrical
