@@ -274,6 +274,9 @@ class DriftModel:
     #: an unstabilised run's stabilised level from a warm-up model (rig.warmup): then ``epoch_lux``
     #: is that level and its uncertainty the stabilisation term
     extrapolation: Extrapolation | None = None
+    #: which nodes are the gate's passing readings (None: not recorded); a line's slope is taken
+    #: from the others (see :func:`_discrepancy_spline`'s ``slope_from``)
+    gate_nodes: np.ndarray | None = None
 
     def at(self, t: float, session: int | None = None) -> float:
         """r(t) for a point of ``session``: interpolated between that session's own nodes only, so drift
@@ -309,13 +312,20 @@ def drift_model(run: RunRow | None, points: list[PointRecord]) -> DriftModel:
             p.lux_mean - dark,
             max((p.lux_std or 0.0) / math.sqrt(p.n_ok), single) if p.n_ok > 1 else single,
             -1 if p.session is None else p.session,
+            False,
         )
         for p in refs
     ]
     gate = [g for g in (run.gate if run is not None else []) if g.verdict == "stable"]
     legacy = all(p.session is None for p in points)  # stored before schema 5: one session's clock
-    nodes += [(g.t, g.lux_mean - dark, g.lux_se, -1 if legacy else g.session) for g in gate]
+    # the gate's readings are taken at rest in one position, so their own scatter misses what moves
+    # between references (the return to the reference direction on a steep beam, slow flicker): like
+    # a reference, a gate node is known no better than the references' scatter between readings, or
+    # a line through the nodes pivots on it (a spot's gate reading 0.25 % below its references with
+    # a within-window se of 0.03 % tilted the line by 3 of its slope's standard errors)
+    nodes += [(g.t, g.lux_mean - dark, max(g.lux_se, single), -1 if legacy else g.session, True) for g in gate]
     nodes.sort()
+    at_gate = np.array([n[4] for n in nodes], dtype=bool)
     t = np.array([n[0] for n in nodes])
     v = np.array([n[1] for n in nodes])
     se = np.array([n[2] for n in nodes])
@@ -324,7 +334,7 @@ def drift_model(run: RunRow | None, points: list[PointRecord]) -> DriftModel:
     # references read once (a fly scan's) have only the estimated noise as their error: its own
     # uncertainty (dof) widens the tests of a drift; references with their own scatter do not
     once = bool(refs) and all(p.n_ok <= 1 for p in refs)
-    v = smoothed_levels(t, v, sessions, se, dof if once else None)
+    v = smoothed_levels(t, v, sessions, se, dof if once else None, ~at_gate, line=bool(gate))
     level = float(np.mean([p.lux_mean - dark for p in refs])) if refs else 0.0
     rel = single / level if level > 0 else 0.0
     if gate:
@@ -336,8 +346,23 @@ def drift_model(run: RunRow | None, points: list[PointRecord]) -> DriftModel:
         e = gate[0]
         k = next(j for j, n in enumerate(nodes) if n[0] == e.t and n[1] == e.lux_mean - dark)
         own = np.ones(t.size, bool) if sessions is None else sessions == sessions[k]
-        level_se = e.lux_se if own.sum() < 2 else min(e.lux_se, float(np.median(se[own])) / math.sqrt(int(own.sum())))
-        return DriftModel(dark, t, v, se, e.t, float(v[k]), level_se, True, "stabilisation gate", sessions, rel, raw)
+        e_se = max(e.lux_se, single)
+        level_se = e_se if own.sum() < 2 else min(e_se, float(np.median(se[own])) / math.sqrt(int(own.sum())))
+        return DriftModel(
+            dark,
+            t,
+            v,
+            se,
+            e.t,
+            float(v[k]),
+            level_se,
+            True,
+            "stabilisation gate",
+            sessions,
+            rel,
+            raw,
+            gate_nodes=at_gate,
+        )
     if nodes:
         last = nodes[-1]
         # the last session's own references (a restart may have cooled the lamp) give the warm-up
@@ -350,7 +375,7 @@ def drift_model(run: RunRow | None, points: list[PointRecord]) -> DriftModel:
             source = (
                 "stabilised level, extrapolated by a warm-up model from the references up to the last (unstabilised)"
             )
-        return DriftModel(dark, t, v, se, last[0], level, level_se, False, source, sessions, rel, raw, ext)
+        return DriftModel(dark, t, v, se, last[0], level, level_se, False, source, sessions, rel, raw, ext, at_gate)
     return DriftModel(dark, t, v, se, None, None, 0.0, False, "none (no reference readings)", sessions, rel, raw)
 
 
@@ -364,6 +389,8 @@ def smoothed_levels(
     sessions: np.ndarray | None,
     se: np.ndarray | None = None,
     dof: float | None = None,
+    slope_from: np.ndarray | None = None,
+    line: bool = False,
 ) -> np.ndarray:
     """The reference levels with their noise smoothed out, each session on its own (drift is not
     continuous across a restart): a cubic smoothing spline through a session's nodes (at least
@@ -375,7 +402,10 @@ def smoothed_levels(
     With the nodes' standard errors ``se`` the drift is the simplest the data allow
     (:func:`_discrepancy_spline`): a constant, a line, or the smoothest spline whose residuals have
     χ² = Σ((v − s)/se)² no larger than the number of nodes; ``dof``: the degrees of freedom of
-    ``se`` when it is an estimate (:func:`reference_noise`), which widens the tests accordingly.
+    ``se`` when it is an estimate (:func:`reference_noise`), which widens the tests accordingly;
+    ``slope_from``: the nodes a line's slope is fitted to (the references, not the gate's readings);
+    ``line``: a stabilised run (its epoch on the smoothed levels, so their level cancels): if it
+    has one session, its drift is a line at least, never a constant (see ``level`` there).
     Generalised cross-validation,
     used without ``se``, can interpolate a dozen noisy levels (a fly scan's single-window references,
     0.5 % apart, were followed reading for reading).
@@ -384,29 +414,37 @@ def smoothed_levels(
 
     out = np.array(v, dtype=float)
     groups = [np.arange(t.size)] if sessions is None else [np.flatnonzero(sessions == s) for s in np.unique(sessions)]
+    level = not (line and len(groups) == 1)  # a stabilised run of one session: a line at least
     for idx in groups:
         if idx.size < 2 or np.any(np.diff(t[idx]) <= 0):
             continue
         ti, vi = t[idx], v[idx]
         sig = None if se is None else np.asarray(se, dtype=float)[idx]
+        own = None if slope_from is None else np.asarray(slope_from, dtype=bool)[idx]
         if idx.size < SMOOTH_MIN_NODES:
             # a short session (a run resumed after a kill): its few nodes are still only as good as
             # their noise, so a constant or a line where they allow one, else as measured
             if sig is not None and np.all(sig > 0):
-                out[idx] = _discrepancy_spline(ti, vi, sig, dof, spline=False)
+                out[idx] = _discrepancy_spline(ti, vi, sig, dof, spline=False, level=level, slope_from=own)
             continue
         try:
             if sig is None or not np.all(sig > 0):
                 out[idx] = make_smoothing_spline(ti, vi)(ti)
                 continue
-            out[idx] = _discrepancy_spline(ti, vi, sig, dof)
+            out[idx] = _discrepancy_spline(ti, vi, sig, dof, level=level, slope_from=own)
         except (ValueError, np.linalg.LinAlgError):
             continue  # a degenerate set of nodes: left as measured
     return out
 
 
 def _discrepancy_spline(
-    t: np.ndarray, v: np.ndarray, se: np.ndarray, dof: float | None = None, spline: bool = True
+    t: np.ndarray,
+    v: np.ndarray,
+    se: np.ndarray,
+    dof: float | None = None,
+    spline: bool = True,
+    level: bool = True,
+    slope_from: np.ndarray | None = None,
 ) -> np.ndarray:
     """The simplest drift the nodes allow, weights 1/se²: a constant level, else a straight line,
     each kept unless its χ² exceeds the 95 % point of the χ² distribution for its degrees of
@@ -414,7 +452,22 @@ def _discrepancy_spline(
     ``dof`` degrees of freedom, the 95 % point of ν·F(ν, dof) (the noise estimate's own scatter:
     a low estimate would otherwise call noise a drift, and the spline that follows it moves the
     epoch by a reading's noise); else the smoothest smoothing spline with χ² ≤ n (bisection on
-    log λ); with ``spline`` False (too few nodes for one), the nodes as measured instead."""
+    log λ); with ``spline`` False (too few nodes for one), the nodes as measured instead.
+
+    With ``level`` False (a stabilised run of one session, three nodes or more, whose epoch level is on
+    the smoothed levels and cancels in r(t) = s(t)/s(t_e)) the constant is not tried: the
+    weighted least-squares line is the simplest drift. A constant chosen because a test did not see
+    the slope is a pre-test estimator: its error is the slope the test missed, which the stated drift
+    term (the line's slope error, :func:`_affine_ratio_u`) describes only in the mean over slopes,
+    too wide for a lamp with none and too narrow for one just below the test's threshold. The line's
+    fitted slope has exactly that error, so the term is the standard uncertainty of what is applied
+    (GUM 4.2: the estimate whose spread the term states).
+
+    ``slope_from`` (three nodes or more): the nodes the line's slope is fitted to and tested on, its
+    level then fitted to every node. The gate stops on the reading that makes the light look stable,
+    so its passing reading is a selected one, off by up to a couple of its standard errors; at the end
+    of the nodes it has the most leverage on a slope (a gate reading 2 se high among four
+    references tilted the line by 0.17 % over the session), and the level cancels in r(t)."""
     from scipy.interpolate import make_smoothing_spline
     from scipy.stats import chi2, f
 
@@ -424,12 +477,15 @@ def _discrepancy_spline(
     w = 1.0 / se**2
     n = t.size
     const = np.full(n, float(np.sum(w * v) / np.sum(w)))
-    if np.sum(w * (v - const) ** 2) <= limit(n - 1):
+    if (level or n < 3) and np.sum(w * (v - const) ** 2) <= limit(n - 1):
         return const
     if n < 3:  # two nodes that differ beyond their noise: the line through them is the nodes
         return np.array(v, dtype=float)
-    line = np.polyval(np.polyfit(t - t.mean(), v, 1, w=np.sqrt(w)), t - t.mean())
-    if np.sum(w * (v - line) ** 2) <= limit(n - 2):
+    m = np.ones(n, bool) if slope_from is None or int(np.sum(slope_from)) < 3 else np.asarray(slope_from, bool)
+    tc = t - t[m].mean()
+    slope = float(np.polyfit(tc[m], v[m], 1, w=np.sqrt(w[m]))[0])
+    line = float(np.sum(w * (v - slope * tc)) / np.sum(w)) + slope * tc
+    if np.sum(w[m] * (v[m] - line[m]) ** 2) <= limit(int(np.sum(m)) - 2):
         return line
     if not spline:
         return np.array(v, dtype=float)
@@ -622,8 +678,11 @@ def _affine_ratio_u(m: DriftModel, times, flux_w) -> float | None:
     se = np.asarray(m.se, dtype=float)
     if not np.all(se > 0):
         return None
-    w = 1.0 / se**2
-    tw = m.t - float(np.sum(w * m.t) / np.sum(w))
+    use = np.ones(m.t.size, bool)  # the nodes the slope was fitted to (_discrepancy_spline's slope_from)
+    if m.gate_nodes is not None and int(np.sum(~m.gate_nodes)) >= 3:
+        use = ~m.gate_nodes
+    w, tn = 1.0 / se[use] ** 2, m.t[use]
+    tw = tn - float(np.sum(w * tn) / np.sum(w))
     sigma_b = 1.0 / math.sqrt(float(np.sum(w * tw**2)))
     fw = np.asarray(flux_w, dtype=float)
     t = np.asarray(times, dtype=float)

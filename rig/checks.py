@@ -309,6 +309,28 @@ def resolution_warning(dist) -> dict | None:
     return None
 
 
+def halving_warning(dist) -> dict | None:
+    """``grid_too_coarse_for_u`` for a Type B or A file whose grid, halved along an angle, no longer
+    resolves the distribution (:func:`rig.systems.halving_unresolved`): the grid cannot show its own
+    error by halving, so the flux's discretisation u rests on the spread of the admissible rules on
+    the full grid alone. None for a Type C distribution or a grid that halves cleanly."""
+    native = dist.extra.get("native") if isinstance(dist.extra, dict) else None
+    if not native:
+        return None
+    from rig.systems import HALVING_RESOLVES_REL, halving_unresolved
+
+    bad = halving_unresolved(native["system"], native["horizontal"], native["vertical"], native["cd"])
+    if not bad:
+        return None
+    what = "; ".join(f"{name} steps of {step:g} deg, halved, move the flux by {100 * r:.0f} %" for name, step, r in bad)
+    return warning(
+        "grid_too_coarse_for_u",
+        f"the grid is too coarse to judge its own error by halving ({what}; more than "
+        f"{100 * HALVING_RESOLVES_REL:g} % means the halved grid misses the beam): the flux's uncertainty rests on "
+        "the spread of the admissible interpolants on the full grid alone; measure with a finer grid",
+    )
+
+
 def stray_light_warning(bound: dict, c_offset: float, phi: float) -> dict:
     """``stray_light_uncorrected``, with how much the flux could be high by: the bound times the
     flux per lux of offset (see :func:`rig.analysis.stray_bound`)."""

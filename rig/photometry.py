@@ -653,7 +653,7 @@ def summary(dist: Distribution, opening=None) -> dict:
     it does cover, labelled as that zone's only. ``opening``: the luminous opening
     (:class:`rig.opening.Opening`) for the UGR table, else the one the file states.
     """
-    from rig.checks import resolution_warning, stated_notes, stated_warnings
+    from rig.checks import halving_warning, resolution_warning, stated_notes, stated_warnings
 
     gap = coverage_gap(dist)
     if gap is not None:
@@ -688,7 +688,7 @@ def summary(dist: Distribution, opening=None) -> dict:
         **_described(dist, fr),
         "flux_null_reason": None,
         "flux_zone": None,
-        "warnings": [w for w in (resolution_warning(dist),) if w] + stated_warnings(dist),
+        "warnings": [w for w in (resolution_warning(dist), halving_warning(dist)) if w] + stated_warnings(dist),
         "notes": stated_notes(dist),
     }
 

@@ -174,6 +174,36 @@ def _halved(x: np.ndarray) -> np.ndarray:
     return idx
 
 
+#: a halved grid whose flux differs from the full grid's by more than this fraction does not resolve
+#: the distribution (a beam narrower than twice the step): Richardson's estimate assumes both grids
+#: are in the asymptotic range, and from such a pair it extrapolates the coarse grid's error, not the
+#: fine one's (benchmarks/u_calibration.py: a cos^40 flood on a 15 deg grid, halved to 30 deg, moves
+#: by 36 % where the 15 deg grid errs by 0.1 %)
+HALVING_RESOLVES_REL = 0.10
+
+
+def _halving_resolves(levels: list[float]) -> bool:
+    """Whether the first halving of ``levels`` (Φ on the grid, then on its halvings) stays within
+    :data:`HALVING_RESOLVES_REL` of the grid's flux, so Richardson's estimate applies along that
+    angle; where it does not, the admissible rules' spread on the full grid is the discretisation's
+    evidence, and :func:`halving_unresolved` says so."""
+    return len(levels) < 2 or abs(levels[1] - levels[0]) <= HALVING_RESOLVES_REL * abs(levels[0])
+
+
+def halving_unresolved(system: str, horizontal, vertical, cd) -> list[tuple[str, float, float]]:
+    """The angles of a B or A grid along which halving does not resolve the distribution
+    (:func:`_halving_resolves`): (name "H" or "V", the grid's largest step along it (deg), the
+    relative change of Φ on halving), so :func:`flux_hv_u` leaves Richardson's estimate out there."""
+    lat, lon, by_lat = _by_latitude(system, horizontal, vertical, cd)
+    names = ("H", "V") if system == "B" else ("V", "H")
+    out = []
+    for axis, (name, x) in enumerate(zip(names, (lat, lon), strict=True)):
+        levels = _levels(lat, lon, by_lat, "cubic", axis)
+        if not _halving_resolves(levels):
+            out.append((name, float(np.max(np.diff(x))), abs(levels[1] - levels[0]) / abs(levels[0])))
+    return out
+
+
 def _levels(lat, lon, cd, rule: str, axis: int) -> list[float]:
     """Φ (lm) by ``rule`` on the grid and on its successive halvings along ``axis`` (0: latitude,
     1: longitude), while a halving leaves three or more angles and drops one."""
@@ -260,7 +290,7 @@ def flux_hv_u(system: str, horizontal, vertical, cd, c_gamma=None):
         return parts[0][0], math.hypot(*(abs(p[0] - p[1]) if len(p) > 1 else 0.0 for p in parts)), parts
 
     phi, own, parts = halvings("cubic")
-    u_halving = math.hypot(*((richardson_u(p) or 0.0) for p in parts))
+    u_halving = math.hypot(*((richardson_u(p) or 0.0) for p in parts if _halving_resolves(p)))
     floor = max(own, 1e-12 * abs(phi))
     rules = {"cubic": phi}
     spread = 0.0

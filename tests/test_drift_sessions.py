@@ -26,18 +26,21 @@ def run_with(gates) -> SimpleNamespace:
     return SimpleNamespace(gate=gates)
 
 
-def test_a_gate_reading_that_passed_high_is_averaged_with_its_sessions_references():
+def test_a_gate_reading_that_passed_high_does_not_tilt_the_drift_correction():
     """The gate stops on the reading that makes the light look stable, so the passing one can sit
-    high: here 1002 lx (se 1) among references at 1000 ± 0.5. The epoch's level is the session's
-    smoothed level (the nodes' weighted mean, 1000.2), not the reading as measured."""
-    gate = [GateRow(1, 0.0, 1002.0, 1.0, 20, verdict="stable")]
+    high: here 1002 lx (se 1) among references at 1000 ± 0.5. A run of one session is corrected by a
+    line (not a constant a test failed to reject, rig.analysis._discrepancy_spline); its slope is the
+    references' own least-squares slope, so the correction between any two times is the same
+    whether the gate passed high or at the references' level (the line's level cancels in r(t))."""
     refs = [ref(k, 1000.0 + d, 10.0 * (k + 1), 1) for k, d in enumerate((0.5, -0.5, 0.4, -0.4))]
-    m = drift_model(run_with(gate), refs)
-    w = 1.0 / m.se**2
-    mean = float(np.sum(w * m.raw) / np.sum(w))
-    assert m.epoch_lux == pytest.approx(mean, abs=1e-6) and 1000.0 < m.epoch_lux < 1000.6
-    assert m.epoch_se < 1.0  # the smoothed level's error, below the one reading's
-    assert m.at(25.0, 1) == pytest.approx(1.0)  # the points of a constant session need no correction
+    high = drift_model(run_with([GateRow(1, 0.0, 1002.0, 1.0, 20, verdict="stable")]), refs)
+    level = drift_model(run_with([GateRow(1, 0.0, 1000.0, 1.0, 20, verdict="stable")]), refs)
+    for m in (high, level):
+        t = m.t[~m.gate_nodes]
+        slope = np.polyfit(t, [1000.5, 999.5, 1000.4, 999.6], 1)[0]  # the references' se are equal
+        assert np.diff(m.v) / np.diff(m.t) == pytest.approx(np.full(4, slope), rel=1e-9)
+    assert high.at(40.0, 1) / high.at(10.0, 1) == pytest.approx(level.at(40.0, 1) / level.at(10.0, 1), rel=1e-6)
+    assert high.epoch_se < 1.0  # the smoothed level's error, below the one reading's
 
 
 def test_a_short_session_is_smoothed_to_a_constant_where_its_noise_allows():

@@ -2,7 +2,7 @@
 known flux (tests/calibration_cases.py) on grids of 1° to 22.5°, the error/u of ``rig integrate``'s
 flux. Type C: in every grid class, k = 2 coverage ≥ 95 % and the RMS of error/u within [0.5, 1.2]
 (a u neither too narrow nor too wide; benchmarks/u_calibration.py prints the table). Type B files
-(floodlights on H/V grids): the same on grids of 2.5° to 10°, and on coarse grids the stated u covers
+(floodlights on H/V grids): the same in every grid class, and on coarse grids the stated u covers
 the exact flux at k = 2 and the spread of the admissible rules on the same data. The rounding of a
 file's printed values enters as a term of its own (rig.systems.rounding_u)."""
 
@@ -67,19 +67,36 @@ def test_the_real_floodlight_rules_enter_a_type_b_u(tmp_path):
 
 @pytest.fixture(scope="module")
 def type_b_rows(tmp_path_factory):
-    # the 1° grids (181 × 181 values, 18 s) are the benchmark's: here 2.5° to 10°
-    return evaluate(tmp_path_factory.mktemp("calb"), stated_flux, ("type B flood",), steps=(2.5, 5.0, 10.0))
+    # the 1° grids (181 × 181 values, 18 s) are the benchmark's: here 2.5° to 22.5°
+    steps = (2.5, 5.0, 10.0, 15.0, 22.5)
+    return evaluate(tmp_path_factory.mktemp("calb"), stated_flux, ("type B flood",), steps=steps)
 
 
-@pytest.mark.parametrize("cls", CLASSES[:3])
-def test_type_b_uncertainty_is_calibrated_on_fine_to_coarse_grids(type_b_rows, cls):
-    # five floods (tests/calibration_cases.py) on H/V grids of 2.5° to 10°: k = 2 coverage and the RMS
-    # of error/u as for Type C. The very coarse class (15°–22.5°) is not held: its u is 4–5 × wider
-    # than its errors (benchmarks/u_calibration.py), the halvings of such a grid resolving no beam
+@pytest.mark.parametrize("cls", CLASSES)
+def test_type_b_uncertainty_is_calibrated_in_every_grid_class(type_b_rows, cls):
+    # five floods (tests/calibration_cases.py) on H/V grids of 2.5° to 22.5°: k = 2 coverage and the
+    # RMS of error/u as for Type C. On the very coarse grids (15°–22.5°) halving resolves no narrow
+    # beam, and Richardson's estimate from it made u 4–5 × wider than the errors (RMS 0.23) until it
+    # was left out where halving moves the flux by over 10 % (rig.systems.HALVING_RESOLVES_REL)
     n, _, k2, rms, _ = class_figures(type_b_rows, "B", cls)
     assert n >= 5
     assert k2 >= 0.95, (cls, k2)
     assert 0.5 <= rms <= 1.2, (cls, rms)
+
+
+def test_a_grid_too_coarse_to_halve_says_its_u_rests_on_the_rules(tmp_path):
+    """A cos^40 flood (half-maximum width 21°) on 15° steps: halved along V to 30° the beam is lost
+    (the flux moves by about 36 %), so that halving's Richardson estimate, 48 lm for an error of
+    0.3 lm, is left out and the file says why; on 5° steps the halvings resolve it and it says nothing."""
+    coarse = summary(read_distribution(flood_file(tmp_path / "c.ies", 10, 40, 0.0, 15.0)))
+    codes = [w["code"] for w in coarse["warnings"]]
+    assert codes == ["grid_too_coarse_for_u"], codes
+    assert "V steps of 15 deg" in coarse["warnings"][0]["message"]
+    assert coarse["warnings"][0]["message"].isascii()
+    exact = flood_exact(10, 40, 0.0)
+    assert abs(coarse["flux_lm"] - exact) <= 2 * coarse["flux_u_lm"] < 0.02 * exact
+    fine = summary(read_distribution(flood_file(tmp_path / "f.ies", 10, 40, 0.0, 5.0)))
+    assert [w["code"] for w in fine["warnings"]] == []
 
 
 @settings(max_examples=80, deadline=None)

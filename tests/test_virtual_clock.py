@@ -140,5 +140,5 @@ def test_the_default_scan_prints_the_same_result_line_every_time(tmp_path):
         assert r.exit_code == 0, r.output
         lines.append(r.stdout.strip().splitlines()[-1].split(": ", 1)[1])
     assert (
-        lines[0] == lines[1] and "measured 1000.0 lm, U = 115.6 lm (k = 2); repeatability ± 0.7 lm (k = 1)" in lines[0]
+        lines[0] == lines[1] and "measured 999.2 lm, U = 115.5 lm (k = 2); repeatability ± 1.1 lm (k = 1)" in lines[0]
     )
