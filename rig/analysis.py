@@ -100,7 +100,7 @@ def incomplete_reason(run: RunRow, points: list[PointRecord]) -> str | None:
     return (
         f"run {run.run_id} is incomplete ({len(planned) - len(missing)} of {len(planned)} measurement points "
         f"stored, status {run.summary()['status']}): a total flux needs every direction; "
-        f"rig resume {run.run_id} measures the rest"
+        f"rig resume {run.run_id} (with the --db it is stored in) measures the rest"
     )
 
 

@@ -402,6 +402,14 @@ class PhotometricFile(_Measured):
         return None
 
 
+def convert(source: str | Path, to: str, out: str | Path, system: str = "C", system_step_deg: float = 2.5) -> dict:
+    """``rig convert``: ``source`` written as ``to`` (ies, ies2002, ldt) in ``system`` at ``out``,
+    with the flux before and after (:func:`rig.convert.convert`)."""
+    from rig.convert import convert as _convert
+
+    return _convert(source, to, out, system, system_step_deg)
+
+
 def read_file(path: str | Path) -> PhotometricFile:
     """Open an .ies or .ldt file."""
     return PhotometricFile(path)
@@ -599,6 +607,8 @@ class Run(_Measured):
             row["warnings"] = [*row["warnings"], {"code": "not_parked", "message": text}]
         if row["colour"]:
             row["colour"] = {k: v for k, v in row["colour"].items() if k != "points"}  # `rig show` has them
+        if row["status"] in ("interrupted", "failed"):
+            row["resume_command"] = resume_command(self.run_id, self.db)
         return row
 
     def info(self) -> dict:
@@ -718,13 +728,27 @@ def check_run_id(run_id: str) -> None:
         raise UsageError(f"{shown} is not a run id (empty, too long, or not printable); see 'rig runs'")
 
 
+def resume_command(run_id: str, db: str | Path) -> str:
+    """The command that resumes ``run_id`` of ``db``, to paste into a shell: ``--db`` given unless
+    the database is the one ``rig`` opens without it here (./rig-runs.sqlite, no ``$RIG_DB``)."""
+    import os
+    import shlex
+
+    cmd = f"rig resume {shlex.quote(run_id)}"
+    if "RIG_DB" in os.environ or os.path.abspath(db) != os.path.abspath("rig-runs.sqlite"):
+        cmd += f" --db {shlex.quote(os.path.abspath(db))}"
+    return cmd
+
+
 def open_run(run_id: str, db: str | Path | None = None, calibration: str | Path | dict | None = None) -> Run:
-    """A stored run (DataError if the database or the run does not exist). ``calibration``: a
+    """A stored run (DataError if the database or the run does not exist). ``run_id``: the id, a
+    prefix only one run's id starts with, or ``"latest"`` (:meth:`rig.store.Store.resolve`). ``calibration``: a
     calibration file (or its mapping) to compute the run's numbers with instead of the one it was
     stored with; the stored rows are not touched."""
     check_run_id(run_id)
     db = str(db) if db is not None else default_db()
     with open_store(db, create=False) as store:
+        run_id = store.resolve(run_id)
         store.run(run_id)
     if calibration is not None and not isinstance(calibration, dict):
         from rig.config import load_calibration
@@ -834,12 +858,14 @@ def scan(
 
 
 def resume(run_id: str, *, config: str | Path | None = None, db: str | Path | None = None, display=None) -> Run:
-    """Measure the points an interrupted or failed run is missing (its config must not have changed)."""
+    """Measure the points an interrupted or failed run is missing (its config must not have changed).
+    ``run_id`` as for :func:`open_run`: the id, a unique prefix, or ``"latest"``."""
     from rig.runner import execute, resume_config
 
     check_run_id(run_id)
     db = str(db) if db is not None else default_db()
     with open_store(db, create=False) as store:
+        run_id = store.resolve(run_id)
         cfg, sim = resume_config(store, run_id, str(config) if config else None)
         result = execute(store, run_id, cfg, sim, display=display)
     return Run(result.run_id, db, result.outcome, result.injected, result.driver_retries)

@@ -372,9 +372,15 @@ def runs(
     db: DbOpt = None,
 ):
     """List the runs in the database."""
+    import sys
+
     rows = api.runs(db)
     if as_json:
         return typer.echo(json.dumps(rows))
+    if not sys.stdout.isatty():  # a pipe or a file: plain lines, ids whole, no table to cut them
+        for line in present.runs(rows, plain=True):
+            typer.echo(line)
+        return
     _out(present.runs(rows))
 
 
@@ -452,6 +458,11 @@ def export(
     """Export a run: IES or LDT (absolute photometry, the rig's metadata), or CSV/JSON of every raw point."""
     from rig.config import parse_grid
 
+    if api.is_file(run_id):
+        to = "ldt" if fmt == "ldt" else ("ies2002" if fmt == "ies2002" else "ies")
+        raise UsageError(
+            f"{run_id} is a photometric file, not a run; convert it with: rig convert {run_id} --to {to} --out FILE"
+        )
     try:
         parse_grid(grid)  # a bad --grid is refused before the run is opened
     except ValueError as exc:
@@ -468,6 +479,43 @@ def export(
     if info.get("system"):
         resampled = f" (Type {info['system']}, resampled; its flux {info['system_flux_lm']:.1f} lm)"
     typer.echo(f"wrote {info['file']}{resampled}{note}")
+
+
+@app.command()
+@_reports_errors
+def convert(
+    source: Annotated[str, typer.Argument(help="An .ies or .ldt file.")],
+    out: Annotated[str, typer.Option("--out", "-o", help="The file to write (.ies or .ldt).")],
+    to: Annotated[
+        str | None,
+        typer.Option("--to", help="ies (LM-63-2019), ies2002 or ldt (default: from --out's extension; .ies is 2019)."),
+    ] = None,
+    system: Annotated[str, typer.Option("--system", help="C, or B / A: a Type B or A IES file (floodlights).")] = "C",
+    system_step: Annotated[float, typer.Option("--system-step", help="Step of a resampled B/A grid (deg).")] = 2.5,
+    as_json: JsonOpt = False,
+):
+    """Convert a photometric file: IES LM-63-2019 / 2002 and EULUMDAT, Type C, B or A; flux before and after."""
+    from pathlib import Path
+
+    from rig.convert import TARGETS
+
+    if not api.is_file(source) or not Path(source).is_file():
+        raise UsageError(f"{source}: no such photometric file (rig convert takes an .ies or .ldt file)")
+    if to is None:
+        by_suffix = {".ies": "ies", ".ldt": "ldt"}
+        to = by_suffix.get(Path(out).suffix.lower())
+        if to is None:
+            raise UsageError(f"{out}: give --to ({', '.join(TARGETS)}), or an --out ending in .ies or .ldt")
+    info = api.convert(source, to, out, system=system, system_step_deg=system_step)
+    if as_json:
+        return _echo_json(info)
+    how = "resampled" if info["resampled"] else "values as read"
+    change = info["flux_change_rel"]
+    typer.echo(
+        f"wrote {info['file']} ({info['format']}, Type {info['system']}, {how}): flux {info['source_flux_lm']:.1f} lm "
+        f"(Type {info['source_system']}) before, {info['flux_lm']:.1f} lm after"
+        + (f" ({100 * change:+.3f} %)" if change is not None else "")
+    )
 
 
 @app.command()

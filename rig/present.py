@@ -236,7 +236,7 @@ def result(row: dict) -> list[str]:
     if row["colour"]:
         lines.append(colour(row["colour"]))
     if row["status"] == "interrupted":
-        lines.append(f"resume with: rig resume {row['run_id']}")
+        lines.append(f"resume with: {row.get('resume_command') or 'rig resume ' + row['run_id']}")
     return lines
 
 
@@ -260,15 +260,26 @@ def dry_run(row: dict) -> list[str]:
     return lines
 
 
-def runs(rows: list[dict]) -> Table:
-    return _table(
-        "runs",
-        ("run", "status", "points", "created", "luminaire"),
-        [
-            (r["run_id"], r["status"], f"{r['points_done']}/{r['points_planned']}", r["created"][:19], r["luminaire"])
-            for r in rows
-        ],
-    )
+def runs(rows: list[dict], plain: bool = False) -> Table | list[str]:
+    """``rig runs``: one row per run. Ids are never cut: a terminal's table keeps the id column
+    whole (the others wrap), and ``plain`` (stdout not a terminal: a pipe, a file) gives aligned text
+    lines, one per run, that ``cut``, ``awk`` and a paste into another command can take."""
+    columns = ("run", "status", "points", "created", "luminaire")
+    body = [
+        (r["run_id"], r["status"], f"{r['points_done']}/{r['points_planned']}", r["created"][:19], r["luminaire"] or "")
+        for r in rows
+    ]
+    if plain:
+        widths = [max([len(c)] + [len(printable(str(b[k]))) for b in body]) for k, c in enumerate(columns)]
+        fmt = lambda cells: "  ".join(printable(str(x)).ljust(w) for x, w in zip(cells, widths, strict=True)).rstrip()  # noqa: E731
+        return [fmt(columns)] + [fmt(b) for b in body]
+    t = Table(title="runs")
+    t.add_column("run", no_wrap=True, min_width=max([3] + [len(b[0]) for b in body]))
+    for col in columns[1:]:
+        t.add_column(col, overflow="fold")
+    for b in body:
+        t.add_row(*(printable(x) for x in b))
+    return t
 
 
 def show(row: dict) -> list:

@@ -186,6 +186,10 @@ _MIGRATIONS: dict[int, str | tuple] = {1: _FITS, 2: _STABILITY, 3: _EXTRA, 4: _V
 _TABLES = ("meta", "runs", "points", "samples", "events", "fits", "stability")
 
 
+#: the run reference that names the run created last (rig show latest)
+LATEST = "latest"
+
+
 @dataclass
 class Sample:
     lux: float | None
@@ -885,6 +889,31 @@ class Store:
             )
             out.append(row.summary())
         return out
+
+    @_reads
+    def resolve(self, ref: str) -> str:
+        """The run id ``ref`` names: the id itself, a prefix that only one run's id starts with, or
+        ``latest`` (the run created last). UsageError (exit 2) when none or several match, naming
+        them, so a shortened id is never taken for the wrong run."""
+        if self.db.execute("SELECT 1 FROM runs WHERE run_id=?", (ref,)).fetchone():
+            return ref
+        if ref == LATEST:
+            row = self.db.execute("SELECT run_id FROM runs ORDER BY created DESC, run_id DESC LIMIT 1").fetchone()
+            if row is None:
+                raise UsageError(f"no runs in {self.path}, so none is the latest")
+            return row[0]
+        ids = [
+            r[0]
+            for r in self.db.execute(
+                "SELECT run_id FROM runs WHERE substr(run_id, 1, ?) = ? ORDER BY created, run_id", (len(ref), ref)
+            )
+        ]
+        if len(ids) == 1:
+            return ids[0]
+        if not ids:
+            raise UsageError(f"no run '{ref}' in {self.path} (no id is or starts with it; see 'rig runs')")
+        shown = ", ".join(ids[:5]) + (f" and {len(ids) - 5} more" if len(ids) > 5 else "")
+        raise UsageError(f"'{ref}' is the start of {len(ids)} run ids in {self.path} ({shown}): give more of it")
 
     @_reads
     def runs(self) -> list[RunRow]:
