@@ -27,6 +27,7 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
     rich_markup_mode=None,
+    context_settings={"help_option_names": ["-h", "--help"]},
 )
 
 
@@ -113,7 +114,7 @@ def _version(value: bool):
 @app.callback()
 def _main(
     version: Annotated[
-        bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version.")
+        bool, typer.Option("--version", "-V", callback=_version, is_eager=True, help="Print the version.")
     ] = False,
 ):
     """goniorig: photometric rig controller, photometry and file formats."""
@@ -275,13 +276,25 @@ def scan(
     grid: Annotated[str | None, typer.Option("--grid", help="ΔC x Δγ in degrees, e.g. 15x5.")] = None,
     seed: Annotated[int | None, typer.Option("--seed", help="Seed of the simulation.")] = None,
     mode: Annotated[str | None, typer.Option("--mode", help="step (default) or fly: sweep the rings.")] = None,
-    out: Annotated[str | None, typer.Option("--out", help="Write the run's report, IES and LDT files here.")] = None,
+    out: Annotated[
+        str | None,
+        typer.Option("--out", "-o", help="A folder: the run's report, IES and LDT files go into it."),
+    ] = None,
     dry_run: Annotated[bool, typer.Option("--dry-run", help="Print the plan and its estimate; move nothing.")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON on stdout.")] = False,
     db: DbOpt = None,
 ):
     """Scan the luminaire: move, settle, read and store every planned point, then report the flux."""
     from rig.runner import plan_or_refuse
+
+    if not sim:
+        for flag, value in (("--luminaire", luminaire), ("--seed", seed)):
+            if value is not None:
+                raise UsageError(
+                    f"{flag} sets the simulated rig; it needs --sim (a real scan measures the luminaire on the rig)"
+                )
+    if out:
+        _folder_out(out, "rig scan")
 
     cfg, _ = api.scan_config(config, luminaire=luminaire, grid=grid, seed=seed, sim=sim, mode=mode)
     if dry_run:
@@ -446,8 +459,11 @@ def fit_cmd(
 @_reports_errors
 def export(
     run_id: Annotated[str, typer.Argument(help="The run.")],
-    fmt: Annotated[str, typer.Option("--format", help="ies (LM-63-2019), ies2002, ldt, csv or json.")],
-    out: Annotated[str, typer.Option("--out", help="The file to write.")],
+    out: Annotated[str, typer.Option("--out", "-o", help="The file to write.")],
+    fmt: Annotated[
+        str | None,
+        typer.Option("--format", help="ies (LM-63-2019), ies2002, ldt, csv or json (default: from --out's extension)."),
+    ] = None,
     grid: Annotated[str, typer.Option("--grid", help="Standard grid ΔC x Δγ to resample onto (IES/LDT).")] = "15x5",
     symmetry: Annotated[str | None, typer.Option("--symmetrise", help="axial, bilateral or quadrant.")] = None,
     system: Annotated[str, typer.Option("--system", help="C, or B / A: a Type B or A IES file (floodlights).")] = "C",
@@ -458,6 +474,8 @@ def export(
     """Export a run: IES or LDT (absolute photometry, the rig's metadata), or CSV/JSON of every raw point."""
     from rig.config import parse_grid
 
+    if fmt is None:
+        fmt = _format_from(out)
     if api.is_file(run_id):
         to = "ldt" if fmt == "ldt" else ("ies2002" if fmt == "ies2002" else "ies")
         raise UsageError(
@@ -479,6 +497,35 @@ def export(
     if info.get("system"):
         resampled = f" (Type {info['system']}, resampled; its flux {info['system_flux_lm']:.1f} lm)"
     typer.echo(f"wrote {info['file']}{resampled}{note}")
+
+
+#: suffixes of the files ``rig`` writes: an --out that ends in one names a file, not a folder
+_FILE_SUFFIXES = {".html", ".pdf", ".ies", ".ldt", ".csv", ".json", ".png", ".svg", ".txt"}
+#: an export's --out suffix → its format
+_FORMAT_BY_SUFFIX = {".ies": "ies", ".ldt": "ldt", ".csv": "csv", ".json": "json"}
+
+
+def _format_from(out: str) -> str:
+    """The export format an --out's extension names (UsageError when it names none)."""
+    from pathlib import Path
+
+    fmt = _FORMAT_BY_SUFFIX.get(Path(out).suffix.lower())
+    if fmt is None:
+        raise UsageError(
+            f"{out}: give --format (ies, ies2002, ldt, csv, json), or an --out ending in .ies, .ldt, .csv or .json"
+        )
+    return fmt
+
+
+def _folder_out(out: str, command: str) -> None:
+    """UsageError when the --out of a command that writes into a folder names a file instead."""
+    from pathlib import Path
+
+    p = Path(out)
+    if p.suffix.lower() in _FILE_SUFFIXES and not p.is_dir():
+        raise UsageError(
+            f"--out {out}: {command} writes its files into a folder; give a folder (e.g. --out {p.parent / p.stem})"
+        )
 
 
 @app.command()
@@ -525,7 +572,7 @@ def plot(
     kind: Annotated[
         str, typer.Option("--kind", help="polar, cartesian, isocandela, isolux, fit, corner or cct (colour).")
     ],
-    out: Annotated[str, typer.Option("--out", help="F.png or F.svg")],
+    out: Annotated[str, typer.Option("--out", "-o", help="The file to write: F.png or F.svg.")],
     height: Annotated[
         float, typer.Option("--height", help="Mounting height for isolux (m).", min=0.01, max=1000)
     ] = 3.0,
@@ -543,7 +590,7 @@ def plot(
 @_reports_errors
 def report(
     run_id: Annotated[str, typer.Argument(help="The run.")],
-    out: Annotated[str, typer.Option("--out", help="Directory for the HTML report.")],
+    out: Annotated[str, typer.Option("--out", "-o", help="A folder: the HTML report (and PDF) are written into it.")],
     height: Annotated[
         float, typer.Option("--height", help="Mounting height of the isolux diagram (m).", min=0.01, max=1000)
     ] = 3.0,
@@ -555,6 +602,7 @@ def report(
 ):
     """One self-contained HTML report of a run (images inlined; opens with no network), and with --pdf
     the same as a PDF a lab can send."""
+    _folder_out(out, "rig report")
     path = api.open_run(run_id, db, calibration).report(out, seed=seed, height_m=height, pdf=pdf, paper=paper)
     typer.echo(f"wrote {path}" + (f" and {path.with_suffix('.pdf')}" if pdf else ""))
 

@@ -1,0 +1,64 @@
+"""The command line's conventions (issue 27): -h, -V and -o; one meaning of --out per command (a
+file for export and plot, a folder for scan and report) with a one-line error for the other; the
+export format from --out's extension; simulator options refused without --sim."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+from rig import __version__
+from rig.cli import app
+
+runner = CliRunner()
+
+
+def test_short_help_and_version():
+    assert runner.invoke(app, ["-V"]).stdout == f"rig {__version__}\n"
+    top = runner.invoke(app, ["-h"])
+    assert top.exit_code == 0 and "convert" in top.stdout and "scan" in top.stdout
+    sub = runner.invoke(app, ["export", "-h"])
+    assert sub.exit_code == 0 and "--out" in sub.stdout and "-o" in sub.stdout
+
+
+@pytest.mark.parametrize("suffix,fmt", [(".ies", "ies"), (".ldt", "ldt"), (".csv", "csv"), (".json", "json")])
+def test_the_export_format_follows_the_extension(sim_run_copy, tmp_path, suffix, fmt):
+    db, run_id = sim_run_copy
+    out = tmp_path / f"x{suffix}"
+    r = runner.invoke(app, ["export", run_id, "-o", str(out), "--db", str(db)])
+    assert r.exit_code == 0, r.output
+    text = out.read_text()
+    first = {"ies": "IES:LM-63-2019", "csv": "index,", "json": "{"}.get(fmt)
+    if first:
+        assert text.startswith(first)
+    if fmt == "json":
+        assert json.loads(text)["run"]["run_id"] == run_id
+
+
+def test_an_export_to_an_unknown_extension_asks_for_the_format(sim_run_copy, tmp_path):
+    db, run_id = sim_run_copy
+    r = runner.invoke(app, ["export", run_id, "-o", str(tmp_path / "x.dat"), "--db", str(db)])
+    assert r.exit_code == 2 and "give --format" in r.stderr and r.stderr.count("\n") == 1
+
+
+@pytest.mark.parametrize("command", [["report", "{run}"], ["scan", "--sim"]], ids=["report", "scan"])
+def test_a_folder_out_given_a_file_name_is_refused_before_any_work(sim_run_copy, tmp_path, command):
+    db, run_id = sim_run_copy
+    args = [a.replace("{run}", run_id) for a in command]
+    before = db.read_bytes()
+    r = runner.invoke(app, [*args, "-o", str(tmp_path / "report.html"), "--db", str(db)])
+    assert r.exit_code == 2, r.output
+    assert "writes its files into a folder" in r.stderr and f"--out {tmp_path / 'report'}" in r.stderr
+    assert not (tmp_path / "report.html").exists()
+    assert db.read_bytes() == before  # nothing scanned, nothing stored
+
+
+@pytest.mark.parametrize("flag,value", [("--luminaire", "spot:flux=10"), ("--seed", "3")])
+def test_simulator_options_without_sim_are_refused(tmp_path, flag, value):
+    db = tmp_path / "runs.sqlite"
+    r = runner.invoke(app, ["scan", flag, value, "--db", str(db)])
+    assert r.exit_code == 2
+    assert f"{flag} sets the simulated rig; it needs --sim" in r.stderr
+    assert not db.exists()
