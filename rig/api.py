@@ -823,7 +823,19 @@ def dry_run(cfg, sim: bool = False) -> dict:
         "violations": s.violations,
         "grid": cfg.scan.grid,
         "coverage": cfg.scan.coverage,
+        **warmup_estimate(cfg),
     }
+
+
+def warmup_estimate(cfg) -> dict:
+    """The warm-up gate's share of a scan's time (s of rig time): ``warmup_min_s``, the shortest
+    gate (its readings must span ``scan.stabilisation.window_s``, IES LM-79's 30 minutes by default),
+    ``warmup_max_s``, its timeout (then the run fails, or goes on unstabilised with ``on_timeout =
+    "continue"``); both 0 with the gate off."""
+    st = cfg.scan.stabilisation
+    if not st.enabled:
+        return {"warmup_min_s": 0.0, "warmup_max_s": 0.0, "warmup_on_timeout": None}
+    return {"warmup_min_s": st.window_s, "warmup_max_s": st.timeout_s, "warmup_on_timeout": st.on_timeout}
 
 
 def scan(

@@ -252,6 +252,16 @@ def dry_run(row: dict) -> list[str]:
         f"on the fly: {row['duration_fly_s'] / 60:.1f} min (physical bound "
         f"{row['fly_bound_s'] / 60:.1f} min), sweeping C at {row['fly_velocity_deg_s']:.3g}°/s",
     ]
+    if row.get("warmup_max_s"):
+        then = "the run fails" if row["warmup_on_timeout"] == "fail" else "the run goes on, unstabilised"
+        lines.append(
+            f"before the first point, the warm-up gate: at least {row['warmup_min_s'] / 60:.1f} min (up to "
+            f"{row['warmup_max_s'] / 60:.0f} min, then {then}); in all at least "
+            f"{(row['warmup_min_s'] + row['duration_s']) / 60:.1f} min stepping, "
+            f"{(row['warmup_min_s'] + row['duration_fly_s']) / 60:.1f} min on the fly"
+        )
+    else:
+        lines.append("the warm-up gate is off: the run will be marked unstabilised")
     if row["violations"]:
         lines.append(f"{len(row['violations'])} soft-limit violations; nothing would move:")
         lines += [f"  {v}" for v in row["violations"][:20]]

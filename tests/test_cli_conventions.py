@@ -62,3 +62,16 @@ def test_simulator_options_without_sim_are_refused(tmp_path, flag, value):
     assert r.exit_code == 2
     assert f"{flag} sets the simulated rig; it needs --sim" in r.stderr
     assert not db.exists()
+
+
+def test_the_dry_run_counts_the_warm_up(tmp_path):
+    # IES LM-79's gate: readings spanning 30 min before the first point (scan.stabilisation.window_s)
+    out = json.loads(runner.invoke(app, ["scan", "--dry-run", "--json"]).stdout)
+    assert out["warmup_min_s"] == 1800.0 and out["warmup_max_s"] == 7200.0 and out["warmup_on_timeout"] == "fail"
+    text = runner.invoke(app, ["scan", "--dry-run"]).stdout
+    total = (out["warmup_min_s"] + out["duration_s"]) / 60
+    assert f"at least 30.0 min (up to 120 min, then the run fails); in all at least {total:.1f} min" in text
+    off = tmp_path / "off.toml"
+    off.write_text("[scan.stabilisation]\nenabled = false\n")
+    r = runner.invoke(app, ["scan", "--dry-run", "--config", str(off)])
+    assert "the warm-up gate is off: the run will be marked unstabilised" in r.stdout
