@@ -545,7 +545,11 @@ class LuminaireConfig(_Section):
 class RunMetaConfig(_Section):
     operator: str = ""
     luminaire: str = ""
-    test_lab: str = ""
+    test_lab: str = ""  # IES [TESTLAB]; empty: "unknown" (or the simulated rig's name for --sim)
+    #: the test report's number, IES [TEST] and the EULUMDAT report number (empty: the run id)
+    test: Annotated[str, Field(max_length=70)] = ""
+    #: the file's issue date, IES [ISSUEDATE], YYYY-MM-DD (empty: the run's date)
+    issue_date: Annotated[str, Field(pattern=r"^(\d{4}-\d{2}-\d{2})?$")] = ""
     notes: str = ""
     #: the ambient temperature during the test (°C), for the report's test conditions (IES LM-79)
     ambient_temperature_c: Annotated[float | None, Field(ge=-50, le=100, allow_inf_nan=False)] = None
@@ -983,7 +987,9 @@ luminous_diameter_m = 0.0           # a round opening, instead of length × widt
 [run]                               # metadata stored with every run
 operator = ""
 luminaire = ""
-test_lab = ""
+test_lab = ""                       # IES [TESTLAB]
+test = ""                           # the test report's number, IES [TEST] (empty: the run id)
+issue_date = ""                     # IES [ISSUEDATE], YYYY-MM-DD (empty: the run's date)
 notes = ""
 # ambient_temperature_c = 25.0      # during the test (°C), for the report; unset = not recorded
 """

@@ -78,14 +78,25 @@ def symmetrise(dist: Distribution, symmetry: str) -> tuple[Distribution, float]:
     return sym, residual
 
 
+def simulated(run: RunRow) -> bool:
+    """Whether the run was measured on the simulated rig (``rig scan --sim``, the API's ``sim=True``)."""
+    return bool((run.config_source or {}).get("sim"))
+
+
 def keywords(run: RunRow, rf: RunFlux) -> dict[str, str]:
+    """The IES keywords of a run's export (the EULUMDAT header takes its fields from them): [TEST],
+    [TESTLAB] and [ISSUEDATE] from ``[run]`` (``test``, ``test_lab``, ``issue_date``; else the run id,
+    "unknown" and the run's date), the luminaire, the rig's metadata in ``[_...]`` keywords; a
+    simulated run says so in [TESTLAB], ``[_SIMULATED]`` and a ``simulated`` note."""
     cfg = run.config
     meta = cfg.get("run", {})
     lum = cfg.get("luminaire", {})
+    sim = simulated(run)
+    lab = meta.get("test_lab") or ("none: goniorig's simulated rig" if sim else "unknown")
     out = {
-        "TEST": run.run_id,
-        "TESTLAB": meta.get("test_lab") or "goniorig",
-        "ISSUEDATE": run.created[:10],
+        "TEST": meta.get("test") or run.run_id,
+        "TESTLAB": lab,
+        "ISSUEDATE": meta.get("issue_date") or run.created[:10],
         "MANUFAC": lum.get("manufacturer") or "unknown",
         "LUMINAIRE": meta.get("luminaire") or run.luminaire,
         "TESTDATE": run.created[:10],
@@ -118,9 +129,15 @@ def keywords(run: RunRow, rf: RunFlux) -> dict[str, str]:
         # the codes on a line of their own, so that a reader (rig integrate) can say them again
         out["_WARNING_CODES"] = ", ".join(w["code"] for w in rf.warnings)
         out["_WARNINGS"] = " | ".join(f"{w['code']}: {w['message']}" for w in rf.warnings)
-    if rf.notes:  # what could not be checked (rig.checks.run_notes), apart from what went wrong
-        out["_NOTE_CODES"] = ", ".join(w["code"] for w in rf.notes)
-        out["_NOTES"] = " | ".join(f"{w['code']}: {w['message']}" for w in rf.notes)
+    notes = list(rf.notes)
+    if sim:
+        spec = (cfg.get("sim") or {}).get("luminaire", "")
+        what = f"a computer simulation by goniorig's simulated rig (luminaire {spec}), not a measurement"
+        out["_SIMULATED"] = f"yes: {what}"
+        notes.insert(0, {"code": "simulated", "message": f"the data are {what}"})
+    if notes:  # what could not be checked (rig.checks.run_notes), apart from what went wrong
+        out["_NOTE_CODES"] = ", ".join(w["code"] for w in notes)
+        out["_NOTES"] = " | ".join(f"{w['code']}: {w['message']}" for w in notes)
     return out
 
 
@@ -220,19 +237,26 @@ def export_run(
     extra = {**dist.extra, **dims["ies"]}
     header = dict(extra.get("header") or {}) if isinstance(extra.get("header"), dict) else {}
     extra["header"] = {**header, **dims["ldt"]}
-    dist = replace(dist, input_watts=rf.power_w, keywords=keywords(run, rf), extra=extra)
+    kw = keywords(run, rf)
+    if simulated(run) and (resampled or symmetry):  # its file generation type says simulation only
+        kw["_RESAMPLED"] = "yes: the simulated run's values were " + (
+            f"symmetrised ({symmetry})" if symmetry and not resampled else "interpolated onto the grid written"
+        )
+    dist = replace(dist, input_watts=rf.power_w, keywords=kw, extra=extra)
     info["resampled"] = resampled
     if system != "C":
-        from rig.formats.ies import ies_text_ab, resampled_ab
+        from rig.formats.ies import FILEGEN_SIMULATION, ies_text_ab, resampled_ab
         from rig.systems import flux_hv
 
         h, v, cd = resampled_ab(dist, system, system_step_deg)  # once: for the file and its flux
-        text = ies_text_ab(dist, system, version="2019" if fmt == "ies" else "2002", grid=(h, v, cd))
+        version = "2019" if fmt == "ies" else "2002"
+        gen = FILEGEN_SIMULATION if simulated(run) else None  # else interpolated (resampled onto B/A)
+        text = ies_text_ab(dist, system, version=version, grid=(h, v, cd), filegen=gen)
         write_atomic(out, text.encode("ascii"))
         info.update(system=system, resampled=True, system_flux_lm=flux_hv(system, h, v, cd))
         return info
     writer = WRITERS[fmt]
-    text = writer.text(dist, bool(resampled or symmetry))
+    text = writer.text(dist, bool(resampled or symmetry), simulated(run))
     write_atomic(out, text.encode(writer.encoding))
     return info
 

@@ -94,7 +94,10 @@ def test_export_resampled_and_symmetrised(run):
     assert "symmetrised (axial): RMS residual" in r.stdout
     d = read_ies(out)
     assert d.symmetry is Symmetry.AXIAL and list(d.gamma_deg) == list(np.arange(0, 91, 10.0))
-    assert d.extra["filegen"] == pytest.approx(1.01)  # says it was interpolated
+    # a simulated run's file generation type is "computer simulation" (LM-63-2019 Table 2 has no
+    # simulated-and-interpolated code); [_RESAMPLED] says it was interpolated
+    assert d.extra["filegen"] == pytest.approx(1.0001)
+    assert d.keywords["_RESAMPLED"] == "yes: the simulated run's values were interpolated onto the grid written"
     assert flux(d).flux_lm == pytest.approx(run_flux_lm, rel=0.01)
 
 

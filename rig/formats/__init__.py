@@ -12,7 +12,7 @@ from pathlib import Path
 
 from rig.distribution import Distribution
 from rig.errors import ParseError
-from rig.formats.ies import FILEGEN_INTERPOLATED, FILEGEN_MEASURED, ies_text, read_ies, write_ies
+from rig.formats.ies import filegen_for, ies_text, read_ies, write_ies
 from rig.formats.ldt import ldt_text, read_ldt, write_ldt
 
 __all__ = [
@@ -34,17 +34,18 @@ READERS: dict[str, Callable[[str | Path], Distribution]] = {".ies": read_ies, ".
 
 @dataclass(frozen=True)
 class Writer:
-    """An export format: its file suffix, and ``text(dist, interpolated)`` giving the file's text
-    (``interpolated``: resampled or symmetrised, not the measured grid itself), and its encoding."""
+    """An export format: its file suffix, and ``text(dist, interpolated, simulated)`` giving the
+    file's text (``interpolated``: resampled or symmetrised, not the measured grid itself;
+    ``simulated``: from the simulated rig, not a measurement), and its encoding."""
 
     suffix: str
-    text: Callable[[Distribution, bool], str]
+    text: Callable[[Distribution, bool, bool], str]
     encoding: str = "ascii"
 
 
 def _ies(version: str):
-    return lambda dist, interpolated: ies_text(
-        dist, version, filegen=FILEGEN_INTERPOLATED if interpolated else FILEGEN_MEASURED
+    return lambda dist, interpolated, simulated=False: ies_text(
+        dist, version, filegen=filegen_for(interpolated, simulated)
     )
 
 
@@ -52,7 +53,7 @@ def _ies(version: str):
 WRITERS: dict[str, Writer] = {
     "ies": Writer(".ies", _ies("2019")),
     "ies2002": Writer(".ies", _ies("2002")),
-    "ldt": Writer(".ldt", lambda dist, interpolated: ldt_text(dist)),
+    "ldt": Writer(".ldt", lambda dist, interpolated, simulated=False: ldt_text(dist)),
 }
 
 

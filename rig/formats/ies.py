@@ -43,9 +43,22 @@ VERSIONS = {
 }
 _KEYWORD = re.compile(r"^\[([^\]]*)\]\s*(.*)$")
 _KEY_OK = re.compile(r"^_?[A-Z0-9_]+$")
-#: LM-63-2019 file generation type for a measured file (unaccredited lab) and for resampled data.
+#: LM-63-2019 file generation type (its §5.13 Table 2, as eulumdat-rs's ``FileGenerationType``
+#: reproduces it): a test at an unaccredited lab, the same on an interpolated angle set, and a
+#: computer simulation. Each decimal digit is a flag: 0.1 accredited, 0.01 interpolated, 0.001 lumen
+#: scaled, 0.0001 simulation (1.00001 is "undefined"). photompy decodes the digits otherwise (its
+#: 1.XYZAB puts "simulated" at 0.01), so it reads 1.01000 as simulated; we follow the table.
 FILEGEN_MEASURED = 1.00000
 FILEGEN_INTERPOLATED = 1.01000
+FILEGEN_SIMULATION = 1.00010
+
+
+def filegen_for(interpolated: bool, simulated: bool = False) -> float:
+    """The file generation type of an export: a simulation is one whatever its angle set (Table 2
+    has no simulated-and-interpolated code); else a test, interpolated or on its measured grid."""
+    if simulated:
+        return FILEGEN_SIMULATION
+    return FILEGEN_INTERPOLATED if interpolated else FILEGEN_MEASURED
 
 
 def read_ies(path: str | Path) -> Distribution:
