@@ -125,10 +125,10 @@ def _main(
     logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
 
 
-@app.command()
+@app.command(short_help="Convert a photometric quantity between units.")
 @_reports_errors
 def units(
-    value: Annotated[float, typer.Argument(help="The number to convert.")],
+    value: Annotated[float, typer.Argument(help="The number to convert.", metavar="VALUE")],
     src: Annotated[str, typer.Argument(metavar="FROM", help="Unit to convert from, e.g. footlambert.")],
     dst: Annotated[str, typer.Argument(metavar="TO", help="Unit to convert to, e.g. nit.")],
     digits: Annotated[int, typer.Option(min=1, max=17, help="Significant figures printed.")] = 4,
@@ -141,7 +141,9 @@ def units(
     typer.echo(f"{convert(value, src, dst):.{digits}g}")
 
 
-DbOpt = Annotated[str | None, typer.Option("--db", help="Run database (default: $RIG_DB or ./rig-runs.sqlite).")]
+DbOpt = Annotated[
+    str | None, typer.Option("--db", metavar="FILE", help="Run database (default: $RIG_DB or ./rig-runs.sqlite).")
+]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object.")]
 
 #: a photometer calibration to compute a stored run with (integrate, export, report)
@@ -149,6 +151,7 @@ CalibrationOpt = Annotated[
     str | None,
     typer.Option(
         "--calibration",
+        metavar="FILE",
         help="A photometer calibration (TOML: [photometer.calibration] or its keys) to compute a run with; "
         "the stored run is not changed.",
     ),
@@ -160,10 +163,10 @@ def _source(source: str, db: str | None):
     return api.read_file(source) if api.is_file(source) else api.open_run(source, db)
 
 
-@app.command()
+@app.command(short_help="Total flux, zones, beam angles of a file or a run.")
 @_reports_errors
 def integrate(
-    source: Annotated[str, typer.Argument(help="An .ies or .ldt file, or a run id.")],
+    source: Annotated[str, typer.Argument(help="An .ies or .ldt file, or a run id.", metavar="SOURCE")],
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object to stdout.")] = False,
     db: DbOpt = None,
     calibration: CalibrationOpt = None,
@@ -181,17 +184,20 @@ def integrate(
 
 # ------------------------------------------------------------------------------ hardware
 
-PortOpt = Annotated[str, typer.Option("--port", help="Serial port, e.g. /dev/ttyUSB0.")]
+PortOpt = Annotated[str, typer.Option("--port", metavar="PORT", help="Serial port, e.g. /dev/ttyUSB0.")]
 GantryPortOpt = Annotated[
-    str | None, typer.Option("--port", help="Serial port of the Dynamixel bus (default: from --config).")
+    str | None,
+    typer.Option("--port", metavar="PORT", help="Serial port of the Dynamixel bus (default: from --config)."),
 ]
-BaudOpt = Annotated[int | None, typer.Option("--baud", help="Bus baud rate (default: from --config, or 1000000).")]
-AzIdOpt = Annotated[int | None, typer.Option("--az-id", help="Servo ID of the azimuth (C) axis.")]
-ElIdOpt = Annotated[int | None, typer.Option("--el-id", help="Servo ID of the elevation (γ) axis.")]
-ConfigOpt = Annotated[str | None, typer.Option("--config", help="rig.toml: axes, port and baud.")]
+BaudOpt = Annotated[
+    int | None, typer.Option("--baud", metavar="BAUD", help="Bus baud rate (default: from --config, or 1000000).")
+]
+AzIdOpt = Annotated[int | None, typer.Option("--az-id", metavar="ID", help="Servo ID of the azimuth (C) axis.")]
+ElIdOpt = Annotated[int | None, typer.Option("--el-id", metavar="ID", help="Servo ID of the elevation (γ) axis.")]
+ConfigOpt = Annotated[str | None, typer.Option("--config", metavar="FILE", help="rig.toml: axes, port and baud.")]
 
 
-@app.command()
+@app.command(short_help="List the servos on a Dynamixel bus.")
 @_reports_errors
 def ping(
     port: GantryPortOpt = None,
@@ -207,7 +213,7 @@ def ping(
     _out(present.servos(rows, port, baud))
 
 
-@app.command()
+@app.command(short_help="Move both axes home.")
 @_reports_errors
 def home(
     port: GantryPortOpt = None,
@@ -221,11 +227,11 @@ def home(
     typer.echo(f"azimuth {got['azimuth']:.2f}°  elevation {got['elevation']:.2f}°")
 
 
-@app.command()
+@app.command(short_help="Move one axis, within its soft limits.")
 @_reports_errors
 def jog(
-    axis: Annotated[str, typer.Option("--axis", help="az (C) or el (γ).")],
-    deg: Annotated[float, typer.Option("--deg", help="Target angle of that axis, degrees.")],
+    axis: Annotated[str, typer.Option("--axis", metavar="AXIS", help="az (C) or el (γ).")],
+    deg: Annotated[float, typer.Option("--deg", metavar="DEG", help="Target angle of that axis, degrees.")],
     port: GantryPortOpt = None,
     baud: BaudOpt = None,
     az_id: AzIdOpt = None,
@@ -237,21 +243,29 @@ def jog(
     typer.echo(f"{name} {got:.2f}°")
 
 
-@app.command()
+@app.command(short_help="Read a photometer or a power meter.")
 @_reports_errors
 def read(
     port: PortOpt,
-    photometer: Annotated[str | None, typer.Option("--photometer", help="t10a, modbus-lux or cl200a.")] = None,
-    power: Annotated[str | None, typer.Option("--power", help="sdm120 or sdm230.")] = None,
-    count: Annotated[int, typer.Option("--count", min=1, max=100000, help="Number of readings.")] = 1,
+    photometer: Annotated[
+        str | None, typer.Option("--photometer", metavar="PHOTOMETER", help="t10a, modbus-lux or cl200a.")
+    ] = None,
+    power: Annotated[str | None, typer.Option("--power", metavar="POWER", help="sdm120 or sdm230.")] = None,
+    count: Annotated[int, typer.Option("--count", metavar="N", min=1, max=100000, help="Number of readings.")] = 1,
     as_json: Annotated[bool, typer.Option("--json", help="One JSON object per line per reading.")] = False,
-    baud: Annotated[int | None, typer.Option("--baud", help="Line speed (default: the device's).")] = None,
-    parity: Annotated[str | None, typer.Option("--parity", help="N, E or O (Modbus; default: the device's).")] = None,
-    unit: Annotated[int | None, typer.Option("--unit", help="Modbus unit ID (default: the map's, or 1).")] = None,
+    baud: Annotated[
+        int | None, typer.Option("--baud", metavar="BAUD", help="Line speed (default: the device's).")
+    ] = None,
+    parity: Annotated[
+        str | None, typer.Option("--parity", metavar="PARITY", help="N, E or O (Modbus; default: the device's).")
+    ] = None,
+    unit: Annotated[
+        int | None, typer.Option("--unit", metavar="ID", help="Modbus unit ID (default: the map's, or 1).")
+    ] = None,
     lux_map: Annotated[
-        str, typer.Option("--map", help="Lux register map: s-light-01, sen0644, rs-gz-n01.")
+        str, typer.Option("--map", metavar="MAP", help="Lux register map: s-light-01, sen0644, rs-gz-n01.")
     ] = "s-light-01",
-    head: Annotated[int, typer.Option("--head", help="T-10A receptor head 0–29.")] = 0,
+    head: Annotated[int, typer.Option("--head", metavar="N", help="T-10A receptor head 0–29.")] = 0,
 ):
     """Read a photometer (illuminance, lx) or a power meter (V, A, W, PF, Hz, kWh) once or --count times.
 
@@ -267,18 +281,24 @@ def read(
 # ------------------------------------------------------------------------------ scans
 
 
-@app.command()
+@app.command(short_help="Scan the luminaire and report its flux.")
 @_reports_errors
 def scan(
     sim: Annotated[bool, typer.Option("--sim", help="Run against the simulated rig (emulators in-process).")] = False,
-    config: Annotated[str | None, typer.Option("--config", help="rig.toml (default: built-in defaults).")] = None,
-    luminaire: Annotated[str | None, typer.Option("--luminaire", help="Simulated luminaire SPEC.")] = None,
-    grid: Annotated[str | None, typer.Option("--grid", help="ΔC x Δγ in degrees, e.g. 15x5.")] = None,
-    seed: Annotated[int | None, typer.Option("--seed", help="Seed of the simulation.")] = None,
-    mode: Annotated[str | None, typer.Option("--mode", help="step (default) or fly: sweep the rings.")] = None,
+    config: Annotated[
+        str | None, typer.Option("--config", metavar="FILE", help="rig.toml (default: built-in defaults).")
+    ] = None,
+    luminaire: Annotated[
+        str | None, typer.Option("--luminaire", metavar="SPEC", help="Simulated luminaire SPEC.")
+    ] = None,
+    grid: Annotated[str | None, typer.Option("--grid", metavar="CxG", help="ΔC x Δγ in degrees, e.g. 15x5.")] = None,
+    seed: Annotated[int | None, typer.Option("--seed", metavar="N", help="Seed of the simulation.")] = None,
+    mode: Annotated[
+        str | None, typer.Option("--mode", metavar="MODE", help="step (default) or fly: sweep the rings.")
+    ] = None,
     out: Annotated[
         str | None,
-        typer.Option("--out", "-o", help="A folder: the run's report, IES and LDT files go into it."),
+        typer.Option("--out", "-o", metavar="DIR", help="A folder: the run's report, IES and LDT files go into it."),
     ] = None,
     dry_run: Annotated[bool, typer.Option("--dry-run", help="Print the plan and its estimate; move nothing.")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON on stdout.")] = False,
@@ -366,11 +386,13 @@ def _print_dry_run(cfg, as_json: bool, sim: bool = False) -> None:
         raise typer.Exit(2)
 
 
-@app.command()
+@app.command(short_help="Measure what an interrupted run is missing.")
 @_reports_errors
 def resume(
-    run_id: Annotated[str, typer.Argument(help="The run to continue.")],
-    config: Annotated[str | None, typer.Option("--config", help="The run's config file, if it moved.")] = None,
+    run_id: Annotated[str, typer.Argument(help="The run to continue.", metavar="RUN_ID")],
+    config: Annotated[
+        str | None, typer.Option("--config", metavar="FILE", help="The run's config file, if it moved.")
+    ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON on stdout.")] = False,
     db: DbOpt = None,
 ):
@@ -378,7 +400,7 @@ def resume(
     _scan_quietly(lambda display: api.resume(run_id, config=config, db=db, display=display), db, run_id, as_json, None)
 
 
-@app.command()
+@app.command(short_help="List the runs in the database.")
 @_reports_errors
 def runs(
     as_json: Annotated[bool, typer.Option("--json", help="Print a JSON list.")] = False,
@@ -397,10 +419,10 @@ def runs(
     _out(present.runs(rows))
 
 
-@app.command()
+@app.command(short_help="One run: status, flux, budget, events.")
 @_reports_errors
 def show(
-    run_id: Annotated[str, typer.Argument(help="The run.")],
+    run_id: Annotated[str, typer.Argument(help="The run.", metavar="RUN_ID")],
     as_json: JsonOpt = False,
     db: DbOpt = None,
 ):
@@ -411,19 +433,23 @@ def show(
     _out(*present.show(row))
 
 
-@app.command("fit")
+@app.command("fit", short_help="Fit spot, Lambertian, isotropic models.")
 @_reports_errors
 def fit_cmd(
-    source: Annotated[str, typer.Argument(help="A run id, or an .ies/.ldt file.")],
-    model: Annotated[str, typer.Option("--model", help="spot, lambert, iso, or auto (the preferred one).")] = "auto",
+    source: Annotated[str, typer.Argument(help="A run id, or an .ies/.ldt file.", metavar="SOURCE")],
+    model: Annotated[
+        str, typer.Option("--model", metavar="MODEL", help="spot, lambert, iso, or auto (the preferred one).")
+    ] = "auto",
     tilt: Annotated[bool, typer.Option("--tilt", help="Fit a tilt of the optical axis (2 angles).")] = False,
     offset: Annotated[bool, typer.Option("--offset", help="Fit a stray-light/ambient offset.")] = False,
     gain: Annotated[bool, typer.Option("--gain", help="Fit a meter gain (prior 1 ± 3 %).")] = False,
     fixed_noise: Annotated[
         bool, typer.Option("--fixed-noise", help="One σ for every point, not (f·E)² + σ₀².")
     ] = False,
-    seed: Annotated[int, typer.Option("--seed", help="Seed of the sampler.")] = 0,
-    max_steps: Annotated[int, typer.Option("--max-steps", min=200, help="Step budget per model.")] = 20_000,
+    seed: Annotated[int, typer.Option("--seed", metavar="N", help="Seed of the sampler.")] = 0,
+    max_steps: Annotated[
+        int, typer.Option("--max-steps", metavar="N", min=200, help="Step budget per model.")
+    ] = 20_000,
     save: Annotated[
         bool, typer.Option("--save", help="Keep the chain with the run; a saved chain is extended.")
     ] = False,
@@ -455,19 +481,31 @@ def fit_cmd(
     _out(*present.fit(out))
 
 
-@app.command()
+@app.command(short_help="Export a run: IES, LDT, CSV or JSON.")
 @_reports_errors
 def export(
-    run_id: Annotated[str, typer.Argument(help="The run.")],
-    out: Annotated[str, typer.Option("--out", "-o", help="The file to write.")],
+    run_id: Annotated[str, typer.Argument(help="The run.", metavar="RUN_ID")],
+    out: Annotated[str, typer.Option("--out", "-o", metavar="FILE", help="The file to write.")],
     fmt: Annotated[
         str | None,
-        typer.Option("--format", help="ies (LM-63-2019), ies2002, ldt, csv or json (default: from --out's extension)."),
+        typer.Option(
+            "--format",
+            metavar="FORMAT",
+            help="ies (LM-63-2019), ies2002, ldt, csv or json (default: from --out's extension).",
+        ),
     ] = None,
-    grid: Annotated[str, typer.Option("--grid", help="Standard grid ΔC x Δγ to resample onto (IES/LDT).")] = "15x5",
-    symmetry: Annotated[str | None, typer.Option("--symmetrise", help="axial, bilateral or quadrant.")] = None,
-    system: Annotated[str, typer.Option("--system", help="C, or B / A: a Type B or A IES file (floodlights).")] = "C",
-    system_step: Annotated[float, typer.Option("--system-step", help="Step of the B/A grid (deg).")] = 2.5,
+    grid: Annotated[
+        str, typer.Option("--grid", metavar="CxG", help="Standard grid ΔC x Δγ to resample onto (IES/LDT).")
+    ] = "15x5",
+    symmetry: Annotated[
+        str | None, typer.Option("--symmetrise", metavar="SYMMETRISE", help="axial, bilateral or quadrant.")
+    ] = None,
+    system: Annotated[
+        str, typer.Option("--system", metavar="SYSTEM", help="C, or B / A: a Type B or A IES file (floodlights).")
+    ] = "C",
+    system_step: Annotated[
+        float, typer.Option("--system-step", metavar="DEG", help="Step of the B/A grid (deg).")
+    ] = 2.5,
     calibration: CalibrationOpt = None,
     db: DbOpt = None,
 ):
@@ -528,17 +566,25 @@ def _folder_out(out: str, command: str) -> None:
         )
 
 
-@app.command()
+@app.command(short_help="Convert a photometric file (IES, LDT; C, B, A).")
 @_reports_errors
 def convert(
-    source: Annotated[str, typer.Argument(help="An .ies or .ldt file.")],
-    out: Annotated[str, typer.Option("--out", "-o", help="The file to write (.ies or .ldt).")],
+    source: Annotated[str, typer.Argument(help="An .ies or .ldt file.", metavar="SOURCE")],
+    out: Annotated[str, typer.Option("--out", "-o", metavar="FILE", help="The file to write (.ies or .ldt).")],
     to: Annotated[
         str | None,
-        typer.Option("--to", help="ies (LM-63-2019), ies2002 or ldt (default: from --out's extension; .ies is 2019)."),
+        typer.Option(
+            "--to",
+            metavar="TO",
+            help="ies (LM-63-2019), ies2002 or ldt (default: from --out's extension; .ies is 2019).",
+        ),
     ] = None,
-    system: Annotated[str, typer.Option("--system", help="C, or B / A: a Type B or A IES file (floodlights).")] = "C",
-    system_step: Annotated[float, typer.Option("--system-step", help="Step of a resampled B/A grid (deg).")] = 2.5,
+    system: Annotated[
+        str, typer.Option("--system", metavar="SYSTEM", help="C, or B / A: a Type B or A IES file (floodlights).")
+    ] = "C",
+    system_step: Annotated[
+        float, typer.Option("--system-step", metavar="DEG", help="Step of a resampled B/A grid (deg).")
+    ] = 2.5,
     as_json: JsonOpt = False,
 ):
     """Convert a photometric file: IES LM-63-2019 / 2002 and EULUMDAT, Type C, B or A; flux before and after."""
@@ -565,19 +611,22 @@ def convert(
     )
 
 
-@app.command()
+@app.command(short_help="Draw a diagram of a run or a file.")
 @_reports_errors
 def plot(
-    source: Annotated[str, typer.Argument(help="A run id, or an .ies/.ldt file.")],
+    source: Annotated[str, typer.Argument(help="A run id, or an .ies/.ldt file.", metavar="SOURCE")],
     kind: Annotated[
-        str, typer.Option("--kind", help="polar, cartesian, isocandela, isolux, fit, corner or cct (colour).")
+        str,
+        typer.Option(
+            "--kind", metavar="KIND", help="polar, cartesian, isocandela, isolux, fit, corner or cct (colour)."
+        ),
     ],
-    out: Annotated[str, typer.Option("--out", "-o", help="The file to write: F.png or F.svg.")],
+    out: Annotated[str, typer.Option("--out", "-o", metavar="FILE", help="The file to write: F.png or F.svg.")],
     height: Annotated[
-        float, typer.Option("--height", help="Mounting height for isolux (m).", min=0.01, max=1000)
+        float, typer.Option("--height", metavar="M", help="Mounting height for isolux (m).", min=0.01, max=1000)
     ] = 3.0,
-    units: Annotated[str, typer.Option("--units", help="cd/klm or cd (polar, cartesian).")] = "",
-    seed: Annotated[int, typer.Option("--seed", help="Seed of the fit (fit, corner).")] = 0,
+    units: Annotated[str, typer.Option("--units", metavar="UNITS", help="cd/klm or cd (polar, cartesian).")] = "",
+    seed: Annotated[int, typer.Option("--seed", metavar="N", help="Seed of the fit (fit, corner).")] = 0,
     db: DbOpt = None,
 ):
     """Draw a diagram of a run or a photometric file."""
@@ -586,17 +635,20 @@ def plot(
     typer.echo(f"wrote {path}")
 
 
-@app.command()
+@app.command(short_help="An HTML (and PDF) report of a run.")
 @_reports_errors
 def report(
-    run_id: Annotated[str, typer.Argument(help="The run.")],
-    out: Annotated[str, typer.Option("--out", "-o", help="A folder: the HTML report (and PDF) are written into it.")],
+    run_id: Annotated[str, typer.Argument(help="The run.", metavar="RUN_ID")],
+    out: Annotated[
+        str, typer.Option("--out", "-o", metavar="DIR", help="A folder: the HTML report (and PDF) are written into it.")
+    ],
     height: Annotated[
-        float, typer.Option("--height", help="Mounting height of the isolux diagram (m).", min=0.01, max=1000)
+        float,
+        typer.Option("--height", metavar="M", help="Mounting height of the isolux diagram (m).", min=0.01, max=1000),
     ] = 3.0,
-    seed: Annotated[int, typer.Option("--seed", help="Seed of the fit.")] = 0,
+    seed: Annotated[int, typer.Option("--seed", metavar="N", help="Seed of the fit.")] = 0,
     pdf: Annotated[bool, typer.Option("--pdf", help="Also write the report as a paginated PDF.")] = False,
-    paper: Annotated[str, typer.Option("--paper", help="The PDF's paper: a4 or letter.")] = "a4",
+    paper: Annotated[str, typer.Option("--paper", metavar="PAPER", help="The PDF's paper: a4 or letter.")] = "a4",
     calibration: CalibrationOpt = None,
     db: DbOpt = None,
 ):
@@ -613,7 +665,7 @@ app.add_typer(config_app, name="config")
 
 @config_app.command("check")
 @_reports_errors
-def config_check(file: Annotated[str, typer.Argument(help="rig.toml")]):
+def config_check(file: Annotated[str, typer.Argument(help="rig.toml", metavar="FILE")]):
     """Validate a config file; print its hash and the plan it gives."""
     from rig import config as rc
 
@@ -644,10 +696,13 @@ app.add_typer(sim_app, name="sim")
 @_reports_errors
 def sim_serve(
     luminaire: Annotated[
-        str | None, typer.Option("--luminaire", help="Simulated luminaire SPEC (default: the config's).")
+        str | None,
+        typer.Option("--luminaire", metavar="SPEC", help="Simulated luminaire SPEC (default: the config's)."),
     ] = None,
-    speedup: Annotated[float, typer.Option("--speedup", help="Rig time per wall second.", min=0.01, max=10_000)] = 1.0,
-    seed: Annotated[int | None, typer.Option("--seed", help="Seed of the simulation's noise.")] = None,
+    speedup: Annotated[
+        float, typer.Option("--speedup", metavar="X", help="Rig time per wall second.", min=0.01, max=10_000)
+    ] = 1.0,
+    seed: Annotated[int | None, typer.Option("--seed", metavar="N", help="Seed of the simulation's noise.")] = None,
     config: ConfigOpt = None,
 ):
     """Start the emulated devices, print their port map as JSON on the first line, run until Ctrl-C.

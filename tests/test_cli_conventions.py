@@ -75,3 +75,17 @@ def test_the_dry_run_counts_the_warm_up(tmp_path):
     off.write_text("[scan.stabilisation]\nenabled = false\n")
     r = runner.invoke(app, ["scan", "--dry-run", "--config", str(off)])
     assert "the warm-up gate is off: the run will be marked unstabilised" in r.stdout
+
+
+def test_the_help_is_whole_at_80_columns_and_names_its_values(monkeypatch):
+    monkeypatch.setenv("COLUMNS", "80")
+    top = runner.invoke(app, ["-h"]).stdout
+    commands = top.split("Commands:", 1)[1]
+    assert "..." not in commands and "e.g." not in commands  # no sentence cut at "e.g."
+    for name in ("scan", "export", "convert", "report", "integrate"):
+        assert any(line.split()[:1] == [name] for line in commands.splitlines())
+    export = runner.invoke(app, ["export", "-h"]).stdout
+    options = export.split("Options:", 1)[1]
+    assert "<str>" not in options and "--out FILE" in options and "--db FILE" in options
+    assert "RUN_ID" in export
+    assert "--out DIR" in runner.invoke(app, ["report", "-h"]).stdout
