@@ -15,6 +15,7 @@ __all__ = [
     "FitOutcome",
     "PhotometricFile",
     "Run",
+    "convert",
     "dry_run",
     "open_run",
     "open_store",

@@ -130,7 +130,7 @@ def check_plot(kind: str, units: str, out) -> None:
         raise UsageError(f"--kind must be one of {', '.join(diagrams.KINDS)}, got '{kind}'")
     if units not in ("", "cd", "cd/klm"):
         raise UsageError(f"--units must be cd or cd/klm, got '{units}'")
-    diagrams.check_out(out)
+    diagrams.check_out(out)  # None: the figure is returned
 
 
 @dataclass
@@ -174,6 +174,10 @@ class _Measured:
     def title(self) -> str:
         return self.label
 
+    def subtitle(self) -> str:
+        """What a diagram names in small print under its title (a run's id, a file's name)."""
+        return ""
+
     def fit(
         self,
         model: str = "auto",
@@ -195,34 +199,37 @@ class _Measured:
         check_model(model)
         return _fit(self, model, tilt, offset, gain, fixed_noise, seed, max_steps, save, progress)
 
-    def plot(self, kind: str, out: str | Path, *, height_m: float = 3.0, units: str = "", seed: int = 0) -> Path:
-        """Draw one diagram (``kind`` one of :data:`rig.diagrams.KINDS`) into F.png or F.svg; returns its path."""
+    def plot(self, kind: str, out: str | Path | None = None, *, height_m: float = 3.0, units: str = "", seed: int = 0):
+        """Draw one diagram (``kind`` one of :data:`rig.diagrams.KINDS`) into F.png, F.svg or F.pdf and
+        return its path; with no ``out``, return the matplotlib Figure (a notebook shows it)."""
         from rig import diagrams
 
         check_plot(kind, units, out)
+        title, small = self.title(), self.subtitle()
         if kind == "cct":
             colour = self.colour()
             if colour is None:
                 raise DataError(f"{self.label}: no colour was measured (a chroma meter such as the CL-200A gives it)")
-            diagrams.cct_plot(colour, out, title=self.title())
-            return Path(out)
-        if kind in ("fit", "corner"):
+            drawn = diagrams.cct_plot(colour, out, title=title, subtitle=small)
+        elif kind in ("fit", "corner"):
             fitted = self.fit(seed=seed)
             if kind == "fit":
-                diagrams.fit_plot(fitted.result, fitted.data, out)
+                drawn = diagrams.fit_plot(fitted.result, fitted.data, out)
             else:
-                diagrams.corner_plot(fitted.result, out)
-            return Path(out)
-        dist, title = self.distribution(), self.title()
-        if kind == "polar":
-            diagrams.polar(dist, out, units=units or "cd/klm", title=title)
-        elif kind == "cartesian":
-            diagrams.cartesian(dist, out, units=units or "cd", title=title)
-        elif kind == "isocandela":
-            diagrams.isocandela(dist, out, title=title)
+                drawn = diagrams.corner_plot(fitted.result, out)
         else:
-            diagrams.isolux(dist, out, height_m=height_m, title=title)
-        return Path(out)
+            dist = self.distribution()
+            if kind == "polar":
+                drawn = diagrams.polar(dist, out, units=units or "cd/klm", title=title, subtitle=small)
+            elif kind == "cartesian":
+                drawn = diagrams.cartesian(dist, out, units=units or "cd", title=title, subtitle=small)
+            elif kind == "isocandela":
+                drawn = diagrams.isocandela(dist, out, title=title, subtitle=small)
+            elif kind == "cone":
+                drawn = diagrams.cone(dist, out, title=title, subtitle=small)
+            else:
+                drawn = diagrams.isolux(dist, out, height_m=height_m, title=title, subtitle=small)
+        return drawn["figure"] if out is None else Path(out)
 
 
 def _fit(src: _Measured, model, tilt, offset, gain, fixed_noise, seed, max_steps, save, progress=None) -> FitOutcome:
@@ -376,6 +383,11 @@ class PhotometricFile(_Measured):
     def title(self) -> str:
         return self._dist.keywords.get("LUMINAIRE") or self.path.name
 
+    def subtitle(self) -> str:
+        kw = self._dist.keywords
+        maker = " ".join(x for x in (kw.get("MANUFAC", ""), kw.get("LUMCAT", "")) if x)
+        return f"{self.path.name}" + (f" · {maker}" if maker else "")
+
     def fit_data(self):
         from rig.fit import FitData
 
@@ -444,7 +456,18 @@ class Run(_Measured):
         return self.run_id
 
     def title(self) -> str:
+        """The luminaire: ``[luminaire]`` manufacturer and catalogue number, else ``[run]
+        luminaire``, else the simulated luminaire, else the run."""
+        from rig.exports import luminaire_name
+
+        return luminaire_name(self._run_row())
+
+    def subtitle(self) -> str:
         return f"run {self.run_id}"
+
+    def _run_row(self):
+        with open_store(self.db, create=False) as store:
+            return store.run(self.run_id)
 
     def _load(self):
         with open_store(self.db, create=False) as store:

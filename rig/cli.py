@@ -618,10 +618,10 @@ def plot(
     kind: Annotated[
         str,
         typer.Option(
-            "--kind", metavar="KIND", help="polar, cartesian, isocandela, isolux, fit, corner or cct (colour)."
+            "--kind", metavar="KIND", help="polar, cartesian, isocandela, isolux, cone, fit, corner or cct (colour)."
         ),
     ],
-    out: Annotated[str, typer.Option("--out", "-o", metavar="FILE", help="The file to write: F.png or F.svg.")],
+    out: Annotated[str, typer.Option("--out", "-o", metavar="FILE", help="The file to write: F.png, F.svg or F.pdf.")],
     height: Annotated[
         float, typer.Option("--height", metavar="M", help="Mounting height for isolux (m).", min=0.01, max=1000)
     ] = 3.0,

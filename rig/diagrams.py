@@ -7,6 +7,9 @@ encodes, so tests can check what is drawn, not just that a file exists:
   with the beam angle marked (IES: 50 % of the maximum);
 - ``cartesian``: I against γ in both plane pairs, for narrow beams;
 - ``isocandela``: contours of I over a Lambert equal-area projection of each measured hemisphere;
+- ``cone``: the cone diagram of a downlight: at mounting heights of 1 to 5 m, the illuminance on
+  the axis E = I(0°)/h² and the diameter of the beam's pool, 2 h tan(β/2), β the IES beam angle
+  (50 % of the maximum) in each plane pair;
 - ``isolux``: horizontal illuminance E = I cos³γ / h² on the floor at mounting height h, labelled in lux;
 - ``fit``: the measured intensities against γ with the posterior median curve and its 68 %/95 % bands;
 - ``corner``: the posterior of a fit;
@@ -30,7 +33,9 @@ from rig.distribution import Distribution  # noqa: E402
 from rig.errors import DataError, UsageError  # noqa: E402
 from rig.photometry import beam_angles, flux, intensity_at, plane_pair_profile  # noqa: E402
 
-KINDS = ("polar", "cartesian", "isocandela", "isolux", "fit", "corner", "cct")
+KINDS = ("polar", "cartesian", "isocandela", "isolux", "cone", "fit", "corner", "cct")
+#: the mounting heights of a cone diagram (m)
+CONE_HEIGHTS_M = (1.0, 2.0, 3.0, 4.0, 5.0)
 _PLANES = {"C0–C180": (0.0, 180.0, "-"), "C90–C270": (90.0, 270.0, "--")}
 
 
@@ -46,23 +51,40 @@ def _plain_text(draw):
     return drawn
 
 
-def check_out(path: str | Path) -> Path:
+#: the image files a diagram is written to
+SUFFIXES = (".png", ".svg", ".pdf")
+
+
+def check_out(path: str | Path | None) -> Path | None:
+    """The diagram's file, checked before any drawing (None: no file, the figure is returned)."""
     from rig.files import check_destination
 
+    if path is None:
+        return None
     p = Path(path)
-    if p.suffix.lower() not in (".png", ".svg"):
-        raise UsageError(f"{p}: unsupported image type '{p.suffix or '(none)'}'; use .png or .svg")
+    if p.suffix.lower() not in SUFFIXES:
+        raise UsageError(f"{p}: unsupported image type '{p.suffix or '(none)'}'; use .png, .svg or .pdf")
     return check_destination(p)
 
 
-def _save(fig, out: Path) -> None:
-    """Save atomically (:func:`rig.files.write_atomic`), and close the figure in any case."""
+def _save(fig, out: Path | None) -> None:
+    """Save atomically (:func:`rig.files.write_atomic`), and close the figure in any case; with no
+    ``out`` the figure is left open for the caller (a notebook shows it), in the result's
+    ``"figure"``."""
     from rig.files import write_atomic
 
+    if out is None:
+        return
     try:
         write_atomic(out, lambda f: fig.savefig(f, dpi=130, format=out.suffix[1:].lower()))
     finally:
         plt.close(fig)
+
+
+def _small_print(fig, text: str) -> None:
+    """The diagram's provenance (a run id, a file name) in small print under its title."""
+    if text:
+        fig.text(0.5, 0.935, text, ha="center", va="top", fontsize=7, color="0.35")
 
 
 def _plane_profile(dist: Distribution, c_a: float, c_b: float) -> tuple[np.ndarray, np.ndarray]:
@@ -87,7 +109,9 @@ def _scale(dist: Distribution, units: str) -> tuple[float | None, float]:
 
 
 @_plain_text
-def polar(dist: Distribution, out: str | Path, units: str = "cd/klm", title: str = "") -> dict:
+def polar(
+    dist: Distribution, out: str | Path | None, units: str = "cd/klm", title: str = "", subtitle: str = ""
+) -> dict:
     out = check_out(out)
     phi, scale = _scale(dist, units)
     beams = beam_angles(dist, "IES").beam
@@ -105,6 +129,11 @@ def polar(dist: Distribution, out: str | Path, units: str = "cd/klm", title: str
             for sgn in (1, -1):
                 ax.plot([sgn * math.radians(b / 2)] * 2, [0, peak * 1.05], ":", color="tab:red", lw=1.0)
     ax.set_rlim(0, peak * 1.08)
+    # the halves: a positive angle from nadir is drawn to the right (counter-clockwise from the
+    # bottom), on plane C0 (solid) or C90 (dashed); the left half is C180 and C270
+    halves = {"right": ["C0", "C90"], "left": ["C180", "C270"]}
+    ax.text(math.radians(-135), peak * 1.2, "C180 (solid), C270 (dashed)", ha="center", fontsize=8)
+    ax.text(math.radians(135), peak * 1.2, "C0 (solid), C90 (dashed)", ha="center", fontsize=8)
     ax.set_thetagrids(np.arange(0, 360, 30), [f"{abs(((a + 180) % 360) - 180):.0f}°" for a in range(0, 360, 30)])
     ax.set_rlabel_position(100)
     ax.tick_params(axis="y", labelsize=8)
@@ -113,12 +142,22 @@ def polar(dist: Distribution, out: str | Path, units: str = "cd/klm", title: str
     ax.legend(loc="upper right", bbox_to_anchor=(1.12, 1.08), fontsize=9, frameon=False)
     fig.suptitle(title or "Luminous intensity distribution", fontsize=12, y=0.98)
     fig.text(0.5, 0.03, f"{units}  ·  Φ = {phi:.0f} lm  ·  {beam_text} (dotted)", ha="center", fontsize=9)
+    _small_print(fig, subtitle)
     _save(fig, out)
-    return {"units": units, "peak": peak, "beam_angle_deg": b0, "flux_lm": phi}
+    return {
+        "figure": fig if out is None else None,
+        "units": units,
+        "peak": peak,
+        "beam_angle_deg": b0,
+        "flux_lm": phi,
+        "halves": halves,
+    }
 
 
 @_plain_text
-def cartesian(dist: Distribution, out: str | Path, units: str = "cd", title: str = "") -> dict:
+def cartesian(
+    dist: Distribution, out: str | Path | None, units: str = "cd", title: str = "", subtitle: str = ""
+) -> dict:
     out = check_out(out)
     phi, scale = _scale(dist, units)
     fig, ax = plt.subplots(figsize=(7.2, 4.4))
@@ -140,8 +179,9 @@ def cartesian(dist: Distribution, out: str | Path, units: str = "cd", title: str
     ax.legend(fontsize=9, frameon=False)
     ax.set_title(title or "Luminous intensity", fontsize=11)
     fig.tight_layout()
+    _small_print(fig, subtitle)
     _save(fig, out)
-    return {"units": units, "peak": peak, "beam_angle_deg": b}
+    return {"figure": fig if out is None else None, "units": units, "peak": peak, "beam_angle_deg": b}
 
 
 def _hemispheres(dist: Distribution) -> list[tuple[str, float, float]]:
@@ -157,7 +197,7 @@ def _hemispheres(dist: Distribution) -> list[tuple[str, float, float]]:
 
 
 @_plain_text
-def isocandela(dist: Distribution, out: str | Path, title: str = "") -> dict:
+def isocandela(dist: Distribution, out: str | Path | None, title: str = "", subtitle: str = "") -> dict:
     out = check_out(out)
     halves = _hemispheres(dist)
     fig, axes = plt.subplots(1, len(halves), figsize=(5.6 * len(halves), 5.6), squeeze=False)
@@ -215,12 +255,15 @@ def isocandela(dist: Distribution, out: str | Path, title: str = "") -> dict:
         ax.set_title(name, fontsize=10)
     fig.suptitle(title or "Isocandela diagram (equal-area projection)", fontsize=12)
     fig.tight_layout(rect=(0, 0, 1, 0.95))
+    _small_print(fig, subtitle)
     _save(fig, out)
-    return {"levels_cd": levels, "labelled_cd": labelled}
+    return {"figure": fig if out is None else None, "levels_cd": levels, "labelled_cd": labelled}
 
 
 @_plain_text
-def isolux(dist: Distribution, out: str | Path, height_m: float = 3.0, title: str = "") -> dict:
+def isolux(
+    dist: Distribution, out: str | Path | None, height_m: float = 3.0, title: str = "", subtitle: str = ""
+) -> dict:
     if not height_m > 0:
         raise UsageError(f"mounting height must be positive, got {height_m}")
     out = check_out(out)
@@ -249,12 +292,66 @@ def isolux(dist: Distribution, out: str | Path, height_m: float = 3.0, title: st
         fontsize=9,
     )
     fig.tight_layout(rect=(0, 0.03, 1, 1))
+    _small_print(fig, subtitle)
     _save(fig, out)
     return {
+        "figure": fig if out is None else None,
         "height_m": height_m,
         "nadir_lux": nadir,
         "levels_lux": levels,
         "labelled_lux": [float(t.get_text().split()[0]) for t in texts],
+    }
+
+
+@_plain_text
+def cone(dist: Distribution, out: str | Path | None, title: str = "", subtitle: str = "") -> dict:
+    """The cone diagram: per mounting height h (:data:`CONE_HEIGHTS_M`), E on the axis = I(C, 0°)/h²
+    (lx; I at nadir, the mean over C) and the pool's diameter 2 h tan(β/2) in the C0–C180 and
+    C90–C270 plane pairs (IES beam angles β). DataError without a beam angle in either pair."""
+    out = check_out(out)
+    beams = beam_angles(dist, "IES").beam
+    b0, b90 = beams["C0-C180"], beams["C90-C270"]
+    if b0 is None or b90 is None:
+        raise DataError("no IES beam angle in both plane pairs (the intensity does not fall to 50 %): no cone diagram")
+    c_full, _ = dist.expanded()
+    i0 = float(np.mean([intensity_at(dist, float(c), 0.0) for c in c_full]))
+    h = np.array(CONE_HEIGHTS_M)
+    e0 = i0 / h**2
+    d0, d90 = (2 * h * math.tan(math.radians(b / 2)) for b in (b0, b90))
+    fig, ax = plt.subplots(figsize=(7.2, 5.4))
+    fig.subplots_adjust(top=0.86, bottom=0.2)
+    half = 0.5 * max(float(d0[-1]), float(d90[-1]))
+    ax.plot([0, -0.5 * d0[-1]], [0, -h[-1]], "-", color="black", lw=1.2)
+    ax.plot([0, 0.5 * d0[-1]], [0, -h[-1]], "-", color="black", lw=1.2)
+    ax.plot([0, -0.5 * d90[-1]], [0, -h[-1]], "--", color="0.4", lw=1.0)
+    ax.plot([0, 0.5 * d90[-1]], [0, -h[-1]], "--", color="0.4", lw=1.0)
+    for hk, ek, a, b in zip(h, e0, d0, d90, strict=True):
+        ax.plot([-0.5 * a, 0.5 * a], [-hk, -hk], "-", color="tab:orange", lw=2.0)
+        ax.text(half * 1.08, -hk, f"{hk:g} m: {ek:.4g} lx, ⌀ {a:.2f} m × {b:.2f} m", va="center", fontsize=9)
+    ax.set_xlim(-half * 1.1, half * 3.2)
+    ax.set_ylim(-h[-1] * 1.08, h[-1] * 0.05)
+    ax.set_xlabel("m")
+    ax.set_ylabel("mounting height (m)")
+    ax.set_yticks(-h, [f"{x:g}" for x in h])
+    ax.set_aspect("equal")
+    fig.suptitle(title or "Cone diagram", fontsize=12, y=0.98)
+    fig.text(
+        0.5,
+        0.03,
+        f"on the axis E = I(0°)/h², I(0°) = {i0:.4g} cd\n⌀ where I is 50 % of the maximum: beam angle "
+        f"{b0:.1f}° (C0–C180, solid) × {b90:.1f}° (C90–C270, dashed)",
+        ha="center",
+        fontsize=8,
+    )
+    _small_print(fig, subtitle)
+    _save(fig, out)
+    return {
+        "figure": fig if out is None else None,
+        "heights_m": h.tolist(),
+        "centre_lx": e0.tolist(),
+        "diameter_m": {"C0-C180": d0.tolist(), "C90-C270": d90.tolist()},
+        "beam_angle_deg": {"C0-C180": b0, "C90-C270": b90},
+        "intensity_nadir_cd": i0,
     }
 
 
@@ -272,7 +369,7 @@ def _nice_levels(top: float) -> list[float]:
 
 
 @_plain_text
-def fit_plot(res, data, out: str | Path, title: str = "") -> dict:
+def fit_plot(res, data, out: str | Path | None, title: str = "") -> dict:
     """Measured intensities against γ, the posterior median model and its 68 %/95 % bands (no tilt)."""
     out = check_out(out)
     from rig.fit import Posterior
@@ -303,11 +400,11 @@ def fit_plot(res, data, out: str | Path, title: str = "") -> dict:
     ax.set_title(title or f"Fit: Φ = {p['flux_lm']['median']:.1f} lm{s}", fontsize=11)
     fig.tight_layout()
     _save(fig, out)
-    return {"median_curve_cd": q[2], "gamma_deg": g_line}
+    return {"figure": fig if out is None else None, "median_curve_cd": q[2], "gamma_deg": g_line}
 
 
 @_plain_text
-def corner_plot(res, out: str | Path, title: str = "") -> dict:
+def corner_plot(res, out: str | Path | None, title: str = "") -> dict:
     out = check_out(out)
     import corner
 
@@ -328,11 +425,11 @@ def corner_plot(res, out: str | Path, title: str = "") -> dict:
     )
     fig.suptitle(title or f"Posterior, {res.spec.model} model", fontsize=11, x=0.7, y=0.95)
     _save(fig, out)
-    return {"parameters": keys, "n_samples": int(samples.shape[0])}
+    return {"figure": fig if out is None else None, "parameters": keys, "n_samples": int(samples.shape[0])}
 
 
 @_plain_text
-def cct_plot(colour, out: str | Path, title: str = "") -> dict:
+def cct_plot(colour, out: str | Path | None, title: str = "", subtitle: str = "") -> dict:
     """T_cp against γ: each C plane's points, the ring means, and Δu′v′ from the average (right axis).
 
     ``colour`` is a :class:`rig.colour.RunColour`.
@@ -374,5 +471,10 @@ def cct_plot(colour, out: str | Path, title: str = "") -> dict:
         fontsize=11,
     )
     fig.tight_layout()
+    _small_print(fig, subtitle)
     _save(fig, out)
-    return {"gamma_deg": [r["gamma_deg"] for r in rings], "cct_k_mean": [r["cct_k_mean"] for r in rings]}
+    return {
+        "figure": fig if out is None else None,
+        "gamma_deg": [r["gamma_deg"] for r in rings],
+        "cct_k_mean": [r["cct_k_mean"] for r in rings],
+    }

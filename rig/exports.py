@@ -83,6 +83,14 @@ def simulated(run: RunRow) -> bool:
     return bool((run.config_source or {}).get("sim"))
 
 
+def luminaire_name(run: RunRow) -> str:
+    """What a run's diagrams and report are titled with: ``[luminaire]`` manufacturer and catalogue
+    number, else ``[run] luminaire``, else the simulated luminaire's spec, else the run."""
+    lum, meta = run.config.get("luminaire", {}), run.config.get("run", {})
+    named = " ".join(x for x in (lum.get("manufacturer", ""), lum.get("catalogue_number", "")) if x)
+    return named or meta.get("luminaire") or run.luminaire or f"run {run.run_id}"
+
+
 def keywords(run: RunRow, rf: RunFlux) -> dict[str, str]:
     """The IES keywords of a run's export (the EULUMDAT header takes its fields from them): [TEST],
     [TESTLAB] and [ISSUEDATE] from ``[run]`` (``test``, ``test_lab``, ``issue_date``; else the run id,

@@ -14,10 +14,11 @@ from pathlib import Path
 from rig import diagrams
 from rig.analysis import run_flux
 from rig.errors import DataError
+from rig.exports import luminaire_name
 from rig.files import file_stem, write_atomic
 from rig.fit import PRIORS_TEXT
 from rig.opening import opening_from_config
-from rig.photometry import summary
+from rig.photometry import beam_angles, summary
 from rig.report_design import design_sections
 from rig.store import Store
 
@@ -293,21 +294,48 @@ def build(
     )
     with tempfile.TemporaryDirectory() as tmp:
         t = Path(tmp)
+        name, small = luminaire_name(run), f"run {run_id}"
         figs = [
-            ("polar", lambda p: diagrams.polar(dist, p), "Goniometric diagram, cd/klm: C0–C180 solid, C90–C270 dashed"),
-            ("cartesian", lambda p: diagrams.cartesian(dist, p), "Intensity against γ in both plane pairs"),
-            ("isocandela", lambda p: diagrams.isocandela(dist, p), "Isocandela contours, equal-area projection"),
+            (
+                "polar",
+                lambda p: diagrams.polar(dist, p, title=name, subtitle=small),
+                "Goniometric diagram, cd/klm: C0–C180 solid, C90–C270 dashed; C0 and C90 to the right",
+            ),
+            (
+                "cartesian",
+                lambda p: diagrams.cartesian(dist, p, title=name, subtitle=small),
+                "Intensity against γ in both plane pairs",
+            ),
+            (
+                "isocandela",
+                lambda p: diagrams.isocandela(dist, p, title=name, subtitle=small),
+                "Isocandela contours, equal-area projection",
+            ),
             (
                 "isolux",
-                lambda p: diagrams.isolux(dist, p, height_m),
+                lambda p: diagrams.isolux(dist, p, height_m, title=name, subtitle=small),
                 f"Isolux on the floor, mounting height {height_m:g} m",
             ),
             ("fit", lambda p: diagrams.fit_plot(best, data, p), "Measured intensities with the fitted model"),
             ("corner", lambda p: diagrams.corner_plot(best, p), "Posterior of the preferred model"),
         ]
+        beams = beam_angles(dist, "IES").beam
+        if beams["C0-C180"] is not None and beams["C90-C270"] is not None:
+            figs.insert(
+                4,
+                (
+                    "cone",
+                    lambda p: diagrams.cone(dist, p, title=name, subtitle=small),
+                    "Cone diagram: the illuminance on the axis and the beam's pool at 1 to 5 m",
+                ),
+            )
         if colour:
             figs.append(
-                ("cct", lambda p: diagrams.cct_plot(colour, p), "Correlated colour temperature and Δu′v′ against γ")
+                (
+                    "cct",
+                    lambda p: diagrams.cct_plot(colour, p, title=name, subtitle=small),
+                    "Correlated colour temperature and Δu′v′ against γ",
+                )
             )
         parts.append("<h2>Diagrams</h2>")
         for name, draw, caption in figs:
