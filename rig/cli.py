@@ -206,8 +206,8 @@ def ping(
     as_json: Annotated[bool, typer.Option("--json", help="Print a JSON list.")] = False,
 ):
     """List the servos on a Dynamixel bus (broadcast ping), with their IDs and models."""
-    port, baud, _, _ = manual.axes(config, port, baud)
-    rows = manual.ping(port, baud)
+    port, baud, _, _, where = manual.axes(config, port, baud)
+    rows = manual.ping(port, baud, where)
     if as_json:
         return _echo_json(rows)
     _out(present.servos(rows, port, baud))
@@ -665,8 +665,13 @@ app.add_typer(config_app, name="config")
 
 @config_app.command("check")
 @_reports_errors
-def config_check(file: Annotated[str, typer.Argument(help="rig.toml", metavar="FILE")]):
-    """Validate a config file; print its hash and the plan it gives."""
+def config_check(
+    file: Annotated[str, typer.Argument(help="rig.toml", metavar="FILE")],
+    strict: Annotated[bool, typer.Option("--strict", help="Exit 2 on a warning too (near field).")] = False,
+):
+    """Validate a config file; print its hash and the plan it gives; warn of what a run would warn
+    of from the config alone (the near field, against [luminaire]'s dimensions)."""
+    from rig import checks
     from rig import config as rc
 
     cfg, _ = rc.load(file)
@@ -676,6 +681,44 @@ def config_check(file: Annotated[str, typer.Argument(help="rig.toml", metavar="F
     )
     if row["violations"]:
         raise UsageError(f"{file}: {row['violations'][0]}")
+    near = checks.near_field_warning(cfg)
+    if near is not None:
+        _print_warnings([near])
+        if strict:
+            raise typer.Exit(2)
+    elif cfg.luminaire.largest_dimension_m() <= 0:
+        _err().print(
+            "rig: note: [luminaire] gives no luminous dimensions, so the near field cannot be judged",
+            markup=False,
+        )
+
+
+@app.command(short_help="Ask every configured device whether it answers.")
+@_reports_errors
+def doctor(
+    config: ConfigOpt = None,
+    sim: Annotated[bool, typer.Option("--sim", help="Ask the simulated rig's emulators instead.")] = False,
+    as_json: JsonOpt = False,
+):
+    """Open every device the config names (servo bus, photometer, power meter, relay) as a scan would,
+    ask each one harmless question (the axes' angles, one reading, the relay's state), and say what
+    answered. Nothing moves and nothing is switched. Exit 0 when all answer, 1 when one does not."""
+    from rig import config as rc
+    from rig.doctor import check_devices
+
+    cfg = rc.load(config)[0] if config else rc.RigConfig()
+    rows = check_devices(cfg, sim=sim)
+    if as_json:
+        _echo_json(rows)
+    else:
+        for r in rows:
+            if r["ok"]:
+                where = f"{r['port']}" + (f" ({r['port_key']})" if r["port_key"] else "")
+                typer.echo(f"ok   {r['role']} ({r['driver']}) on {where}: {present.doctor_answer(r)}")
+            else:
+                typer.echo(f"FAIL {r['role']} ({r['driver']}): {r['error']}")
+    if not all(r["ok"] for r in rows):
+        raise typer.Exit(1)
 
 
 @config_app.command("example")

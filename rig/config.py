@@ -192,6 +192,23 @@ class AxesConfig(_Section):
         return self
 
 
+class BusConfig(_Section):
+    """``[bus]``: the one serial line both axes' servos share (Dynamixel daisy-chain). Given here,
+    the port and baud are not written in the axis sections (which take them from here)."""
+
+    port: str = "/dev/ttyUSB0"
+    baud: int = 1_000_000
+
+    @field_validator("baud")
+    @classmethod
+    def _baud(cls, v: int) -> int:
+        from drivers.dynamixel import SDK_BAUDS
+
+        if v not in SDK_BAUDS:
+            raise ValueError(f"baud must be one of {', '.join(map(str, SDK_BAUDS))}")
+        return v
+
+
 def _servo_reach(ax: AxisSection) -> tuple[float, float]:
     """The axis angles (deg) the servo's tick range covers."""
     from drivers.dxl_units import reach_deg
@@ -557,6 +574,7 @@ class RunMetaConfig(_Section):
 
 class RigConfig(_Section):
     arm: ArmConfig = Field(default_factory=ArmConfig)
+    bus: BusConfig | None = None
     axes: AxesConfig = Field(default_factory=AxesConfig)
     photometer: SerializeAsAny[PhotometerConfig] = Field(default_factory=T10AConfig)
     power: PowerConfig | None = None
@@ -565,6 +583,28 @@ class RigConfig(_Section):
     sim: SimConfig = Field(default_factory=SimConfig)
     run: RunMetaConfig = Field(default_factory=RunMetaConfig)
     luminaire: LuminaireConfig = Field(default_factory=LuminaireConfig)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _shared_bus(cls, data):
+        """``[bus]`` sets both axes' port and baud; an axis that also writes one is refused, so the
+        port is written once and cannot disagree with itself."""
+        if not (isinstance(data, dict) and isinstance(data.get("bus"), dict)):
+            return data
+        try:
+            bus = BusConfig.model_validate(data["bus"])
+        except ValidationError as exc:
+            raise _KeyError(*_prefixed(exc, "bus")) from None
+        axes = dict(data.get("axes") or {})
+        for name in ("azimuth", "elevation"):
+            given = dict(axes.get(name) or {})
+            for key in ("port", "baud"):
+                if key in given and given[key] != getattr(bus, key):
+                    raise _KeyError(
+                        f"axes.{name}.{key}", f"the servo bus's {key} is [bus] {key}; leave it out of the axis"
+                    )
+            axes[name] = {**given, "port": bus.port, "baud": bus.baud}
+        return {**data, "bus": bus, "axes": axes}
 
     @model_validator(mode="before")
     @classmethod
@@ -618,7 +658,12 @@ class RigConfig(_Section):
         return self
 
     def as_dict(self) -> dict:
-        return self.model_dump(mode="json")
+        """The effective config as JSON data; without ``[bus]`` no ``bus`` key (so a config that
+        does not use it hashes as it did before the section existed)."""
+        out = self.model_dump(mode="json")
+        if out.get("bus") is None:
+            out.pop("bus", None)
+        return out
 
     def hash(self) -> str:
         """SHA-256 of the canonical JSON of the whole effective configuration (first 16 hex digits)."""
@@ -849,10 +894,12 @@ c0_reference = "C0 along the luminaire's length, towards its mains lead"
 centre_offset_m = [0.0, 0.0, 0.0]   # photometric centre relative to the rig centre (x, y, z; m, z up)
 min_distance_ratio = 5.0            # warn below this multiple of the largest luminous dimension
 
-[axes.azimuth]                      # C axis; both axes share one Dynamixel bus
-driver = "dynamixel"
+[bus]                               # the Dynamixel bus both axes share (the axes then leave port and baud out)
 port = "/dev/ttyUSB0"
 baud = 1000000
+
+[axes.azimuth]                      # C axis
+driver = "dynamixel"
 id = 1
 gear_ratio = 1.0                    # servo revolutions per axis revolution
 zero_offset_deg = 0.0               # axis angle at servo tick 2048
@@ -869,8 +916,6 @@ retries = 3                         # per bus exchange
 
 [axes.elevation]                    # γ axis: 0 nadir, 180 zenith
 driver = "dynamixel"
-port = "/dev/ttyUSB0"
-baud = 1000000
 id = 2
 gear_ratio = 1.0
 zero_offset_deg = 90.0

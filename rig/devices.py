@@ -19,7 +19,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field
 
-from drivers.base import Clock, DeviceError, OpenContext, Photometer, Positioner, PowerMeter, Reading
+from drivers.base import Clock, DeviceError, OpenContext, Photometer, PortError, Positioner, PowerMeter, Reading
 from rig.config import ModbusLuxConfig, PhotometerConfig, RigConfig, T10AConfig
 from rig.errors import UsageError
 from rig.portlock import PortLock
@@ -141,13 +141,29 @@ class Guarded:
         return call
 
 
-def open_device(cfg: RigConfig, role: str, ctx: OpenContext) -> Guarded:
-    """Open the device of ``role`` that ``cfg`` describes, through its registered driver."""
+def port_key(cfg: RigConfig, role: str) -> str:
+    """The config key a role's port is set by: ``bus.port`` for the servo bus when ``[bus]`` is
+    given (else both axes' ``port``), else the role's section's ``port``."""
+    if role == POSITIONER:
+        return "bus.port" if cfg.bus is not None else "axes.azimuth.port and axes.elevation.port"
+    return f"{role}.port"
+
+
+def open_device(cfg: RigConfig, role: str, ctx: OpenContext, where: str | None = None) -> Guarded:
+    """Open the device of ``role`` that ``cfg`` describes, through its registered driver. A port that
+    cannot be opened is named with the device and the config key it comes from (or ``where``, a
+    command's option)."""
     section = section_of(cfg, role)
     if section is None:
         raise UsageError(f"the config has no {role} section")
     try:
         return Guarded(role, kind_of(role, driver_of(section)).open(section, ctx))
+    except PortError as exc:
+        if ctx.port is not None or ctx.transport is not None:  # the simulated rig's own line
+            raise
+        named = PortError(f"the {role} ({driver_of(section)}, {where or port_key(cfg, role)}): {exc}")
+        named.role = role
+        raise named from None
     except DeviceError as exc:
         if exc.role is None:
             exc.role = role

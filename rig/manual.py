@@ -22,6 +22,12 @@ def axes(config=None, port=None, baud=None, az_id=None, el_id=None):
     from rig import config as rc
 
     cfg = rc.load(config)[0] if config else rc.RigConfig()
+    if port is None and config:
+        from rig.devices import POSITIONER, port_key
+
+        where = f"{port_key(cfg, POSITIONER)} of {config}"
+    else:
+        where = "--port"
     port = port or (cfg.axes.azimuth.port if config else None)
     if port is None:
         raise UsageError("give --port, or --config with the axes' port")
@@ -33,24 +39,41 @@ def axes(config=None, port=None, baud=None, az_id=None, el_id=None):
     if el_id is not None:
         check_id(el_id)
         el = replace(el, servo_id=el_id)
-    return port, baud or cfg.axes.azimuth.baud, az, el
+    return port, baud or cfg.axes.azimuth.baud, az, el, where
 
 
 @contextmanager
-def gantry(port: str, baud: int, az, el):
-    """The two-axis gantry on a Dynamixel bus, closed on exit."""
-    from drivers.dynamixel import DynamixelBus, open_gantry
+def _bus(port: str, baud: int, where: str):
+    """The Dynamixel bus on ``port``, closed on exit; a port that cannot be opened is named with
+    where it came from (``--port``, or the config key)."""
+    from drivers.base import PortError
+    from drivers.dynamixel import DynamixelBus
 
-    with DynamixelBus(port, baud=baud) as bus:
+    try:
+        bus = DynamixelBus(port, baud=baud).__enter__()
+    except PortError as exc:
+        raise PortError(f"the servo bus ({where}): {exc}") from None
+    try:
+        yield bus
+    finally:
+        bus.__exit__(None, None, None)
+
+
+@contextmanager
+def gantry(port: str, baud: int, az, el, where: str = "--port"):
+    """The two-axis gantry on a Dynamixel bus, closed on exit."""
+    from drivers.dynamixel import open_gantry
+
+    with _bus(port, baud, where) as bus:
         yield open_gantry(bus, az, el)
 
 
-def ping(port: str, baud: int) -> list[dict]:
+def ping(port: str, baud: int, where: str = "--port") -> list[dict]:
     """The servos that answer a broadcast ping: id, model number and name, firmware."""
     from drivers.base import DeviceError
-    from drivers.dynamixel import DynamixelBus, model_name
+    from drivers.dynamixel import model_name
 
-    with DynamixelBus(port, baud=baud) as bus:
+    with _bus(port, baud, where) as bus:
         found = bus.scan()
     if not found:
         raise DeviceError(f"no servo answered on {port} at {baud} baud")
@@ -59,8 +82,8 @@ def ping(port: str, baud: int) -> list[dict]:
 
 def home(config=None, port=None, baud=None, az_id=None, el_id=None) -> dict[str, float]:
     """Move both axes home; the settled read-back angles (deg) by axis."""
-    port, baud, az, el = axes(config, port, baud, az_id, el_id)
-    with gantry(port, baud, az, el) as g:
+    port, baud, az, el, where = axes(config, port, baud, az_id, el_id)
+    with gantry(port, baud, az, el, where) as g:
         return g.home()
 
 
@@ -69,9 +92,9 @@ def jog(axis: str, deg: float, config=None, port=None, baud=None, az_id=None, el
     if axis.lower() not in AXIS_NAMES:
         raise UsageError(f"--axis must be az or el, got '{axis}'")
     name = AXIS_NAMES[axis.lower()]
-    port, baud, az, el = axes(config, port, baud, az_id, el_id)
+    port, baud, az, el, where = axes(config, port, baud, az_id, el_id)
     (az if name == "azimuth" else el).check(deg)  # before any byte is sent
-    with gantry(port, baud, az, el) as g:
+    with gantry(port, baud, az, el, where) as g:
         return name, g.move_axes({name: deg})[name]
 
 
@@ -123,7 +146,7 @@ def meter(role: str, cfg):
     from drivers.base import Clock, OpenContext
     from rig.devices import PHOTOMETER, open_device
 
-    dev = open_device(cfg, role, OpenContext(Clock(1.0)))
+    dev = open_device(cfg, role, OpenContext(Clock(1.0)), where="--port")
     try:
         yield (lambda: reading_row(dev.read())) if role == PHOTOMETER else dev.read_power
     finally:

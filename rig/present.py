@@ -371,3 +371,17 @@ def fit(out: dict) -> list:
     lines.append(out["adequacy"])
     lines.append(f"{r['n_beyond_3sigma']} of {r['n_points']} points beyond 3σ of the posterior-predictive median")
     return lines
+
+
+def doctor_answer(row: dict) -> str:
+    """``rig doctor``: what one device answered, in a few words."""
+    a = row["answer"] or {}
+    if row["role"] == "positioner":
+        return f"C {a['c_deg']:.2f}°, γ {a['gamma_deg']:.2f}°"
+    if row["role"] == "photometer":
+        return f"{a['lux']:.5g} lx" if a.get("lux") is not None else f"a flagged reading ({', '.join(a['flags'])})"
+    if row["role"] == "power":
+        return f"{a['voltage_v']:.1f} V, {a['power_w']:.2f} W"
+    if row["role"] == "relay":
+        return f"the luminaire is {'on' if a['light_on'] else 'off'}"
+    return "answered"
