@@ -302,6 +302,12 @@ def scan(
     ] = None,
     dry_run: Annotated[bool, typer.Option("--dry-run", help="Print the plan and its estimate; move nothing.")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON on stdout.")] = False,
+    live: Annotated[
+        bool, typer.Option("--live", help="Serve a live view of the scan on 127.0.0.1 (its address on stderr).")
+    ] = False,
+    live_port: Annotated[
+        int, typer.Option("--live-port", metavar="N", min=0, max=65535, help="Its port (0: any free).")
+    ] = 0,
     db: DbOpt = None,
 ):
     """Scan the luminaire: move, settle, read and store every planned point, then report the flux."""
@@ -324,15 +330,33 @@ def scan(
         from rig.files import check_destination
 
         check_destination(out, folder=True)  # before the first move, not after the scan
-    _scan_quietly(
-        lambda display: api.scan(
-            config, sim=sim, luminaire=luminaire, grid=grid, seed=seed, mode=mode, db=db, display=display
-        ),
-        db,
-        None,
-        as_json,
-        out,
-    )
+    with contextlib.ExitStack() as stack:
+        if live:
+            stack.enter_context(_live_view(db, "latest", live_port))
+        _scan_quietly(
+            lambda display: api.scan(
+                config, sim=sim, luminaire=luminaire, grid=grid, seed=seed, mode=mode, db=db, display=display
+            ),
+            db,
+            None,
+            as_json,
+            out,
+        )
+
+
+@contextlib.contextmanager
+def _live_view(db: str | None, ref: str, port: int, flag: str = "--live-port"):
+    """The live view's server (:mod:`rig.live`) while the block runs; its address on stderr."""
+    from rig.live import LiveServer
+    from rig.store import default_db
+
+    try:
+        server = LiveServer(db or default_db(), ref, port=port)
+    except OSError as exc:
+        raise UsageError(f"{flag} {port}: cannot serve the live view there ({exc.strerror or exc})") from None
+    with server:
+        _err().print(f"rig: live view at {server.url}", markup=False)
+        yield server
 
 
 def _scan_quietly(start, db, run_id, as_json: bool, out: str | None) -> None:
@@ -384,6 +408,27 @@ def _print_dry_run(cfg, as_json: bool, sim: bool = False) -> None:
         typer.echo(line)
     if row["violations"]:
         raise typer.Exit(2)
+
+
+@app.command(short_help="Follow a run in the browser as its points arrive.")
+@_reports_errors
+def live(
+    run_id: Annotated[str, typer.Argument(help="The run (an id, a prefix, or latest).", metavar="RUN_ID")] = "latest",
+    port: Annotated[int, typer.Option("--port", metavar="N", min=0, max=65535, help="The port (0: any free).")] = 0,
+    db: DbOpt = None,
+):
+    """Serve a live view of a run on 127.0.0.1: the goniometric diagram and an isocandela map drawn so
+    far, the progress and the rig time left, the warm-up gate, the warnings. It reads the store, so it
+    follows a scan run by another process; Ctrl-C stops it."""
+    import time
+
+    api.check_run_id(run_id)
+    with _live_view(db, run_id, port, "--port"):
+        try:
+            while True:
+                time.sleep(3600)
+        except KeyboardInterrupt:
+            pass
 
 
 @app.command(short_help="Measure what an interrupted run is missing.")
