@@ -59,7 +59,7 @@ def test_the_server_serves_the_page_and_the_state_and_leaves_nothing_running(sim
     with LiveServer(db, run_id) as server:
         assert server.url.startswith("http://127.0.0.1:")
         page = urllib.request.urlopen(server.url, timeout=10).read().decode()
-        assert "<canvas id=\"polar\"" in page and "state.json" in page
+        assert '<canvas id="polar"' in page and "state.json" in page
         got = json.loads(urllib.request.urlopen(server.url + "state.json", timeout=10).read())
         assert got["run_id"] == run_id and got["points_done"] > 400
     missing = LiveServer(db, "zz-none")
