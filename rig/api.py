@@ -446,6 +446,8 @@ class Run(_Measured):
     #: a photometer calibration to compute with instead of the stored one (``rig integrate RUN
     #: --calibration FILE``; :func:`rig.config.load_calibration`): the stored run is not changed
     calibration: dict | None = None
+    #: what laid out the last report's PDF: "chromium", or "matplotlib" where no Chromium is installed
+    pdf_engine: str | None = None
     _cache: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -722,11 +724,9 @@ class Run(_Measured):
                 calibration=self.calibration,
             )
         if pdf:
-            from rig.report_pdf import write_pdf
+            from rig.report_print import print_pdf
 
-            write_pdf(
-                path.read_text(encoding="utf-8"), path.with_suffix(".pdf"), paper, f"goniorig report {self.run_id}"
-            )
+            self.pdf_engine = print_pdf(path, path.with_suffix(".pdf"), paper, f"goniorig report {self.run_id}")
         return path
 
     def write_files(self, out_dir: str | Path) -> list[str]:

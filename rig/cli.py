@@ -700,7 +700,18 @@ def report(
     """One self-contained HTML report of a run (images inlined; opens with no network), and with --pdf
     the same as a PDF a lab can send."""
     _folder_out(out, "rig report")
-    path = api.open_run(run_id, db, calibration).report(out, seed=seed, height_m=height, pdf=pdf, paper=paper)
+    run = api.open_run(run_id, db, calibration)
+    path = run.report(out, seed=seed, height_m=height, pdf=pdf, paper=paper)
+    if pdf and run.pdf_engine == "matplotlib":
+        _print_warnings(
+            [
+                {
+                    "code": "pdf_plain",
+                    "message": "no Chromium is installed, so the PDF was laid out by matplotlib (plain tables, "
+                    "no summary layout); install chromium for the typeset PDF",
+                }
+            ]
+        )
     typer.echo(f"wrote {path}" + (f" and {path.with_suffix('.pdf')}" if pdf else ""))
 
 

@@ -574,7 +574,9 @@ class RunMetaConfig(_Section):
 
 class RigConfig(_Section):
     arm: ArmConfig = Field(default_factory=ArmConfig)
-    bus: BusConfig | None = None
+    #: sugar for the axes' shared port and baud: applied to them, and not stored or hashed itself
+    #: (a config with [bus] is the same config as one that writes the port in both axes)
+    bus: BusConfig | None = Field(default=None, exclude=True)
     axes: AxesConfig = Field(default_factory=AxesConfig)
     photometer: SerializeAsAny[PhotometerConfig] = Field(default_factory=T10AConfig)
     power: PowerConfig | None = None
@@ -658,12 +660,8 @@ class RigConfig(_Section):
         return self
 
     def as_dict(self) -> dict:
-        """The effective config as JSON data; without ``[bus]`` no ``bus`` key (so a config that
-        does not use it hashes as it did before the section existed)."""
-        out = self.model_dump(mode="json")
-        if out.get("bus") is None:
-            out.pop("bus", None)
-        return out
+        """The effective config as JSON data (``[bus]`` is in the axes' ports, not a key of its own)."""
+        return self.model_dump(mode="json")
 
     def hash(self) -> str:
         """SHA-256 of the canonical JSON of the whole effective configuration (first 16 hex digits)."""

@@ -12,6 +12,7 @@ import tempfile
 from pathlib import Path
 
 from rig import diagrams
+from rig import report_tables as tables
 from rig.analysis import run_flux
 from rig.errors import DataError
 from rig.exports import luminaire_name
@@ -28,14 +29,22 @@ h1 { font-size: 1.6em } h2 { font-size: 1.25em; border-bottom: 1px solid #ccc; m
 table { border-collapse: collapse; margin: 0.6em 0 } td, th { border: 1px solid #ccc; padding: 0.25em 0.6em }
 th { background: #f3f3f3; text-align: left } td.n { text-align: right; font-variant-numeric: tabular-nums }
 figure { margin: 1em 0 } figcaption { color: #555; font-size: 0.9em } img { max-width: 100%; border: 1px solid #eee }
-.warn { color: #a40 }
+.warn { color: #a40 } .small { color: #666; font-size: 0.85em }
+.summary table td:first-child { width: 22em }
+@media print {
+  body { margin: 0; max-width: none; font-size: 10pt }
+  .summary { break-after: page } .summary img { max-height: 120mm }
+  h2, h3 { break-after: avoid } tr, figure, img, li { break-inside: avoid }
+  thead { display: table-header-group }
+}
 """
 
 
 def _table(rows, head=None) -> str:
     out = ["<table>"]
-    if head:
-        out.append("<tr>" + "".join(f"<th>{html.escape(str(h))}</th>" for h in head) + "</tr>")
+    if head:  # in <thead>: a printed table that runs over a page repeats it
+        out.append("<thead><tr>" + "".join(f"<th>{html.escape(str(h))}</th>" for h in head) + "</tr></thead>")
+    out.append("<tbody>")
     for r in rows:
         cells = []
         for v in r:
@@ -43,7 +52,7 @@ def _table(rows, head=None) -> str:
             text = f"{v:.4g}" if isinstance(v, float) else str(v)
             cells.append(f"<td class='n'>{html.escape(text)}</td>" if num else f"<td>{html.escape(text)}</td>")
         out.append("<tr>" + "".join(cells) + "</tr>")
-    out.append("</table>")
+    out.append("</tbody></table>")
     return "\n".join(out)
 
 
@@ -100,9 +109,15 @@ def build(
     cfg = run.config
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    name, small = luminaire_name(run), f"run {run_id}"
+    with tempfile.TemporaryDirectory() as tmp:
+        first = Path(tmp) / "summary-polar.png"
+        diagrams.polar(dist, first, title=name, subtitle=small)
+        polar_img = _img(first, "Goniometric diagram, cd/klm: C0–C180 solid, C90–C270 dashed; C0 and C90 to the right")
     parts = [
         f"<!doctype html><html lang='en'><head><meta charset='utf-8'><title>goniorig report {run_id}</title>"
         f"<style>{_CSS}</style></head><body>",
+        tables.summary_page(name, run_id, tables.key_figures(rf, s, colour, cfg, run), polar_img, _table),
         f"<h1>Photometric report — run {html.escape(run_id)}</h1>",
     ]
     flagged = sum(1 for p in points if p.flags)
@@ -262,6 +277,8 @@ def build(
             ]
         )
     )
+    parts.append(tables.intensity_table(dist, _table))
+    parts.append(tables.luminance_table(dist, _luminaire(cfg), _table))
     parts += design_sections(s, _table)
     if colour:
         parts.append(_colour_section(colour))
@@ -294,7 +311,6 @@ def build(
     )
     with tempfile.TemporaryDirectory() as tmp:
         t = Path(tmp)
-        name, small = luminaire_name(run), f"run {run_id}"
         figs = [
             (
                 "polar",
@@ -342,13 +358,7 @@ def build(
             path = t / f"{name}.png"
             draw(path)
             parts.append(_img(path, caption))
-    parts.append(
-        "<h2>Event log</h2>"
-        + _table(
-            [(f"{e['t']:.1f}" if e["t"] is not None else "", e["kind"], e["message"]) for e in events],
-            ["rig time (s)", "kind", "message"],
-        )
-    )
+    parts.append(tables.customer_events(events, _table))
     parts.append("</body></html>")
     out = out_dir / f"report-{file_stem(run_id)}.html"
     write_atomic(out, "\n".join(parts).encode("utf-8"))
@@ -462,3 +472,10 @@ def _lm79_sections(run, cfg: dict, rf, events: list[dict]) -> list[str]:
         "<h2>Test conditions</h2>" + conditions,
         "<h2>Electrical data</h2>" + electrical,
     ]
+
+
+def _luminaire(cfg: dict):
+    """The run's ``[luminaire]`` section, read by today's schema."""
+    from rig.config import from_dict
+
+    return from_dict(cfg, stored=True).luminaire

@@ -18,7 +18,10 @@ runner = CliRunner()
 
 
 def test_example_is_the_defaults():
-    assert from_dict(tomllib.loads(EXAMPLE)) == RigConfig()
+    # the template writes the servos' port once, in [bus]: the same effective config as the defaults
+    example = from_dict(tomllib.loads(EXAMPLE))
+    assert example.as_dict() == RigConfig().as_dict() and example.hash() == RigConfig().hash()
+    assert example.bus is not None and example.bus.port == RigConfig().axes.azimuth.port
 
 
 def test_config_example_and_check_commands(tmp_path):

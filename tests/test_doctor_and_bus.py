@@ -67,7 +67,7 @@ def test_the_bus_is_written_once(tmp_path):
     example = tmp_path / "example.toml"
     example.write_text(runner.invoke(app, ["config", "example"]).stdout)
     assert load(example)[0].bus is not None
-    assert "bus" not in from_dict({}).as_dict()
+    assert "bus" not in from_dict({"bus": {"port": "/dev/ttyACM0"}}).as_dict()  # in the axes' ports only
 
 
 def test_config_check_judges_the_near_field(tmp_path):

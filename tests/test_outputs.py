@@ -199,8 +199,8 @@ def test_report_is_self_contained(run):
     h3 = [b.text for b in blocks if b.kind == "h3"]
     assert h3[h3.index("Viewed crosswise") + 1] == "Viewed endwise"
     assert "No UGR table" not in html
-    assert sum(b.kind == "img" for b in blocks) == 6
-    assert html.count("<img") == 6 and html.count("data:image/png;base64,") == 6
+    assert sum(b.kind == "img" for b in blocks) == 8  # the summary page's polar diagram and the cone too
+    assert html.count("<img") == 8 and html.count("data:image/png;base64,") == 8
     assert "http://" not in html and "https://" not in html  # nothing to fetch
     for section in ("Zonal lumens", "CIE flux code", "model comparison", "Event log", "meter_class", "efficacy"):
         assert section.lower() in html.lower()
@@ -236,7 +236,8 @@ def _check_pdf(path: Path, size_pt: tuple[float, float], tmp: Path) -> int:
 
     data = path.read_bytes()
     assert data.startswith(b"%PDF-") and data.rstrip().endswith(b"%%EOF")
-    boxes = re.findall(rb"/Type /Page\b.*?/MediaBox \[ 0 0 ([\d.]+) ([\d.]+) \]", data, re.S)
+    # matplotlib writes "[ 0 0 w h ]", Chromium's Skia "[0 0 w h]"
+    boxes = re.findall(rb"/Type /Page\b.*?/MediaBox \[\s*0 0 ([\d.]+) ([\d.]+)\s*\]", data, re.S)
     assert len(boxes) >= 3, "a report of several pages"
     assert all(abs(float(w) - size_pt[0]) < 1 and abs(float(h) - size_pt[1]) < 1 for w, h in boxes), boxes[:2]
     pdftoppm = shutil.which("pdftoppm")
@@ -250,7 +251,8 @@ def _check_pdf(path: Path, size_pt: tuple[float, float], tmp: Path) -> int:
 
         img = mpimg.imread(png)
         assert img.shape[0] > img.shape[1] > 100  # portrait
-        assert float(np.std(img[..., :3])) > 0.02 and float(np.mean(img[..., :3])) < 0.99  # not blank
+        # not blank (the summary page is mostly white paper: its ink shows in the spread)
+        assert float(np.std(img[..., :3])) > 0.02 and float(np.mean(img[..., :3])) < 0.999
     return len(boxes)
 
 
@@ -308,7 +310,8 @@ def test_report_renders_in_headless_chromium(run, tmp_path):
     assert m, r.stdout[:500]
     got = json.loads(html_lib.unescape(m.group(1)))
     assert got["errors"] == [], got["errors"]
-    assert got["images"] == got["decoded"] == 6, got
+    # the summary page's polar diagram, then polar, cartesian, isocandela, isolux, cone, fit, corner
+    assert got["images"] == got["decoded"] == 8, got
     assert 600 <= got["width"] <= 2000 and got["height"] > 1600, got
     assert got["flux"].startswith(f"Φ = {run_flux_lm:.1f} lm")
     shot = tmp_path / "shot.png"

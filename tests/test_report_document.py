@@ -1,0 +1,101 @@
+"""The report as a document a lab sends (issue 27): a summary page (the luminaire, its key figures
+with U and k, the polar diagram), the intensity table, the luminance table, a cone diagram, the
+event log reduced to what a customer needs, typeset by headless Chromium with print CSS."""
+
+from __future__ import annotations
+
+import math
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+from analytic import spot
+from typer.testing import CliRunner
+
+from rig import report_tables as tables
+from rig.cli import app
+from rig.config import LuminaireConfig
+from rig.distribution import Symmetry
+from rig.photometry import intensity_at
+from rig.report import _table
+
+runner = CliRunner()
+
+
+def test_the_projected_area_is_the_bottom_and_the_side_seen_from_the_direction():
+    disk = LuminaireConfig(luminous_diameter_m=0.2, luminous_height_m=0.05)
+    assert tables.projected_area_m2(disk, 0.0, 0.0) == pytest.approx(math.pi * 0.01)
+    assert tables.projected_area_m2(disk, 30.0, 90.0) == pytest.approx(0.05 * 0.2)
+    box = LuminaireConfig(luminous_length_m=0.6, luminous_width_m=0.2, luminous_height_m=0.1)
+    g = math.radians(65.0)
+    # C0 along the length: seen from C0 the side is the width's face, from C90 the length's
+    assert tables.projected_area_m2(box, 0.0, 65.0) == pytest.approx(0.12 * math.cos(g) + 0.1 * 0.2 * math.sin(g))
+    assert tables.projected_area_m2(box, 90.0, 65.0) == pytest.approx(0.12 * math.cos(g) + 0.1 * 0.6 * math.sin(g))
+    assert tables.projected_area_m2(LuminaireConfig(), 0.0, 65.0) is None
+
+
+def test_the_intensity_and_luminance_tables_hold_the_distributions_values():
+    dist = spot(4, Symmetry.NONE, a=0.3)
+    text = tables.intensity_table(dist, _table)
+    assert text.count("<th>C") == len(tables.INTENSITY_PLANES) and "<thead>" in text
+    want = round(float(intensity_at(dist, 45.0, 30.0)), 1)
+    assert f"<td class='n'>{want:.4g}</td>" in text
+    box = LuminaireConfig(luminous_length_m=0.6, luminous_width_m=0.2)
+    lum = tables.luminance_table(dist, box, _table)
+    expect = round(float(intensity_at(dist, 90.0, 65.0)) / (0.12 * math.cos(math.radians(65.0))))
+    assert f"<td class='n'>{expect}</td>" in lum
+    assert "no luminous dimensions" in tables.luminance_table(dist, LuminaireConfig(), _table)
+
+
+def test_the_customer_event_log_keeps_what_a_report_needs_and_counts_the_rest():
+    events = [
+        {"t": 1.0, "kind": "stabilisation", "message": "stable"},
+        {"t": 2.0, "kind": "retry", "message": "bus retry 1"},
+        {"t": 3.0, "kind": "retry", "message": "bus retry 2"},
+        {"t": 4.0, "kind": "fault", "message": "meter timeout, recovered"},
+        {"t": 9.0, "kind": "end", "message": "complete"},
+    ]
+    text = tables.customer_events(events, _table)
+    assert "stable" in text and "complete" in text and "bus retry" not in text
+    assert "Also 1 fault, 2 retry events (every event: rig show RUN --json)." in text
+
+
+def _pdftotext():
+    return shutil.which("pdftotext")
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(
+    shutil.which("chromium") is None or _pdftotext() is None,
+    reason="needs Chromium and poppler-utils (.ci/run installs both with apt-get when it can)",
+)
+def test_the_pdf_is_a_document_typeset_by_chromium(sim_run, tmp_path):
+    _, db, run_id, flux_lm = sim_run
+    out = tmp_path / "report"
+    r = runner.invoke(app, ["report", run_id, "-o", str(out), "--pdf", "--db", str(db)])
+    assert r.exit_code == 0, r.output
+    assert "pdf_plain" not in r.stderr  # Chromium laid it out
+    html = (out / f"report-{run_id}.html").read_text()
+    pdf = out / f"report-{run_id}.pdf"
+    data = pdf.read_bytes()
+    assert b"Chromium" in data[:4000] or b"Skia" in data  # the producer
+    pages = subprocess.run([_pdftotext(), "-layout", str(pdf), "-"], capture_output=True, text=True, timeout=60)
+    text = pages.stdout
+    first = text.split("\f")[0]
+    assert "ACME Lighting DL-100" in first and f"{flux_lm:.1f} lm" in first
+    assert "expanded uncertainty" in first and "(k = 2" in first and "page 1 of" in first
+    for heading in ("Intensity table", "Luminance table", "Event log", "Luminous flux"):
+        assert heading in text, heading
+    assert "Cone diagram" in html and "<thead>" in html
+    n = len(text.split("\f")) - 1
+    assert n >= 5 and f"page {n} of {n}" in text
+    # every page rendered by poppler is a real page, not blank
+    subprocess.run(["pdftoppm", "-png", "-r", "30", str(pdf), str(tmp_path / "pg")], check=True, timeout=120)
+    import matplotlib.image as mpimg
+
+    shots = sorted(tmp_path.glob("pg*.png"))
+    assert len(shots) == n
+    for shot in shots:
+        img = mpimg.imread(shot)
+        assert img.shape[0] > img.shape[1] and float(np.std(img[..., :3])) > 0.01
