@@ -158,6 +158,15 @@ CalibrationOpt = Annotated[
 ]
 
 
+#: the photometric system of a written IES file, and the step of a resampled Type B/A grid
+SystemOpt = Annotated[
+    str, typer.Option("--system", metavar="SYSTEM", help="C, or B / A: a Type B or A IES file (floodlights).")
+]
+SystemStepOpt = Annotated[
+    float, typer.Option("--system-step", metavar="DEG", help="Step of a resampled Type B/A grid (deg).")
+]
+
+
 def _source(source: str, db: str | None):
     """A photometric file, or a stored run."""
     return api.read_file(source) if api.is_file(source) else api.open_run(source, db)
@@ -545,12 +554,8 @@ def export(
     symmetry: Annotated[
         str | None, typer.Option("--symmetrise", metavar="SYMMETRISE", help="axial, bilateral or quadrant.")
     ] = None,
-    system: Annotated[
-        str, typer.Option("--system", metavar="SYSTEM", help="C, or B / A: a Type B or A IES file (floodlights).")
-    ] = "C",
-    system_step: Annotated[
-        float, typer.Option("--system-step", metavar="DEG", help="Step of the B/A grid (deg).")
-    ] = 2.5,
+    system: SystemOpt = "C",
+    system_step: SystemStepOpt = 2.5,
     calibration: CalibrationOpt = None,
     db: DbOpt = None,
 ):
@@ -624,12 +629,8 @@ def convert(
             help="ies (LM-63-2019), ies2002 or ldt (default: from --out's extension; .ies is 2019).",
         ),
     ] = None,
-    system: Annotated[
-        str, typer.Option("--system", metavar="SYSTEM", help="C, or B / A: a Type B or A IES file (floodlights).")
-    ] = "C",
-    system_step: Annotated[
-        float, typer.Option("--system-step", metavar="DEG", help="Step of a resampled B/A grid (deg).")
-    ] = 2.5,
+    system: SystemOpt = "C",
+    system_step: SystemStepOpt = 2.5,
     as_json: JsonOpt = False,
 ):
     """Convert a photometric file: IES LM-63-2019 / 2002 and EULUMDAT, Type C, B or A; flux before and after."""

@@ -85,6 +85,15 @@ class ArmConfig(_Section):
         return self
 
 
+def _sdk_baud(v: int) -> int:
+    """A Dynamixel bus baud rate the SDK can set (ValueError, reported against the key, otherwise)."""
+    from drivers.dynamixel import SDK_BAUDS
+
+    if v not in SDK_BAUDS:
+        raise ValueError(f"baud must be one of {', '.join(map(str, SDK_BAUDS))}")
+    return v
+
+
 class AxisSection(_Section):
     driver: Literal["dynamixel"] = "dynamixel"
     port: str = "/dev/ttyUSB0"
@@ -108,11 +117,7 @@ class AxisSection(_Section):
     @field_validator("baud")
     @classmethod
     def _baud(cls, v: int) -> int:
-        from drivers.dynamixel import SDK_BAUDS
-
-        if v not in SDK_BAUDS:
-            raise ValueError(f"baud must be one of {', '.join(map(str, SDK_BAUDS))}")
-        return v
+        return _sdk_baud(v)
 
     @field_validator("velocity_rpm", "acceleration_rpm2")
     @classmethod
@@ -202,11 +207,7 @@ class BusConfig(_Section):
     @field_validator("baud")
     @classmethod
     def _baud(cls, v: int) -> int:
-        from drivers.dynamixel import SDK_BAUDS
-
-        if v not in SDK_BAUDS:
-            raise ValueError(f"baud must be one of {', '.join(map(str, SDK_BAUDS))}")
-        return v
+        return _sdk_baud(v)
 
 
 def _servo_reach(ax: AxisSection) -> tuple[float, float]:

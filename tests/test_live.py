@@ -13,6 +13,7 @@ import urllib.request
 
 import numpy as np
 import pytest
+from browser import chromium, headless
 from typer.testing import CliRunner
 
 from rig.analysis import intensities
@@ -70,15 +71,8 @@ def test_the_server_serves_the_page_and_the_state_and_leaves_nothing_running(sim
         LiveServer(db, run_id, host="0.0.0.0")
 
 
-def _chromium():
-    for name in ("chromium", "chromium-browser", "google-chrome"):
-        if shutil.which(name):
-            return shutil.which(name)
-    return None
-
-
 @pytest.mark.skipif(
-    _chromium() is None,
+    chromium() is None,
     reason="headless Chromium is not installed here (.ci/run installs Debian's chromium with apt-get when it can)",
 )
 def test_the_page_in_headless_chromium_draws_the_points_as_they_arrive(sim_run, tmp_path):
@@ -86,19 +80,7 @@ def test_the_page_in_headless_chromium_draws_the_points_as_they_arrive(sim_run, 
     db = tmp_path / "live.sqlite"
     shutil.copy(full, db)
     _keep_first(db, run_id, 150)
-    base = [
-        _chromium(),
-        "--headless",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-        "--no-first-run",
-        f"--user-data-dir={tmp_path / 'profile'}",
-        "--virtual-time-budget=4000",
-        "--window-size=1000,800",
-    ]
+    base = headless(tmp_path / "profile", 4000, "1000,800")
 
     def look(url: str, shot) -> tuple[int, int]:
         dom = subprocess.run([*base, "--dump-dom", url], capture_output=True, text=True, timeout=120).stdout

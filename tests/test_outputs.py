@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from analytic import spot
+from browser import chromium, headless
 from typer.testing import CliRunner
 
 from rig import diagrams
@@ -256,15 +257,8 @@ def _check_pdf(path: Path, size_pt: tuple[float, float], tmp: Path) -> int:
     return len(boxes)
 
 
-def _chromium():
-    for name in ("chromium", "chromium-browser", "google-chrome"):
-        if shutil.which(name):
-            return shutil.which(name)
-    return None
-
-
 @pytest.mark.skipif(
-    _chromium() is None,
+    chromium() is None,
     reason="headless Chromium is not installed here (.ci/run installs Debian's chromium with apt-get when it can)",
 )
 @pytest.mark.slow
@@ -289,19 +283,7 @@ def test_report_renders_in_headless_chromium(run, tmp_path):
     text = page.read_text()
     wrapper = tmp_path / "probe.html"
     wrapper.write_text(text.replace("<head>", "<head>" + catch, 1).replace("</body>", probe + "</body>"))
-    base = [
-        _chromium(),
-        "--headless",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-        "--no-first-run",
-        f"--user-data-dir={tmp_path / 'profile'}",
-        "--virtual-time-budget=5000",
-        "--window-size=1200,1600",
-    ]
+    base = headless(tmp_path / "profile", 5000, "1200,1600")
     r = subprocess.run([*base, "--dump-dom", wrapper.as_uri()], capture_output=True, text=True, timeout=120)
     import html as html_lib
     import re
