@@ -6,7 +6,7 @@ For each good measurement point (no ``off_position``/``no_valid_sample`` flag):
    light), else of the dark points (luminaire off), is subtracted, when there are any
    (:func:`zero_level`);
 2. drift correction: E / r(t), where r(t) is the reference level at time t relative to the level at
-   the run's epoch, interpolated linearly between references (README, "The run: exactly once,
+   the run's epoch, interpolated linearly between references (docs/reference.md, "The run: exactly once,
    never lost"). The epoch is the moment
    the warm-up gate passed, so the flux is the stabilised luminaire's (IES LM-79, CIE S 025); a run
    without a passing gate is ``unstabilised`` and normalised to its last reference (see

@@ -1,6 +1,6 @@
 """The run executor: runs a plan against open devices — the loop, one committed transaction per
-point, drift references, the warm-up gate, an explicit fault policy and safe interruption (README,
-"The run: exactly once, never lost").
+point, drift references, the warm-up gate, an explicit fault policy and safe interruption
+(docs/reference.md, "The run: exactly once, never lost").
 How a point is measured is a strategy's job (:mod:`rig.strategies`; stop-and-go by default).
 
 Fault policy:

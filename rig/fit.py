@@ -1,6 +1,6 @@
 """Bayesian fits of luminous intensity models to measured illuminance, with emcee.
 
-Models (README, Conventions), I(γ) in the luminaire's frame:
+Models (docs/reference.md, Conventions), I(γ) in the luminaire's frame:
 
 - ``spot``: Warn spotlight I = Φ (s+1)/(2π) cosˢ γ for γ < 90°, 0 beyond;
 - ``lambert``: I = (Φ/π) cos γ (s = 1);

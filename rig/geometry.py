@@ -1,7 +1,7 @@
 """Directions in the rig's frame: Type C angles (C, γ) ↔ unit vectors.
 
 The frame has z up, so nadir (γ = 0) is −z and the zenith (γ = 180°) +z; C = atan2(y, x) runs
-counter-clockwise seen from above, with C0 along +x (README, Conventions):
+counter-clockwise seen from above, with C0 along +x (docs/reference.md, Conventions):
 
     û(C, γ) = (sin γ cos C, sin γ sin C, −cos γ).
 

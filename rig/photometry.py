@@ -1,6 +1,6 @@
 """Photometry of a measured or file distribution: intensity, flux, zones, beam, flux code, isolux.
 
-Conventions (README, Conventions): Type C coordinates, γ = 0 at nadir; I in cd, Φ in lm, E in lx, angles in
+Conventions (docs/reference.md, Conventions): Type C coordinates, γ = 0 at nadir; I in cd, Φ in lm, E in lx, angles in
 degrees at the interface. Formulas:
 
 - intensity from illuminance: I = E·d² / cos θᵢ (photometric distance law, CIE ILV 17-25-104);

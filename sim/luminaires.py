@@ -1,4 +1,4 @@
-"""Emission models whose total flux is exactly known (README, Conventions).
+"""Emission models whose total flux is exactly known (docs/reference.md, Conventions).
 
 Frames: the world has z up, so nadir is −z. A direction (unit vector) has γ = angle from nadir and
 C = atan2(y, x), counter-clockwise seen from above, with C0 along +x. Each model is defined in its
@@ -192,7 +192,7 @@ class Disk(Lambertian):
 
     Far away it is a Lambertian point source. Near it, :meth:`illuminance` integrates the disk exactly
     (E = ∫ L cos θ_s cos θ_r / ρ² dA, Gauss–Legendre in r and φ), which on the axis equals
-    π L r² / (r² + R²) (README, Conventions): the point approximation errs by −r²/(r² + R²).
+    π L r² / (r² + R²) (docs/reference.md, Conventions): the point approximation errs by −r²/(r² + R²).
     """
 
     radius_m: float = 0.05

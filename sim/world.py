@@ -3,7 +3,7 @@
 Everything is computed on demand from the rig clock (``drivers.base.Clock``, which may run faster
 than real time), so no simulation thread is needed and a seed gives the same readings.
 
-Geometry (README, Conventions): the world has z up; the luminaire's photometric centre sits at the rig centre
+Geometry (docs/reference.md, Conventions): the world has z up; the luminaire's photometric centre sits at the rig centre
 plus the luminaire's ``offset_m``. The meter rides an arm of radius ``distance_m`` about the rig
 centre: at arm angles (C, γ) it is at ``distance_m · (sinγ cosC, sinγ sinC, −cosγ)`` and faces the
 rig centre. The meter sees E = I(û)·cos θᵢ / |p − centre|² (the luminaire computes it; a disk does
