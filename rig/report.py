@@ -313,11 +313,6 @@ def build(
         t = Path(tmp)
         figs = [
             (
-                "polar",
-                lambda p: diagrams.polar(dist, p, title=name, subtitle=small),
-                "Goniometric diagram, cd/klm: C0–C180 solid, C90–C270 dashed; C0 and C90 to the right",
-            ),
-            (
                 "cartesian",
                 lambda p: diagrams.cartesian(dist, p, title=name, subtitle=small),
                 "Intensity against γ in both plane pairs",
@@ -338,7 +333,7 @@ def build(
         beams = beam_angles(dist, "IES").beam
         if beams["C0-C180"] is not None and beams["C90-C270"] is not None:
             figs.insert(
-                4,
+                3,
                 (
                     "cone",
                     lambda p: diagrams.cone(dist, p, title=name, subtitle=small),
@@ -354,8 +349,9 @@ def build(
                 )
             )
         parts.append("<h2>Diagrams</h2>")
-        for name, draw, caption in figs:
-            path = t / f"{name}.png"
+        parts.append(polar_img)  # drawn once, for the summary page
+        for kind, draw, caption in figs:  # (not ``name``: the drawings' titles read it when called)
+            path = t / f"{kind}.png"
             draw(path)
             parts.append(_img(path, caption))
     parts.append(tables.customer_events(events, _table))
