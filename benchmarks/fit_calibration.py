@@ -25,8 +25,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 def one(k: int) -> tuple[bool, bool, bool, bool, bool]:
     from test_fit import synthetic
 
-    from rig.fit import ModelSpec, fit
-    from sim.luminaires import WarnSpot
+    from goniorig.fit import ModelSpec, fit
+    from goniorig.sim.luminaires import WarnSpot
 
     rng = np.random.default_rng(1000 + k)
     flux = float(math.exp(rng.uniform(math.log(100), math.log(5000))))

@@ -41,9 +41,9 @@ BEFORE = {
 
 
 def _file(folder: Path) -> Path:
-    from rig.distribution import Distribution, Symmetry
-    from rig.formats import write_ies
-    from sim.luminaires import WarnSpot
+    from goniorig.distribution import Distribution, Symmetry
+    from goniorig.formats import write_ies
+    from goniorig.sim.luminaires import WarnSpot
 
     lum = WarnSpot(1500.0, s=20.0, tilt_deg=2.0, tilt_azimuth_deg=30.0)
     c, g = np.arange(0, 360, 4.5), np.arange(0, 90.1, 2.0)  # 80 planes × 46 angles
@@ -54,7 +54,7 @@ def _file(folder: Path) -> Path:
 
 
 def _row(label: str, source) -> None:
-    from rig.fit import ModelSpec, fit
+    from goniorig.fit import ModelSpec, fit
 
     data = source.fit_data()
     alone = {}
@@ -84,7 +84,7 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--only", choices=("scan", "file"), default=None)
     args = ap.parse_args()
-    from rig import api
+    from goniorig import api
 
     with tempfile.TemporaryDirectory() as tmp:
         if args.only != "file":

@@ -30,10 +30,10 @@ from pathlib import Path
 
 import numpy as np
 
-from rig.config import from_dict
-from rig.runner import execute
-from rig.simrig import sim_truth_flux
-from rig.store import Store
+from goniorig.config import from_dict
+from goniorig.runner import execute
+from goniorig.simrig import sim_truth_flux
+from goniorig.store import Store
 
 
 def luminaire(rng: np.random.Generator) -> tuple[str, float, str]:

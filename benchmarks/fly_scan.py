@@ -29,9 +29,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from rig import api
-from rig.config import from_dict
-from rig.plan import build, fly_estimate
+from goniorig import api
+from goniorig.config import from_dict
+from goniorig.plan import build, fly_estimate
 
 DEFAULT = [
     "spot:flux=1000,s=8",
@@ -46,8 +46,8 @@ def elliptical_file(folder: Path) -> str:
     s(C) = 6 cos²C + 30 sin²C, on a 5° × 5° grid over the lower hemisphere; returns its SPEC."""
     import numpy as np
 
-    from rig.distribution import Distribution, Symmetry
-    from rig.formats import WRITERS
+    from goniorig.distribution import Distribution, Symmetry
+    from goniorig.formats import WRITERS
 
     c = np.arange(0.0, 360.0, 5.0)
     g = np.arange(0.0, 90.0 + 1e-9, 5.0)
@@ -67,8 +67,8 @@ def intensity_diffs(step_db: Path, fly_db: Path) -> tuple[tuple[float, float], t
     step scan's intensity is ≥ 5 % of its maximum; None where a grid could not be formed."""
     import numpy as np
 
-    from rig.analysis import _readback_grid, good_points, intensities, run_flux
-    from rig.store import Store
+    from goniorig.analysis import _readback_grid, good_points, intensities, run_flux
+    from goniorig.store import Store
 
     runs = []
     for db in (step_db, fly_db):
@@ -122,9 +122,9 @@ def narrow_case(folder: Path, speedup: float) -> None:
     """Step and fly scans of :data:`NARROW` on 15 × 0.5° over γ 0–10°, against the simulator's truth."""
     import numpy as np
 
-    from rig.analysis import _readback_grid, good_points, intensities, run_flux
-    from rig.simrig import parse_luminaire
-    from rig.store import Store
+    from goniorig.analysis import _readback_grid, good_points, intensities, run_flux
+    from goniorig.simrig import parse_luminaire
+    from goniorig.store import Store
 
     lum = parse_luminaire(NARROW)
     rows = []

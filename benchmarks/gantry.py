@@ -17,10 +17,10 @@ import argparse
 import statistics
 import time
 
-from drivers.base import Clock
-from drivers.dynamixel import DynamixelBus, Gantry, default_azimuth, default_elevation
-from sim.dynamixel import DynamixelBusEmulator
-from sim.world import World
+from goniorig.drivers.base import Clock
+from goniorig.drivers.dynamixel import DynamixelBus, Gantry, default_azimuth, default_elevation
+from goniorig.sim.dynamixel import DynamixelBusEmulator
+from goniorig.sim.world import World
 
 SPEEDUP = 100.0
 

@@ -18,13 +18,13 @@ import statistics
 import time
 from contextlib import ExitStack
 
-from drivers.base import Clock
-from drivers.modbus_link import ModbusLink, SerialSettings
-from drivers.sdm import SDM
-from drivers.t10a import T10A, T10AConfig
-from sim.modbus import ModbusSim
-from sim.t10a import T10AEmulator
-from sim.world import World
+from goniorig.drivers.base import Clock
+from goniorig.drivers.modbus_link import ModbusLink, SerialSettings
+from goniorig.drivers.sdm import SDM
+from goniorig.drivers.t10a import T10A, T10AConfig
+from goniorig.sim.modbus import ModbusSim
+from goniorig.sim.t10a import T10AEmulator
+from goniorig.sim.world import World
 
 T10A_LIMIT = (14 + 32) * 10 / 9600
 SDM_LIMIT = sum((8 + 5 + 2 * n + 3.5) * 10 / 2400 for n in (32, 4, 2))

@@ -22,10 +22,10 @@ LIMIT_S = 1.0
 
 def build(db: Path, n_runs: int) -> None:
     """n_runs complete runs of the 2.5 × 1 hemisphere plan, each point read 10 times."""
-    from rig import plan as rp
-    from rig.config import from_dict
-    from rig.runner import new_run
-    from rig.store import PointRecord, Sample, Store
+    from goniorig import plan as rp
+    from goniorig.config import from_dict
+    from goniorig.runner import new_run
+    from goniorig.store import PointRecord, Sample, Store
 
     cfg = from_dict({"scan": {"grid": "2.5x1", "reference_every": 0, "stabilisation": {"enabled": False}}})
     plan = rp.build(cfg)
@@ -84,12 +84,12 @@ def main() -> int:
         t = time.perf_counter()
         build(args.db, args.runs)
         print(f"built {args.db} in {time.perf_counter() - t:.0f} s: {args.db.stat().st_size / 1e6:.0f} MB")
-    from rig import api
+    from goniorig import api
 
     rows = api.runs(str(args.db))
     points = sum(r["points_done"] for r in rows)
     t_api = best_of(3, lambda: api.runs(str(args.db)))
-    cmd = [sys.executable, "-m", "rig", "runs", "--db", str(args.db)]
+    cmd = [sys.executable, "-m", "goniorig", "runs", "--db", str(args.db)]
     t_cli = best_of(3, lambda: subprocess.run(cmd, check=True, capture_output=True))
     print(f"{len(rows)} runs, {points} points, {args.db.stat().st_size / 1e6:.0f} MB")
     print(f"rig.api.runs: {t_api:.3f} s; limit {LIMIT_S:.0f} s: {t_api / LIMIT_S:.2f}× of the limit")

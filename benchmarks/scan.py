@@ -22,13 +22,13 @@ import tempfile
 import time
 from pathlib import Path
 
-from drivers.base import Clock
-from drivers.dynamixel import Gantry
-from drivers.t10a import T10A
-from rig.config import from_dict
-from rig.plan import build, summarize
-from rig.runner import execute, new_run, plan_or_refuse
-from rig.store import Store
+from goniorig.config import from_dict
+from goniorig.drivers.base import Clock
+from goniorig.drivers.dynamixel import Gantry
+from goniorig.drivers.t10a import T10A
+from goniorig.plan import build, summarize
+from goniorig.runner import execute, new_run, plan_or_refuse
+from goniorig.store import Store
 
 
 def run(grid: str, speedup: float, db: Path, transport: str = "virtual", latency_s: float = 0.001):

@@ -34,9 +34,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from drivers.base import Clock, ConfigError, HardwareFault, ProtocolError, Reading
-from drivers.konica import KonicaLink
-from drivers.t10a_codec import FrameError, decode_value, frame
+from goniorig.drivers.base import Clock, ConfigError, HardwareFault, ProtocolError, Reading
+from goniorig.drivers.konica import KonicaLink
+from goniorig.drivers.t10a_codec import FrameError, decode_value, frame
 
 READ_PARAMS = "1200"  # as the public implementations send them (UNVERIFIED meaning)
 HARDWARE = {

@@ -34,7 +34,7 @@ from dynamixel_sdk import (
 )
 from dynamixel_sdk.protocol2_packet_handler import Protocol2PacketHandler
 
-from drivers.base import (
+from goniorig.drivers.base import (
     Clock,
     ConfigError,
     DeviceTimeout,
@@ -44,8 +44,8 @@ from drivers.base import (
     SettleTimeout,
     SoftLimitError,
 )
-from drivers.dxl_codec import unstuff
-from drivers.dxl_units import (  # noqa: F401  (re-exported: the driver's units)
+from goniorig.drivers.dxl_codec import unstuff
+from goniorig.drivers.dxl_units import (  # noqa: F401  (re-exported: the driver's units)
     CENTRE_TICK,
     EXTENDED_LIMIT,
     RPM2_PER_UNIT,

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import serial
 
-from drivers.base import Clock, DeviceTimeout, PortError, ProtocolError
-from drivers.t10a_codec import Frame, FrameError, frame, take_frame
+from goniorig.drivers.base import Clock, DeviceTimeout, PortError, ProtocolError
+from goniorig.drivers.t10a_codec import Frame, FrameError, frame, take_frame
 
 BAUD, BYTESIZE, PARITY, STOPBITS = 9600, serial.SEVENBITS, serial.PARITY_EVEN, serial.STOPBITS_ONE
 

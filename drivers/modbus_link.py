@@ -20,7 +20,7 @@ from pymodbus.client import ModbusSerialClient, ModbusTcpClient
 from pymodbus.exceptions import ModbusException
 from pymodbus.framer import FramerType
 
-from drivers.base import ConfigError, DeviceTimeout, PortError, ProtocolError
+from goniorig.drivers.base import ConfigError, DeviceTimeout, PortError, ProtocolError
 
 EXCEPTION_NAMES = {
     1: "illegal function",

@@ -21,8 +21,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from drivers.base import Clock, ConfigError, HardwareFault, Reading
-from drivers.modbus_link import ModbusLink, registers_to_uint
+from goniorig.drivers.base import Clock, ConfigError, HardwareFault, Reading
+from goniorig.drivers.modbus_link import ModbusLink, registers_to_uint
 
 
 @dataclass(frozen=True)
@@ -157,7 +157,7 @@ class ModbusLux:
 
 def open_from_config(section, ctx) -> ModbusLux:
     """A lux transmitter from a rig's ``[photometer]`` section (driver "modbus-lux"), its link opened."""
-    from drivers.modbus_link import SerialSettings, open_link
+    from goniorig.drivers.modbus_link import SerialSettings, open_link
 
     regmap = PRESETS[section.map]
     link = open_link(section, ctx, SerialSettings(regmap.baud, regmap.parity))

@@ -41,9 +41,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from drivers.base import Clock, ConfigError, HardwareFault, ProtocolError, Reading
-from drivers.konica import BAUD, BYTESIZE, PARITY, STOPBITS, KonicaLink  # noqa: F401  (the line settings)
-from drivers.t10a_codec import FrameError, decode_value, frame
+from goniorig.drivers.base import Clock, ConfigError, HardwareFault, ProtocolError, Reading
+from goniorig.drivers.konica import BAUD, BYTESIZE, PARITY, STOPBITS, KonicaLink  # noqa: F401  (the line settings)
+from goniorig.drivers.t10a_codec import FrameError, decode_value, frame
 
 #: error digits that are faults (KMSE A58U-CS.01.02E p. 27)
 ERRORS = {

@@ -9,7 +9,7 @@ import json
 import sys
 from pathlib import Path
 
-import rig
+import goniorig
 
 
 def main(out_dir: str = "goniorig-example") -> dict:
@@ -17,7 +17,7 @@ def main(out_dir: str = "goniorig-example") -> dict:
     out.mkdir(parents=True, exist_ok=True)
 
     # a 1000 lm Warn spot (cos⁸) on the simulated rig, on a 30° × 10° grid
-    run = rig.scan(sim=True, grid="30x10", luminaire="spot:flux=1000,s=8", seed=1, db=out / "runs.sqlite")
+    run = goniorig.scan(sim=True, grid="30x10", luminaire="spot:flux=1000,s=8", seed=1, db=out / "runs.sqlite")
     result = run.result()  # what `rig scan --json` prints
     flux = run.flux()
     print(f"run {run.run_id}: {flux.flux_lm:.1f} ± {flux.flux_u_lm:.1f} lm ({flux.method} quadrature)")

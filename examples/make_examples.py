@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from rig.distribution import Distribution, Symmetry
-from rig.formats import write_ies, write_ldt
+from goniorig.distribution import Distribution, Symmetry
+from goniorig.formats import write_ies, write_ldt
 
 HERE = Path(__file__).parent
 

@@ -1,12 +1,12 @@
 """goniorig: photometric rig controller, photometry core and file formats.
 
-The Python API (:mod:`rig.api`) is available from the package itself::
+The Python API (:mod:`goniorig.api`) is available from the package itself::
 
-    import rig
-    run = rig.scan(sim=True, grid="30x10", db="runs.sqlite")
+    import goniorig
+    run = goniorig.scan(sim=True, grid="30x10", db="runs.sqlite")
     print(run.flux().flux_lm)
 
-Its names are imported when first used, so that ``import rig`` stays light.
+Its names are imported when first used, so that ``import goniorig`` stays light.
 """
 
 __version__ = "0.1.0"
@@ -29,7 +29,7 @@ __all__ = [
 
 def __getattr__(name: str):
     if name in __all__:
-        from rig import api
+        from goniorig import api
 
         return getattr(api, name)
-    raise AttributeError(f"module 'rig' has no attribute {name!r}")
+    raise AttributeError(f"module 'goniorig' has no attribute {name!r}")

@@ -1,5 +1,5 @@
-"""``python -m rig`` runs the ``rig`` command."""
+"""``python -m goniorig`` runs the ``rig`` command."""
 
-from rig.cli import main
+from goniorig.cli import main
 
 main()

@@ -40,16 +40,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rig.blur import at_nodes, deblur, fly_rings
-from rig.budget import Budget, Component, rectangular
-from rig.config import RigConfig, from_dict
-from rig.distribution import Distribution, Symmetry
-from rig.errors import DataError
-from rig.geometry import direction
-from rig.photometry import FluxResult, flux, flux_scattered, intensity_at, voronoi_areas
-from rig.plan import DARK, MEASURE, REFERENCE, SHADOW
-from rig.store import PointRecord, RunRow
-from rig.warmup import Extrapolation, extrapolate
+from goniorig.blur import at_nodes, deblur, fly_rings
+from goniorig.budget import Budget, Component, rectangular
+from goniorig.config import RigConfig, from_dict
+from goniorig.distribution import Distribution, Symmetry
+from goniorig.errors import DataError
+from goniorig.geometry import direction
+from goniorig.photometry import FluxResult, flux, flux_scattered, intensity_at, voronoi_areas
+from goniorig.plan import DARK, MEASURE, REFERENCE, SHADOW
+from goniorig.store import PointRecord, RunRow
+from goniorig.warmup import Extrapolation, extrapolate
 
 METER_CLASS_TOTAL = {"L": 0.03, "A": 0.05, "B": 0.10, "C": 0.20}
 DISTANCE_U_M = 0.001
@@ -748,7 +748,7 @@ def stabilisation_u(m: DriftModel, window_s: float) -> float:
 
 def run_flux(run: RunRow, points: list[PointRecord]) -> RunFlux:
     """Total flux of a run (lm) with its uncertainty budget and its warnings."""
-    from rig import checks
+    from goniorig import checks
 
     cfg = run_config(run)
     if not points:
@@ -857,7 +857,7 @@ def flux_budget(
     (``measured``, lm: noise, discretisation, drift, stabilisation, blur), then the photometer's
     calibration, spectral mismatch and linearity (or, without a calibration, its DIN 5032-7 class as
     a whole), its temperature where entered, the distance, the angular position and stray light."""
-    from rig import fit as fitmod
+    from goniorig import fit as fitmod
 
     comps = [
         Component(
@@ -1097,7 +1097,7 @@ def _incomplete(run: RunRow, cfg: RigConfig, points, model: DriftModel, measured
     """A run with no total flux (null, with the reason: incomplete, or read over range), only the flux
     of the γ bands whose every planned point is stored and good, labelled as that zone's and nothing
     more; an ``incomplete_run`` and an ``over_range`` warning say which applies."""
-    from rig import checks
+    from goniorig import checks
 
     dirs, i_cd, u_cd, good, dark, drift_rel, epoch = measured
     measured_points = [p for p in points if p.kind == MEASURE]

@@ -1,7 +1,7 @@
 """The Python API: everything the ``rig`` command does, callable from a script or a notebook.
 
-    >>> import rig
-    >>> run = rig.scan(sim=True, grid="30x10", db="runs.sqlite")    # doctest: +SKIP
+    >>> import goniorig
+    >>> run = goniorig.scan(sim=True, grid="30x10", db="runs.sqlite")    # doctest: +SKIP
     >>> run.flux().flux_lm, run.flux().flux_u_lm                    # doctest: +SKIP
     >>> fit = run.fit()                                            # doctest: +SKIP
     >>> run.plot("polar", "polar.png")                             # doctest: +SKIP
@@ -11,7 +11,7 @@ A :class:`Run` is a stored run (opened with :func:`open_run`, made by :func:`sca
 give the distribution, its flux, a fit, diagrams; a run also exports and reports. Every result is
 plain data (dataclasses and dicts with units in their keys); the CLI only prints them.
 
-Errors are the project's own (:mod:`rig.errors`, :class:`drivers.base.DeviceError`), each with a
+Errors are the project's own (:mod:`goniorig.errors`, :class:`goniorig.drivers.base.DeviceError`), each with a
 one-line message; none is a user's traceback.
 """
 
@@ -24,9 +24,9 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from rig import __all__ as _PACKAGE_NAMES
-from rig.errors import DataError, UsageError
-from rig.store import Store, default_db
+from goniorig import __all__ as _PACKAGE_NAMES
+from goniorig.errors import DataError, UsageError
+from goniorig.store import Store, default_db
 
 
 def uncertainty_fields(rf: RunFlux | None) -> dict:
@@ -65,16 +65,16 @@ def uncertainty_fields(rf: RunFlux | None) -> dict:
 def _points_at_rest(points) -> int:
     """``points_at_rest`` of ``scan --json`` and ``show --json``: measurement points read with the arm
     still (every one in a step scan; in a fly scan those that fell back, :func:`rig.checks.points_at_rest`)."""
-    from rig.checks import points_at_rest
+    from goniorig.checks import points_at_rest
 
     return points_at_rest(points)
 
 
 if TYPE_CHECKING:  # (the photometry is imported where it is used: a refusal need not load numpy and scipy)
-    from rig.analysis import RunFlux
-    from rig.distribution import Distribution
+    from goniorig.analysis import RunFlux
+    from goniorig.distribution import Distribution
 
-#: the package's names (``rig.__all__``: what ``import rig`` offers) and the checks the CLI calls first
+#: the package's names (``goniorig.__all__``: what ``import goniorig`` offers) and the checks the CLI calls first
 __all__ = [*_PACKAGE_NAMES, "check_model", "check_plot", "is_file"]
 
 
@@ -85,7 +85,7 @@ def open_store(db: str | Path | None = None, create: bool = True, pages: str = "
     GONIORIG_DEBUG_WRITE_RETRIES_S (tests only, e.g. "0.1,0.2") replaces the pauses between write retries;
     GONIORIG_DEBUG_BUSY_TIMEOUT_S (tests only) replaces SQLite's wait for another process's lock.
     """
-    from rig.store import BUSY_TIMEOUT_S, WRITE_RETRIES_S
+    from goniorig.store import BUSY_TIMEOUT_S, WRITE_RETRIES_S
 
     delay = float(os.environ.get("GONIORIG_DEBUG_COMMIT_DELAY_S", "0"))
     retries = os.environ.get("GONIORIG_DEBUG_WRITE_RETRIES_S")
@@ -102,7 +102,7 @@ def open_store(db: str | Path | None = None, create: bool = True, pages: str = "
 
 def is_file(source: str | Path) -> bool:
     """Whether ``source`` names a photometric file (by its suffix, or because it exists) rather than a run id."""
-    from rig.formats import READERS
+    from goniorig.formats import READERS
 
     path = Path(source)
     try:
@@ -116,7 +116,7 @@ def is_file(source: str | Path) -> bool:
 
 def check_model(model: str) -> None:
     """UsageError unless ``model`` is a fit model's name or "auto"."""
-    from rig.fit import MODELS
+    from goniorig.fit import MODELS
 
     if model not in (*MODELS, "auto"):
         raise UsageError(f"--model must be {', '.join(MODELS)} or auto, got '{model}'")
@@ -124,7 +124,7 @@ def check_model(model: str) -> None:
 
 def check_plot(kind: str, units: str, out) -> None:
     """UsageError unless the diagram kind, its units and its output file can be drawn."""
-    from rig import diagrams
+    from goniorig import diagrams
 
     if kind not in diagrams.KINDS:
         raise UsageError(f"--kind must be one of {', '.join(diagrams.KINDS)}, got '{kind}'")
@@ -202,7 +202,7 @@ class _Measured:
     def plot(self, kind: str, out: str | Path | None = None, *, height_m: float = 3.0, units: str = "", seed: int = 0):
         """Draw one diagram (``kind`` one of :data:`rig.diagrams.KINDS`) into F.png, F.svg or F.pdf and
         return its path; with no ``out``, return the matplotlib Figure (a notebook shows it)."""
-        from rig import diagrams
+        from goniorig import diagrams
 
         check_plot(kind, units, out)
         title, small = self.title(), self.subtitle()
@@ -233,8 +233,8 @@ class _Measured:
 
 
 def _fit(src: _Measured, model, tilt, offset, gain, fixed_noise, seed, max_steps, save, progress=None) -> FitOutcome:
-    from rig.checks import warning
-    from rig.fit import (
+    from goniorig.checks import warning
+    from goniorig.fit import (
         PRIORS_TEXT,
         Posterior,
         _with_scale,
@@ -327,8 +327,8 @@ class _Chains:
     def load(self, key: dict, post):
         """The saved (chain, log_prob) of this fit, or None. A chain saved before the gain was sampled
         in ln g (its key has no ``parametrisation``) is carried over exactly (:func:`rig.fit.migrate_chain`)."""
-        from rig.fit import CHAIN_PARAMETRISATION, migrate_chain
-        from rig.store import DamagedChain, load_chain
+        from goniorig.fit import CHAIN_PARAMETRISATION, migrate_chain
+        from goniorig.store import DamagedChain, load_chain
 
         with open_store(self.db, create=False) as store:
             try:
@@ -346,8 +346,8 @@ class _Chains:
                 return None
 
     def save(self, key: dict, result) -> None:
-        from rig.fit import CHAIN_PARAMETRISATION
-        from rig.store import save_chain
+        from goniorig.fit import CHAIN_PARAMETRISATION
+        from goniorig.store import save_chain
 
         with open_store(self.db, create=False) as store:
             key = key | {"parametrisation": CHAIN_PARAMETRISATION}
@@ -361,7 +361,7 @@ class PhotometricFile(_Measured):
     """An IES LM-63 or EULUMDAT file, read once."""
 
     def __init__(self, path: str | Path):
-        from rig.formats import read_distribution
+        from goniorig.formats import read_distribution
 
         self.path = Path(path)
         self.label = str(self.path)
@@ -389,12 +389,12 @@ class PhotometricFile(_Measured):
         return f"{self.path.name}" + (f" · {maker}" if maker else "")
 
     def fit_data(self):
-        from rig.fit import FitData
+        from goniorig.fit import FitData
 
         return FitData.from_distribution(self._dist, str(self.path))
 
     def quadrature(self) -> dict:
-        from rig.photometry import coverage_gap, flux
+        from goniorig.photometry import coverage_gap, flux
 
         gap = coverage_gap(self._dist)
         if gap is not None:
@@ -404,7 +404,7 @@ class PhotometricFile(_Measured):
 
     def summary(self) -> dict:
         """Total flux, zonal lumens, beam/field angles, CIE flux code and efficacy (``rig integrate``)."""
-        from rig.photometry import summary
+        from goniorig.photometry import summary
 
         return {"source": str(self.path), **summary(self._dist)}
 
@@ -417,7 +417,7 @@ class PhotometricFile(_Measured):
 def convert(source: str | Path, to: str, out: str | Path, system: str = "C", system_step_deg: float = 2.5) -> dict:
     """``rig convert``: ``source`` written as ``to`` (ies, ies2002, ldt) in ``system`` at ``out``,
     with the flux before and after (:func:`rig.convert.convert`)."""
-    from rig.convert import convert as _convert
+    from goniorig.convert import convert as _convert
 
     return _convert(source, to, out, system, system_step_deg)
 
@@ -460,7 +460,7 @@ class Run(_Measured):
     def title(self) -> str:
         """The luminaire: ``[luminaire]`` manufacturer and catalogue number, else ``[run]
         luminaire``, else the simulated luminaire, else the run."""
-        from rig.exports import luminaire_name
+        from goniorig.exports import luminaire_name
 
         return luminaire_name(self._run_row())
 
@@ -475,7 +475,7 @@ class Run(_Measured):
         with open_store(self.db, create=False) as store:
             run, points, events = store.run(self.run_id), store.points(self.run_id), store.events(self.run_id)
         if self.calibration is not None:
-            from rig.analysis import with_calibration
+            from goniorig.analysis import with_calibration
 
             run = with_calibration(run, self.calibration)
         return run, points, events
@@ -493,7 +493,7 @@ class Run(_Measured):
     def flux(self) -> RunFlux:
         """The total flux (lm) with its uncertainty budget and warnings (:func:`rig.analysis.run_flux`)."""
         run, points, _ = self._load()
-        from rig.analysis import run_flux
+        from goniorig.analysis import run_flux
 
         return run_flux(run, points)
 
@@ -502,7 +502,7 @@ class Run(_Measured):
         try:
             if run is None or points is None:
                 return self.flux()
-            from rig.analysis import run_flux
+            from goniorig.analysis import run_flux
 
             return run_flux(run, points)
         except DataError:
@@ -510,7 +510,7 @@ class Run(_Measured):
 
     def colour(self):
         """Colour over angle (:class:`rig.colour.RunColour`), or None when no colour was measured."""
-        from rig.colour import run_colour
+        from goniorig.colour import run_colour
 
         run, points, _ = self._load()
         return run_colour(run, points)
@@ -533,7 +533,7 @@ class Run(_Measured):
         return self.flux().distribution
 
     def fit_data(self):
-        from rig.fit import FitData
+        from goniorig.fit import FitData
 
         run, points, _ = self._load()
         return FitData.from_run(run, points)
@@ -548,8 +548,8 @@ class Run(_Measured):
 
     def summary(self) -> dict:
         """The ``rig integrate RUN`` summary: the distribution's figures with the run's flux uncertainty."""
-        from rig.opening import opening_from_config
-        from rig.photometry import summary
+        from goniorig.opening import opening_from_config
+        from goniorig.photometry import summary
 
         rf = self.flux()
         if not rf.complete:
@@ -601,15 +601,15 @@ class Run(_Measured):
             "notes": rf.notes if rf else [],
         }
         if run.config_source.get("sim") and rf is not None and rf.epoch_s is not None:
-            from rig.analysis import run_config
-            from rig.simrig import sim_truth_flux
+            from goniorig.analysis import run_config
+            from goniorig.simrig import sim_truth_flux
 
             # an extrapolated run claims the stabilised luminaire's flux: the truth long after switch-on
             row["sim_truth_flux_lm"] = sim_truth_flux(run_config(run), None if rf.extrapolated else rf.epoch_s)
         if rf is None:
             colour = None
         else:
-            from rig.colour import run_colour
+            from goniorig.colour import run_colour
 
             colour = run_colour(run, points) if points is not None else self.colour()
         row["colour"] = colour.as_dict() if colour else None
@@ -667,8 +667,8 @@ class Run(_Measured):
     ) -> dict:
         """Write an IES (LM-63-2019 or 2002), LDT, CSV or JSON export; returns what was written.
         ``system`` "B" or "A": an IES file of Type B or A photometry (rig.exports.export_run)."""
-        from rig.config import parse_grid
-        from rig.exports import MAX_EXPORT_VALUES, export_run
+        from goniorig.config import parse_grid
+        from goniorig.exports import MAX_EXPORT_VALUES, export_run
 
         if isinstance(grid, str):
             try:
@@ -707,8 +707,8 @@ class Run(_Measured):
     ) -> Path:
         """Write the self-contained HTML report into ``out_dir``; returns its path. ``pdf``: also
         ``report-RUN.pdf`` beside it, paginated for ``paper`` ("a4" or "letter", rig.report_pdf)."""
-        from rig import report
-        from rig.files import check_destination
+        from goniorig import report
+        from goniorig.files import check_destination
 
         if paper not in ("a4", "letter"):
             raise UsageError(f"--paper: '{paper}' is not a paper size; use a4 or letter")
@@ -724,14 +724,14 @@ class Run(_Measured):
                 calibration=self.calibration,
             )
         if pdf:
-            from rig.report_print import print_pdf
+            from goniorig.report_print import print_pdf
 
             self.pdf_engine = print_pdf(path, path.with_suffix(".pdf"), paper, f"goniorig report {self.run_id}")
         return path
 
     def write_files(self, out_dir: str | Path) -> list[str]:
         """The run's IES and LDT files (measured grid) and its HTML report, into ``out_dir``."""
-        from rig import files as files_mod
+        from goniorig import files as files_mod
 
         d = Path(out_dir)
         d.mkdir(parents=True, exist_ok=True)
@@ -774,7 +774,7 @@ def open_run(run_id: str, db: str | Path | None = None, calibration: str | Path 
         run_id = store.resolve(run_id)
         store.run(run_id)
     if calibration is not None and not isinstance(calibration, dict):
-        from rig.config import load_calibration
+        from goniorig.config import load_calibration
 
         calibration = load_calibration(calibration)
     return Run(run_id, db, calibration=calibration)
@@ -799,14 +799,14 @@ def scan_config(
     mode: str | None = None,
 ):
     """(RigConfig, its source record): the config file (or the defaults) with the given overrides."""
-    from rig import config as rc
+    from goniorig import config as rc
 
     raw: dict = {}
     if config:
         _, raw = rc.load(config)
     overrides: dict = {}
     if luminaire is not None:
-        from rig.simrig import parse_luminaire
+        from goniorig.simrig import parse_luminaire
 
         parse_luminaire(luminaire)  # refuse a bad spec before anything else
         overrides["sim.luminaire"] = luminaire
@@ -818,7 +818,7 @@ def scan_config(
         overrides["scan.mode"] = mode
     cfg = rc.from_dict(rc.merge(raw, overrides), str(config) if config else "--grid/--luminaire/--seed/--mode")
     if sim:
-        from rig.simrig import parse_luminaire
+        from goniorig.simrig import parse_luminaire
 
         parse_luminaire(cfg.sim.luminaire)
     return cfg, {"file": str(config) if config else None, "overrides": overrides, "sim": sim}
@@ -827,7 +827,7 @@ def scan_config(
 def dry_run(cfg, sim: bool = False) -> dict:
     """The plan's size, travel and duration estimate, and its soft-limit violations (nothing moves);
     ``sim``: the plan of a simulated run (``scan.dark_points`` "auto" reads its dark points there)."""
-    from rig.plan import build, fly_estimate, summarize
+    from goniorig.plan import build, fly_estimate, summarize
 
     plan = build(cfg, sim)
     s, fly = summarize(plan, cfg), fly_estimate(plan, cfg)
@@ -879,7 +879,7 @@ def scan(
     ``cfg`` (a :class:`rig.config.RigConfig`) replaces ``config`` and the overrides. A fault raises
     :class:`rig.engine.ScanFailed` (its ``run_id`` names the stored, resumable run).
     """
-    from rig.runner import execute, plan_or_refuse
+    from goniorig.runner import execute, plan_or_refuse
 
     if cfg is None:
         cfg, source = scan_config(config, luminaire=luminaire, grid=grid, seed=seed, sim=sim, mode=mode)
@@ -895,7 +895,7 @@ def scan(
 def resume(run_id: str, *, config: str | Path | None = None, db: str | Path | None = None, display=None) -> Run:
     """Measure the points an interrupted or failed run is missing (its config must not have changed).
     ``run_id`` as for :func:`open_run`: the id, a unique prefix, or ``"latest"``."""
-    from rig.runner import execute, resume_config
+    from goniorig.runner import execute, resume_config
 
     check_run_id(run_id)
     db = str(db) if db is not None else default_db()

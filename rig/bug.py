@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rig.distribution import Distribution
+from goniorig.distribution import Distribution
 
 B_LIMITS = {"BH": (110, 500, 1000, 2500, 5000), "BM": (220, 1000, 2500, 5000, 8500), "BL": (110, 500, 1000, 2500, 5000)}
 U_LIMITS = {"UH": (0, 10, 50, 500, 1000), "UL": (0, 10, 50, 500, 1000)}
@@ -74,7 +74,7 @@ def convention_of(dist: Distribution) -> str:
 def zone_lumens(dist: Distribution, zone_lm, street_c: float | None = None) -> dict[str, float]:
     """The ten BUG zone fluxes (lm). ``zone_lm(lo, hi)``: flux between cones γ = lo and hi (deg);
     ``street_c``: the C (deg) at the centre of the street side (default: by :func:`convention_of`)."""
-    from rig.photometry import intensity_at
+    from goniorig.photometry import intensity_at
 
     if street_c is None:
         street_c = STREET_CENTRE_C[convention_of(dist)]

@@ -16,9 +16,9 @@ from typing import Annotated
 import typer
 from rich.console import Console
 
-from drivers.base import DeviceError
-from rig import __version__, api, manual, present
-from rig.errors import RigError, UsageError
+from goniorig import __version__, api, manual, present
+from goniorig.drivers.base import DeviceError
+from goniorig.errors import RigError, UsageError
 
 app = typer.Typer(
     name="rig",
@@ -134,7 +134,7 @@ def units(
     digits: Annotated[int, typer.Option(min=1, max=17, help="Significant figures printed.")] = 4,
 ):
     """Convert a photometric quantity between units, e.g. `rig units 1 footlambert nit` → 3.426."""
-    from rig.units import convert
+    from goniorig.units import convert
 
     if not math.isfinite(value):
         raise UsageError(f"VALUE must be a finite number, got {value}")
@@ -320,7 +320,7 @@ def scan(
     db: DbOpt = None,
 ):
     """Scan the luminaire: move, settle, read and store every planned point, then report the flux."""
-    from rig.runner import plan_or_refuse
+    from goniorig.runner import plan_or_refuse
 
     if not sim:
         for flag, value in (("--luminaire", luminaire), ("--seed", seed)):
@@ -336,7 +336,7 @@ def scan(
         return _print_dry_run(cfg, as_json, sim)
     plan_or_refuse(cfg, sim=sim)
     if out:
-        from rig.files import check_destination
+        from goniorig.files import check_destination
 
         check_destination(out, folder=True)  # before the first move, not after the scan
     with contextlib.ExitStack() as stack:
@@ -356,8 +356,8 @@ def scan(
 @contextlib.contextmanager
 def _live_view(db: str | None, ref: str, port: int, flag: str = "--live-port"):
     """The live view's server (:mod:`rig.live`) while the block runs; its address on stderr."""
-    from rig.live import LiveServer
-    from rig.store import default_db
+    from goniorig.live import LiveServer
+    from goniorig.store import default_db
 
     try:
         server = LiveServer(db or default_db(), ref, port=port)
@@ -376,8 +376,8 @@ def _scan_quietly(start, db, run_id, as_json: bool, out: str | None) -> None:
     """
     import signal
 
-    from rig.display import display_for_stderr
-    from rig.engine import STOP_SIGNALS, ScanFailed
+    from goniorig.display import display_for_stderr
+    from goniorig.engine import STOP_SIGNALS, ScanFailed
 
     quiet = {s: signal.signal(s, lambda *_: None) for s in STOP_SIGNALS}
     try:
@@ -560,7 +560,7 @@ def export(
     db: DbOpt = None,
 ):
     """Export a run: IES or LDT (absolute photometry, the rig's metadata), or CSV/JSON of every raw point."""
-    from rig.config import parse_grid
+    from goniorig.config import parse_grid
 
     if fmt is None:
         fmt = _format_from(out)
@@ -636,7 +636,7 @@ def convert(
     """Convert a photometric file: IES LM-63-2019 / 2002 and EULUMDAT, Type C, B or A; flux before and after."""
     from pathlib import Path
 
-    from rig.convert import TARGETS
+    from goniorig.convert import TARGETS
 
     if not api.is_file(source) or not Path(source).is_file():
         raise UsageError(f"{source}: no such photometric file (rig convert takes an .ies or .ldt file)")
@@ -728,8 +728,8 @@ def config_check(
 ):
     """Validate a config file; print its hash and the plan it gives; warn of what a run would warn
     of from the config alone (the near field, against [luminaire]'s dimensions)."""
-    from rig import checks
-    from rig import config as rc
+    from goniorig import checks
+    from goniorig import config as rc
 
     cfg, _ = rc.load(file)
     row = api.dry_run(cfg)
@@ -760,8 +760,8 @@ def doctor(
     """Open every device the config names (servo bus, photometer, power meter, relay) as a scan would,
     ask each one harmless question (the axes' angles, one reading, the relay's state), and say what
     answered. Nothing moves and nothing is switched. Exit 0 when all answer, 1 when one does not."""
-    from rig import config as rc
-    from rig.doctor import check_devices
+    from goniorig import config as rc
+    from goniorig.doctor import check_devices
 
     cfg = rc.load(config)[0] if config else rc.RigConfig()
     rows = check_devices(cfg, sim=sim)
@@ -781,7 +781,7 @@ def doctor(
 @config_app.command("example")
 def config_example():
     """Print a commented template with every key and its default."""
-    from rig.config import EXAMPLE
+    from goniorig.config import EXAMPLE
 
     typer.echo(EXAMPLE, nl=False)
 
@@ -814,8 +814,8 @@ def sim_serve(
     import sys
     import threading
 
-    from rig import config as rc
-    from rig.simrig import serve
+    from goniorig import config as rc
+    from goniorig.simrig import serve
 
     cfg, raw = rc.load(config) if config else (rc.RigConfig(), {})
     if luminaire is not None:  # a bad SPEC (or one outside the arm's sphere) is refused before anything starts

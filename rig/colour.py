@@ -33,8 +33,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rig.analysis import drift_model, intensities, run_config, solid_angles
-from rig.store import PointRecord, RunRow
+from goniorig.analysis import drift_model, intensities, run_config, solid_angles
+from goniorig.store import PointRecord, RunRow
 
 UNIFORMITY_LIMIT = 0.006  # Δu′v′, ENERGY STAR (UNVERIFIED text)
 UNIFORMITY_MIN_REL = 0.10  # non-directional: directions with I ≥ 10 % of I_max
@@ -105,7 +105,7 @@ class RunColour:
 
 def run_colour(run: RunRow, points: list[PointRecord]) -> RunColour | None:
     """Colour over angle of a run; None when no point carries a chromaticity."""
-    from rig.checks import warning
+    from goniorig.checks import warning
 
     if not any(p.extra and "u_prime" in p.extra for p in points):
         return None

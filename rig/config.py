@@ -27,8 +27,8 @@ from pydantic import (
     model_validator,
 )
 
-from rig.errors import UsageError
-from rig.tomlpos import line_of
+from goniorig.errors import UsageError
+from goniorig.tomlpos import line_of
 
 _GRID = re.compile(r"^\s*(\d+(?:\.\d+)?)\s*[xX×]\s*(\d+(?:\.\d+)?)\s*$")
 
@@ -87,7 +87,7 @@ class ArmConfig(_Section):
 
 def _sdk_baud(v: int) -> int:
     """A Dynamixel bus baud rate the SDK can set (ValueError, reported against the key, otherwise)."""
-    from drivers.dynamixel import SDK_BAUDS
+    from goniorig.drivers.dynamixel import SDK_BAUDS
 
     if v not in SDK_BAUDS:
         raise ValueError(f"baud must be one of {', '.join(map(str, SDK_BAUDS))}")
@@ -125,7 +125,7 @@ class AxisSection(_Section):
         """A profile value the servo's register holds (ProfileError is a ValueError, reported against
         the key). A stored run's config is read as it was (older runs could hold 0 = "as fast as it
         can"); the driver refuses such a value before it moves anything on a resume."""
-        from drivers.dxl_units import acceleration_units, velocity_units
+        from goniorig.drivers.dxl_units import acceleration_units, velocity_units
 
         if not (info.context or {}).get("stored"):
             (velocity_units if info.field_name == "velocity_rpm" else acceleration_units)(v)
@@ -212,7 +212,7 @@ class BusConfig(_Section):
 
 def _servo_reach(ax: AxisSection) -> tuple[float, float]:
     """The axis angles (deg) the servo's tick range covers."""
-    from drivers.dxl_units import reach_deg
+    from goniorig.drivers.dxl_units import reach_deg
 
     return reach_deg(ax.mode, ax.zero_offset_deg, ax.direction, ax.gear_ratio)
 
@@ -329,7 +329,7 @@ class ModbusLuxConfig(PhotometerConfig):
 
     def resolution_lx(self) -> float:
         """One count of the register map's scale (drivers.modbus_lux.PRESETS): 1 lx for the S-Light-01."""
-        from drivers.modbus_lux import PRESETS
+        from goniorig.drivers.modbus_lux import PRESETS
 
         return PRESETS[self.map].scale
 
@@ -419,7 +419,7 @@ class ScanConfig(_Section):
     @field_validator("mode")
     @classmethod
     def _mode(cls, v: str) -> str:
-        from rig import strategies
+        from goniorig import strategies
 
         if v not in strategies.STRATEGIES:
             raise ValueError(f"must be one of {', '.join(strategies.names())}, got '{v}'")
@@ -529,7 +529,7 @@ class SimConfig(_Section):
     def _luminaire(cls, v: str) -> str:
         """A model SPEC is checked here (its values too); a ``file:`` SPEC when the scan reads the file."""
         if not v.strip().lower().startswith("file:"):
-            from rig.simrig import parse_luminaire
+            from goniorig.simrig import parse_luminaire
 
             try:
                 parse_luminaire(v)
@@ -614,7 +614,7 @@ class RigConfig(_Section):
     def _photometer_section(cls, data):
         """The ``[photometer]`` section is validated by its driver's class (the device registry's)."""
         if isinstance(data, dict) and isinstance(data.get("photometer"), dict):
-            from rig.devices import PHOTOMETER, drivers_for, section_class
+            from goniorig.devices import PHOTOMETER, drivers_for, section_class
 
             raw = data["photometer"]
             driver = raw.get("driver", "t10a")
@@ -636,7 +636,7 @@ class RigConfig(_Section):
         the source at the meter's path)."""
         spec = self.sim.luminaire
         if not spec.strip().lower().startswith("file:"):
-            from rig.simrig import parse_luminaire
+            from goniorig.simrig import parse_luminaire
 
             off = math.hypot(*parse_luminaire(spec).offset_m)
             if off >= 0.5 * self.arm.distance_m:

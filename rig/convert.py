@@ -19,7 +19,7 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
-from rig.errors import UsageError
+from goniorig.errors import UsageError
 
 #: ``--to`` → (file suffix, writer family, IES version)
 TARGETS = {"ies": (".ies", "ies", "2019"), "ies2002": (".ies", "ies", "2002"), "ldt": (".ldt", "ldt", None)}
@@ -30,12 +30,12 @@ def convert(source: str | Path, to: str, out: str | Path, system: str = "C", sys
     photometric ``system`` (C; B or A for IES only) at ``out``; returns what was done: the source's
     system and flux, the written file's flux read back, their relative change, and whether the
     values were resampled. UsageError (exit 2) for what cannot be asked, before anything is written."""
-    from rig.exports import check_system_step
-    from rig.files import check_destination, write_atomic
-    from rig.formats import read_distribution
-    from rig.formats.ies import FILEGEN_INTERPOLATED, FILEGEN_MEASURED, ies_text, ies_text_ab, resampled_ab
-    from rig.formats.ldt import ldt_text
-    from rig.photometry import stated_flux
+    from goniorig.exports import check_system_step
+    from goniorig.files import check_destination, write_atomic
+    from goniorig.formats import read_distribution
+    from goniorig.formats.ies import FILEGEN_INTERPOLATED, FILEGEN_MEASURED, ies_text, ies_text_ab, resampled_ab
+    from goniorig.formats.ldt import ldt_text
+    from goniorig.photometry import stated_flux
 
     if to not in TARGETS:
         raise UsageError(f"--to: '{to}' is not a format; use one of {', '.join(TARGETS)}")

@@ -23,8 +23,8 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from rig.errors import ScanFailed, UsageError
-from rig.plan import DARK, SHADOW
+from goniorig.errors import ScanFailed, UsageError
+from goniorig.plan import DARK, SHADOW
 
 
 class LightControl:

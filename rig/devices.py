@@ -19,10 +19,19 @@ from typing import Annotated, Literal
 
 from pydantic import Field
 
-from drivers.base import Clock, DeviceError, OpenContext, Photometer, PortError, Positioner, PowerMeter, Reading
-from rig.config import ModbusLuxConfig, PhotometerConfig, RigConfig, T10AConfig
-from rig.errors import UsageError
-from rig.portlock import PortLock
+from goniorig.config import ModbusLuxConfig, PhotometerConfig, RigConfig, T10AConfig
+from goniorig.drivers.base import (
+    Clock,
+    DeviceError,
+    OpenContext,
+    Photometer,
+    PortError,
+    Positioner,
+    PowerMeter,
+    Reading,
+)
+from goniorig.errors import UsageError
+from goniorig.portlock import PortLock
 
 POSITIONER, PHOTOMETER, POWER, RELAY = "positioner", "photometer", "power", "relay"
 ROLES = (POSITIONER, PHOTOMETER, POWER, RELAY)
@@ -95,13 +104,15 @@ class CL200AConfig(PhotometerConfig):
     max_samples: Annotated[int, Field(ge=1, le=100)] = 12
 
 
-register(DeviceKind(POSITIONER, "dynamixel", "drivers.dynamixel:open_from_config", "dynamixel"))
-register(DeviceKind(PHOTOMETER, "t10a", "drivers.t10a:open_from_config", "t10a", T10AConfig))
-register(DeviceKind(PHOTOMETER, "modbus-lux", "drivers.modbus_lux:open_from_config", "lux_rtu", ModbusLuxConfig))
-register(DeviceKind(PHOTOMETER, "cl200a", "drivers.cl200a:open_from_config", "cl200a", CL200AConfig))
-register(DeviceKind(POWER, "sdm120", "drivers.sdm:open_from_config", "sdm_rtu"))
-register(DeviceKind(POWER, "sdm230", "drivers.sdm:open_from_config", "sdm_rtu"))
-register(DeviceKind(RELAY, "modbus-relay", "drivers.modbus_relay:open_from_config", "relay_rtu"))
+register(DeviceKind(POSITIONER, "dynamixel", "goniorig.drivers.dynamixel:open_from_config", "dynamixel"))
+register(DeviceKind(PHOTOMETER, "t10a", "goniorig.drivers.t10a:open_from_config", "t10a", T10AConfig))
+register(
+    DeviceKind(PHOTOMETER, "modbus-lux", "goniorig.drivers.modbus_lux:open_from_config", "lux_rtu", ModbusLuxConfig)
+)
+register(DeviceKind(PHOTOMETER, "cl200a", "goniorig.drivers.cl200a:open_from_config", "cl200a", CL200AConfig))
+register(DeviceKind(POWER, "sdm120", "goniorig.drivers.sdm:open_from_config", "sdm_rtu"))
+register(DeviceKind(POWER, "sdm230", "goniorig.drivers.sdm:open_from_config", "sdm_rtu"))
+register(DeviceKind(RELAY, "modbus-relay", "goniorig.drivers.modbus_relay:open_from_config", "relay_rtu"))
 
 
 def section_of(cfg: RigConfig, role: str):

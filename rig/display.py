@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from rig.store import PointRecord
+from goniorig.store import PointRecord
 
 
 class Display:

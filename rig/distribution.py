@@ -100,7 +100,7 @@ class Distribution:
         """The γ interpolant (:class:`rig.interp.Piecewise`, "linear" mode, even at the poles) of every
         plane of :meth:`expanded`, built once: a distribution is immutable, and evaluating it at many
         directions (exports, designer tables) would otherwise build every plane's spline per call."""
-        from rig.interp import gamma_profile
+        from goniorig.interp import gamma_profile
 
         _, cd = self.expanded()
         return [gamma_profile(self.gamma_deg, row) for row in cd]

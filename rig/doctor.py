@@ -12,10 +12,10 @@ from __future__ import annotations
 
 from contextlib import ExitStack
 
-from drivers.base import Clock, DeviceError, OpenContext
-from rig.devices import POSITIONER, ROLES, driver_of, open_device, port_key, section_of
-from rig.errors import RigError
-from rig.portlock import PortLock
+from goniorig.devices import POSITIONER, ROLES, driver_of, open_device, port_key, section_of
+from goniorig.drivers.base import Clock, DeviceError, OpenContext
+from goniorig.errors import RigError
+from goniorig.portlock import PortLock
 
 
 def check_devices(cfg, sim: bool = False) -> list[dict]:
@@ -24,7 +24,7 @@ def check_devices(cfg, sim: bool = False) -> list[dict]:
     rows = []
     with ExitStack() as stack:
         if sim:
-            from rig.simrig import sim_devices, sim_transports
+            from goniorig.simrig import sim_devices, sim_transports
 
             services, ports = sim_devices(cfg, stack, start=0.0)
             clock, transports = services.world.clock, sim_transports(cfg, services)

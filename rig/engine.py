@@ -44,15 +44,15 @@ from collections.abc import Callable
 from contextlib import closing
 from dataclasses import dataclass, replace
 
-from drivers.base import DeviceError, HardwareFault, ProtocolError
-from rig import strategies
-from rig.config import RigConfig
-from rig.display import Display
-from rig.errors import Interrupted, ScanFailed
-from rig.gate import stabilise
-from rig.plan import DARK, MEASURE, REFERENCE, ZERO_KINDS, Plan
-from rig.store import PointRecord, Store, StoreError
-from rig.strategies.base import Context, Strategy
+from goniorig import strategies
+from goniorig.config import RigConfig
+from goniorig.display import Display
+from goniorig.drivers.base import DeviceError, HardwareFault, ProtocolError
+from goniorig.errors import Interrupted, ScanFailed
+from goniorig.gate import stabilise
+from goniorig.plan import DARK, MEASURE, REFERENCE, ZERO_KINDS, Plan
+from goniorig.store import PointRecord, Store, StoreError
+from goniorig.strategies.base import Context, Strategy
 
 __all__ = ["Engine", "Executor", "Interrupted", "Interrupts", "Outcome", "ScanFailed", "Display"]
 

@@ -50,7 +50,7 @@ class Interrupted(Exception):
 
 
 def _device_error():
-    from drivers.base import DeviceError
+    from goniorig.drivers.base import DeviceError
 
     return DeviceError
 

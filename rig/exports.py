@@ -16,13 +16,13 @@ from pathlib import Path
 
 import numpy as np
 
-from rig.analysis import RunFlux, intensities, run_flux
-from rig.distribution import Distribution, Symmetry
-from rig.errors import DataError, UsageError
-from rig.files import check_destination, write_atomic
-from rig.formats import WRITERS
-from rig.photometry import intensity_at
-from rig.store import RunRow, Store
+from goniorig.analysis import RunFlux, intensities, run_flux
+from goniorig.distribution import Distribution, Symmetry
+from goniorig.errors import DataError, UsageError
+from goniorig.files import check_destination, write_atomic
+from goniorig.formats import WRITERS
+from goniorig.photometry import intensity_at
+from goniorig.store import RunRow, Store
 
 #: the photometric formats (:data:`rig.formats.WRITERS`), then the raw point tables
 FORMATS = (*WRITERS, "csv", "json")
@@ -219,7 +219,7 @@ def export_run(
     check_destination(out)
     run = store.run(run_id)
     if calibration is not None:
-        from rig.analysis import with_calibration
+        from goniorig.analysis import with_calibration
 
         run = with_calibration(run, calibration)
     points = store.points(run_id)
@@ -253,8 +253,8 @@ def export_run(
     dist = replace(dist, input_watts=rf.power_w, keywords=kw, extra=extra)
     info["resampled"] = resampled
     if system != "C":
-        from rig.formats.ies import FILEGEN_SIMULATION, ies_text_ab, resampled_ab
-        from rig.systems import flux_hv
+        from goniorig.formats.ies import FILEGEN_SIMULATION, ies_text_ab, resampled_ab
+        from goniorig.systems import flux_hv
 
         h, v, cd = resampled_ab(dist, system, system_step_deg)  # once: for the file and its flux
         version = "2019" if fmt == "ies" else "2002"

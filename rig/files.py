@@ -17,7 +17,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import BinaryIO
 
-from rig.errors import UsageError, WriteError
+from goniorig.errors import UsageError, WriteError
 
 _UNSAFE = re.compile(r"[^A-Za-z0-9._-]")
 

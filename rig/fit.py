@@ -46,8 +46,8 @@ import emcee
 import numpy as np
 from scipy.optimize import minimize
 
-from rig.errors import DataError
-from rig.models import MODELS
+from goniorig.errors import DataError
+from goniorig.models import MODELS
 
 LOG_PHI = (math.log(1e-3), math.log(1e7))
 TILT_MAX = math.radians(30.0)
@@ -122,7 +122,7 @@ class FitData:
         smallest k then m that bring it within the limit. The fit says so (``subsampled``); the
         quadrature it is checked against still uses every value.
         """
-        from rig.geometry import direction
+        from goniorig.geometry import direction
 
         c_full, cd_full = dist.expanded()
         g_all = np.asarray(dist.gamma_deg, dtype=float)
@@ -161,7 +161,7 @@ class FitData:
     @classmethod
     def from_run(cls, run, points) -> FitData:
         """Good measurement points of a stored run, drift-corrected, with the configured geometry."""
-        from rig.analysis import drift_corrected, drift_model, drift_u, good_points, stabilisation_u
+        from goniorig.analysis import drift_corrected, drift_model, drift_u, good_points, stabilisation_u
 
         model = drift_model(run, points)
         rows = drift_corrected(run, points, model)
@@ -173,7 +173,7 @@ class FitData:
         scale_u = math.hypot(drift_u(model), stabilisation_u(model, window))
         if not rows:
             raise DataError(f"run {run.run_id} has no good measurement points")
-        from rig.geometry import direction
+        from goniorig.geometry import direction
 
         d = run.config["arm"]["distance_m"]
         u = direction([r[0] for r in rows], [r[1] for r in rows])
@@ -195,7 +195,7 @@ class FitData:
 def _encoder_u_deg(config: dict) -> float:
     """The rig's angle frame is known to one encoder tick: 360° / (4096 · gear) / √12 (the coarser axis)."""
     gears = [config.get("axes", {}).get(a, {}).get("gear_ratio", 1.0) for a in ("azimuth", "elevation")]
-    from drivers.dxl_units import span_ticks
+    from goniorig.drivers.dxl_units import span_ticks
 
     return max(1.0 / span_ticks(1.0, g) for g in gears) / math.sqrt(12)
 
@@ -653,7 +653,7 @@ def migrate_chain(chain: np.ndarray, log_prob: np.ndarray, post: Posterior, from
     ln |dg/du| = u; the noise columns (ln f, ln σ₀) become (ln σ_ref, v) (:meth:`Posterior.noise_terms`),
     gaining ln ½. The draws, and the posterior they sample, are unchanged.
     """
-    from rig.store import DamagedChain
+    from goniorig.store import DamagedChain
 
     names = post.names
     if from_version == CHAIN_PARAMETRISATION:
@@ -773,7 +773,7 @@ def waic(post: Posterior, samples: np.ndarray, max_samples: int = 2000) -> dict:
     WAIC: elpd, p_waic, its standard error, the pointwise elpd, and how many points have
     p_waic,i > 0.4 (where WAIC is unreliable). ``loo``: the PSIS-LOO estimate with Pareto k̂.
     """
-    from rig.loo import psis_loo
+    from goniorig.loo import psis_loo
 
     x = samples[:: max(1, len(samples) // max_samples)]
     ll = post.pointwise_loglike(x)
@@ -1190,9 +1190,9 @@ def _ring_structure(post: Posterior, samples: np.ndarray) -> list[dict]:
 
 
 def _beam_check(post: Posterior, r: FitResult, dist) -> dict:
-    from rig.distribution import Distribution, Symmetry
-    from rig.geometry import direction
-    from rig.photometry import beam_angles
+    from goniorig.distribution import Distribution, Symmetry
+    from goniorig.geometry import direction
+    from goniorig.photometry import beam_angles
 
     c_full, _ = dist.expanded()
     cc, gg = np.meshgrid(c_full, dist.gamma_deg, indexing="ij")

@@ -11,10 +11,10 @@ import math
 import statistics
 from collections.abc import Callable
 
-from rig.errors import Interrupted, ScanFailed
-from rig.stability import GateReading, judge, readings_needed
-from rig.store import GateRow, Store
-from rig.strategies.base import Context
+from goniorig.errors import Interrupted, ScanFailed
+from goniorig.stability import GateReading, judge, readings_needed
+from goniorig.store import GateRow, Store
+from goniorig.strategies.base import Context
 
 
 def stabilise(ctx: Context, store: Store, run_id: str, show: Callable[[str], None]) -> None:

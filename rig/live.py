@@ -23,7 +23,7 @@ import threading
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 
-from rig.errors import RigError
+from goniorig.errors import RigError
 
 #: how often the page asks for the state (ms)
 POLL_MS = 1000
@@ -33,9 +33,9 @@ def state(db: str | Path, ref: str = "latest") -> dict:
     """The live state of run ``ref`` (an id, a unique prefix, or "latest") in ``db``: status,
     progress, the estimated rig time left, the gate's last verdict, warnings and faults from the
     event log, and every good point so far as [C, γ, I (cd)]."""
-    from rig.analysis import intensities
-    from rig.api import open_store
-    from rig.plan import MEASURE
+    from goniorig.analysis import intensities
+    from goniorig.api import open_store
+    from goniorig.plan import MEASURE
 
     with open_store(str(db), create=False) as st:
         run_id = st.resolve(ref)

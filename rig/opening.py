@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rig.distribution import Distribution
+from goniorig.distribution import Distribution
 
 _FEET_M = 0.3048
 

@@ -31,9 +31,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rig.distribution import Distribution
-from rig.errors import DataError
-from rig.interp import Piecewise, gamma_profile, zero_breaks
+from goniorig.distribution import Distribution
+from goniorig.errors import DataError
+from goniorig.interp import Piecewise, gamma_profile, zero_breaks
 
 #: Zones of the zonal lumen summary (deg), as IES test reports print them (0–30 … 0–180, with the
 #: 60–90 glare zone and the 70–100 and 90–120 zones around the horizontal), then the 10° zones.
@@ -631,12 +631,12 @@ def stated_flux(dist: Distribution, fr: FluxResult | None = None) -> tuple[float
     native = dist.extra.get("native") if isinstance(dist.extra, dict) else None
     if not native:
         return fr.flux_lm, fr.u_lm, "C"
-    from rig.systems import flux_hv_u
+    from goniorig.systems import flux_hv_u
 
     system = native["system"]
 
     def c_gamma(h, v, cd):
-        from rig.systems import resample_to_c
+        from goniorig.systems import resample_to_c
 
         c, g = dist.c_deg, dist.gamma_deg
         return flux(Distribution(c, g, resample_to_c(system, h, v, cd, c, g), dist.symmetry)).flux_lm
@@ -653,7 +653,7 @@ def summary(dist: Distribution, opening=None) -> dict:
     it does cover, labelled as that zone's only. ``opening``: the luminous opening
     (:class:`rig.opening.Opening`) for the UGR table, else the one the file states.
     """
-    from rig.checks import halving_warning, resolution_warning, stated_notes, stated_warnings
+    from goniorig.checks import halving_warning, resolution_warning, stated_notes, stated_warnings
 
     gap = coverage_gap(dist)
     if gap is not None:
@@ -698,11 +698,11 @@ def designer_tables(dist: Distribution, fr: FluxResult, opening=None) -> dict:
     printed tables' convention; ``spacing_criterion_both_halves`` the other, :mod:`rig.spacing`),
     ``ugr_table`` (:mod:`rig.ugr`; null, with ``ugr_null_reason``, without a luminous area) and
     ``bug_rating`` (:mod:`rig.bug`)."""
-    from rig.bug import bug_rating
-    from rig.cu import cu_table
-    from rig.opening import opening_of
-    from rig.spacing import spacing_criterion
-    from rig.ugr import ugr_table
+    from goniorig.bug import bug_rating
+    from goniorig.cu import cu_table
+    from goniorig.opening import opening_of
+    from goniorig.spacing import spacing_criterion
+    from goniorig.ugr import ugr_table
 
     reference = dist.lamp_lumens if dist.lamp_lumens and dist.lamp_lumens > 0 else fr.flux_lm
     sc, sc_notes = spacing_criterion(dist)

@@ -15,8 +15,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-from drivers.dxl_units import cruise_time, profile_time, span_ticks
-from rig.config import RigConfig
+from goniorig.config import RigConfig
+from goniorig.drivers.dxl_units import cruise_time, profile_time, span_ticks
 
 MEASURE, REFERENCE, DARK, SHADOW = "measure", "reference", "dark", "shadow"
 #: the kinds that measure the zero level, at rest at the park position (rig.analysis.zero_level)

@@ -13,7 +13,7 @@ import fcntl
 import os
 import tempfile
 
-from rig.errors import UsageError
+from goniorig.errors import UsageError
 
 
 def lock_path(port: str) -> str:

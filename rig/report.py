@@ -11,17 +11,17 @@ import math
 import tempfile
 from pathlib import Path
 
-from rig import diagrams
-from rig import report_tables as tables
-from rig.analysis import run_flux
-from rig.errors import DataError
-from rig.exports import luminaire_name
-from rig.files import file_stem, write_atomic
-from rig.fit import PRIORS_TEXT
-from rig.opening import opening_from_config
-from rig.photometry import beam_angles, summary
-from rig.report_design import design_sections
-from rig.store import Store
+from goniorig import diagrams
+from goniorig import report_tables as tables
+from goniorig.analysis import run_flux
+from goniorig.errors import DataError
+from goniorig.exports import luminaire_name
+from goniorig.files import file_stem, write_atomic
+from goniorig.fit import PRIORS_TEXT
+from goniorig.opening import opening_from_config
+from goniorig.photometry import beam_angles, summary
+from goniorig.report_design import design_sections
+from goniorig.store import Store
 
 _CSS = """
 body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 62em; color: #222; line-height: 1.4 }
@@ -78,7 +78,7 @@ def build(
     (the stored run is not changed, :func:`rig.analysis.with_calibration`)."""
     run = store.run(run_id)
     if calibration is not None:
-        from rig.analysis import with_calibration
+        from goniorig.analysis import with_calibration
 
         run = with_calibration(run, calibration)
     points = store.points(run_id)
@@ -95,8 +95,8 @@ def build(
 
         dist = replace(dist, input_watts=rf.power_w)
     s = summary(dist, opening_from_config(run.config.get("luminaire", {})))
-    from rig.api import Run
-    from rig.colour import run_colour
+    from goniorig.api import Run
+    from goniorig.colour import run_colour
 
     # what `rig fit` reports, on the same calibrated readings
     fitted = Run(run_id, str(store.path), calibration=calibration).fit(seed=seed, max_steps=max_steps)
@@ -363,7 +363,7 @@ def build(
 
 def _colour_section(colour) -> str:
     """Colour over angle: the flux-weighted average, the angular uniformity against its limit, T_cp by γ."""
-    from rig.colour import DOMAINS
+    from goniorig.colour import DOMAINS
 
     a = colour.average
     verdict = (
@@ -418,7 +418,7 @@ def _lm79_sections(run, cfg: dict, rf, events: list[dict]) -> list[str]:
     """The sections a test report carries (IES LM-79): the luminaire's identification, the test
     conditions (ambient temperature if entered, photometric distance and d/D, stabilisation), and
     the electrical data of the power meter's readings with the efficacy Φ / P."""
-    from rig.config import from_dict
+    from goniorig.config import from_dict
 
     c = from_dict(cfg, stored=True)
     lum = c.luminaire
@@ -472,6 +472,6 @@ def _lm79_sections(run, cfg: dict, rf, events: list[dict]) -> list[str]:
 
 def _luminaire(cfg: dict):
     """The run's ``[luminaire]`` section, read by today's schema."""
-    from rig.config import from_dict
+    from goniorig.config import from_dict
 
     return from_dict(cfg, stored=True).luminaire

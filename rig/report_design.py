@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import html
 
-from rig.ugr import format_ugr as _ugr
-from rig.ugr import format_variation
+from goniorig.ugr import format_ugr as _ugr
+from goniorig.ugr import format_variation
 
 
 def design_sections(s: dict, table) -> list[str]:

@@ -192,7 +192,7 @@ def write_pdf(html_text: str, out: str | Path, paper: str = "a4", footer: str = 
                 pages[-1].append(("text", "p", b.caption, y - 0.08))
                 y -= 0.3
     pages = [p for p in pages if p] or [[]]
-    from rig.files import write_atomic
+    from goniorig.files import write_atomic
 
     def write(f) -> None:
         _pages(f, pages, footer, w_in, h_in)

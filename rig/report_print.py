@@ -16,7 +16,7 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-from rig.errors import DataError
+from goniorig.errors import DataError
 
 #: the browsers tried, in order
 BROWSERS = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
@@ -45,12 +45,12 @@ def _page_css(paper: str, footer: str) -> str:
 def print_pdf(html_path: str | Path, pdf_path: str | Path, paper: str = "a4", footer: str = "") -> str:
     """Write the report at ``html_path`` as a PDF at ``pdf_path`` for ``paper`` ("a4", "letter");
     returns the engine that laid it out ("chromium", or "matplotlib" where none is installed)."""
-    from rig.files import write_atomic
+    from goniorig.files import write_atomic
 
     html_text = Path(html_path).read_text(encoding="utf-8")
     exe = chromium()
     if exe is None:
-        from rig.report_pdf import write_pdf
+        from goniorig.report_pdf import write_pdf
 
         write_pdf(html_text, pdf_path, paper, footer)
         return "matplotlib"

@@ -10,8 +10,8 @@ from __future__ import annotations
 import html
 import math
 
-from rig.distribution import Distribution
-from rig.photometry import intensity_at
+from goniorig.distribution import Distribution
+from goniorig.photometry import intensity_at
 
 #: the C planes of the intensity table (deg): the main planes and the diagonals
 INTENSITY_PLANES = (0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0)

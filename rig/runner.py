@@ -8,15 +8,15 @@ from __future__ import annotations
 from contextlib import ExitStack
 from dataclasses import dataclass
 
-from rig import __version__
-from rig.analysis import RunFlux, run_flux
-from rig.config import RigConfig, dict_hash, from_dict
-from rig.devices import Devices
-from rig.display import Display
-from rig.engine import Engine, Interrupts, Outcome, ScanFailed
-from rig.errors import DataError, UsageError
-from rig.plan import Plan, build, summarize
-from rig.store import Store
+from goniorig import __version__
+from goniorig.analysis import RunFlux, run_flux
+from goniorig.config import RigConfig, dict_hash, from_dict
+from goniorig.devices import Devices
+from goniorig.display import Display
+from goniorig.engine import Engine, Interrupts, Outcome, ScanFailed
+from goniorig.errors import DataError, UsageError
+from goniorig.plan import Plan, build, summarize
+from goniorig.store import Store
 
 
 @dataclass
@@ -35,7 +35,7 @@ def plan_or_refuse(cfg: RigConfig, sim: bool = True) -> Plan:
     (:mod:`rig.darkroom`): the simulator's switch, or the operator; a switch real hardware does not
     have is refused here.
     """
-    from rig.darkroom import control_for
+    from goniorig.darkroom import control_for
 
     control_for(cfg, sim)
     plan = build(cfg, sim)
@@ -78,13 +78,13 @@ def execute(
 
 
 def _execute(store, run_id, cfg, sim, plan, start, display, interrupts, source, ask) -> ScanResult:
-    from rig.darkroom import control_for
+    from goniorig.darkroom import control_for
 
     made = run_id is None
     with ExitStack() as stack:
         world = None
         if sim:
-            from rig.simrig import sim_devices, sim_transports
+            from goniorig.simrig import sim_devices, sim_transports
 
             before = store.sessions(run_id) if run_id is not None else 0
             services, ports = sim_devices(cfg, stack, start=start, session=before)
@@ -92,7 +92,7 @@ def _execute(store, run_id, cfg, sim, plan, start, display, interrupts, source, 
             clock = services.world.clock
             world = services.world
         else:
-            from drivers.base import Clock
+            from goniorig.drivers.base import Clock
 
             clock, ports, transports = Clock(1.0, start=start), {}, {}
         early: list[str] = []  # retries while the devices open, before the run exists
@@ -134,7 +134,7 @@ def _execute(store, run_id, cfg, sim, plan, start, display, interrupts, source, 
         retries = _retry_count(devices)
         injected = None
         if sim:
-            from rig.simrig import injected as injected_counts
+            from goniorig.simrig import injected as injected_counts
 
             injected = injected_counts(services)
     return ScanResult(run_id, outcome, flux_or_none(store, run_id), retries, injected)
@@ -185,7 +185,7 @@ def resume_config(store: Store, run_id: str, config_path: str | None) -> tuple[R
     src = run.config_source
     path = config_path or src.get("file")
     if path:
-        from rig.config import load, merge
+        from goniorig.config import load, merge
 
         _, raw = load(path)
         cfg = from_dict(merge(raw, src.get("overrides", {})), path)

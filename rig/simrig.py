@@ -18,17 +18,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drivers.base import Clock
-from rig.devices import ROLES, driver_of, kind_of, section_of, sim_ports
-from rig.errors import UsageError
-from sim.cl200a import CL200AEmulator
-from sim.dynamixel import DynamixelBusEmulator
-from sim.faults import BusFaultConfig, BusFaults
-from sim.luminaires import Disk, Isotropic, Lambertian, Luminaire, Tabulated, WarnSpot
-from sim.modbus import ModbusFaults, ModbusSim, VirtualModbusSim, modbus_sim
-from sim.t10a import T10AEmulator, T10AFaults
-from sim.virtual import VirtualClock
-from sim.world import AxisMechanics, Electrical, MeterOptics, World, WorldConfig
+from goniorig.devices import ROLES, driver_of, kind_of, section_of, sim_ports
+from goniorig.drivers.base import Clock
+from goniorig.errors import UsageError
+from goniorig.sim.cl200a import CL200AEmulator
+from goniorig.sim.dynamixel import DynamixelBusEmulator
+from goniorig.sim.faults import BusFaultConfig, BusFaults
+from goniorig.sim.luminaires import Disk, Isotropic, Lambertian, Luminaire, Tabulated, WarnSpot
+from goniorig.sim.modbus import ModbusFaults, ModbusSim, VirtualModbusSim, modbus_sim
+from goniorig.sim.t10a import T10AEmulator, T10AFaults
+from goniorig.sim.virtual import VirtualClock
+from goniorig.sim.world import AxisMechanics, Electrical, MeterOptics, World, WorldConfig
 
 _KINDS = {
     "spot": (WarnSpot, {"flux", "s"}),
@@ -124,7 +124,7 @@ def _common(spec: str, args: dict[str, str]) -> dict:
 
 
 def _from_file(rest: str) -> Luminaire:
-    from rig.formats import read_distribution
+    from goniorig.formats import read_distribution
 
     path, _, opts = rest.partition(",")
     args = _spec_args(f"file:{rest}", opts)
@@ -134,7 +134,7 @@ def _from_file(rest: str) -> Luminaire:
             f"a file takes {', '.join(sorted(_COMMON))}"
         )
     dist = read_distribution(path)
-    from rig.photometry import coverage_gap
+    from goniorig.photometry import coverage_gap
 
     gap = coverage_gap(dist)
     if gap is not None:
@@ -227,7 +227,7 @@ def sim_truth_flux(cfg, t: float | None) -> float:
     """The simulated luminaire's flux (lm) at rig time t, from the world's physics: its intensity
     integrated over the sphere, times its warm-up factor then (what a `--sim` run should measure);
     t None: the stabilised luminaire's, its warm-up over (what an extrapolated run claims)."""
-    from drivers.base import ManualClock
+    from goniorig.drivers.base import ManualClock
 
     if t is None:
         return float(parse_luminaire(cfg.sim.luminaire).integrated_flux())

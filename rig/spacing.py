@@ -31,7 +31,7 @@ import math
 
 import numpy as np
 
-from rig.distribution import Distribution
+from goniorig.distribution import Distribution
 
 #: the largest spacing-to-mounting-height ratio searched
 MAX_RATIO = 4.0
@@ -68,7 +68,7 @@ def spacing_criterion(
 ) -> tuple[dict[str, float | None], dict[str, str]]:
     """({"0-180": SC, "90-270": SC, "diagonal": SC}, notes): the notes give the reason for any None
     and, under ``"convention"``, the convention used (:data:`CONVENTIONS`)."""
-    from rig.photometry import intensity_at
+    from goniorig.photometry import intensity_at
 
     below = float(intensity_at(dist, 0.0, 0.0))
     ratios = np.arange(_STEP, MAX_RATIO + _STEP / 2, _STEP)

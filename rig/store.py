@@ -32,8 +32,8 @@ from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from rig.errors import DataError, RigError, UsageError
-from rig.files import umask as _umask
+from goniorig.errors import DataError, RigError, UsageError
+from goniorig.files import umask as _umask
 
 SCHEMA_VERSION = 5
 STATUSES = ("running", "interrupted", "complete", "failed")
@@ -459,7 +459,7 @@ class Store:
         :func:`rig.files.remove_orphans`). Another process that created it first wins."""
         import tempfile
 
-        from rig.files import remove_orphans
+        from goniorig.files import remove_orphans
 
         remove_orphans(self.path)
         fd, tmp = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.name}.{os.getpid()}.", suffix=".tmp")

@@ -138,7 +138,7 @@ def _lat_integral(lat_r: np.ndarray, cd: np.ndarray, rule: str) -> np.ndarray:
         part = ia * (np.sin(b) - np.sin(a))[:, None] + slope * ((b - a) * np.sin(b) + np.cos(b) - np.cos(a))[:, None]
         return part.sum(axis=0)
     if rule == "log":
-        from rig.interp import Piecewise
+        from goniorig.interp import Piecewise
 
         lat_d = np.degrees(lat_r)
         return np.array(
@@ -280,7 +280,7 @@ def flux_hv_u(system: str, horizontal, vertical, cd, c_gamma=None):
     rounding of the file's values enters as :func:`rounding_u` (a file's values carry six
     significant digits or fewer).
     """
-    from rig.photometry import richardson_u
+    from goniorig.photometry import richardson_u
 
     lat, lon, by_lat = _by_latitude(system, horizontal, vertical, cd)
 

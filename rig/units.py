@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from rig.errors import UsageError
+from goniorig.errors import UsageError
 
 #: Luminous efficacy of monochromatic radiation at 540 THz (≈555 nm), lm/W (SI definition of the candela).
 LUMENS_PER_WATT_555NM = 683.0

@@ -19,9 +19,9 @@ import math
 
 import numpy as np
 
-from drivers.t10a_codec import encode_value, frame, long_frame
-from sim.konica import KonicaEmulator
-from sim.world import World
+from goniorig.drivers.t10a_codec import encode_value, frame, long_frame
+from goniorig.sim.konica import KonicaEmulator
+from goniorig.sim.world import World
 
 
 def uv_prime_to_xy(u: float, v: float) -> tuple[float, float]:

@@ -31,12 +31,12 @@ import struct
 import threading
 from dataclasses import dataclass
 
-from drivers.dxl_codec import BROADCAST_ID, crc16, status, take_packet
-from drivers.dxl_units import CENTRE_TICK, EXTENDED_LIMIT, RPM_PER_UNIT, TICKS_PER_REV
-from sim.faults import BusFaults
-from sim.pty import Service
-from sim.virtual import DEFAULT_LATENCY_S, VirtualPortHandler, VirtualServer, make_server
-from sim.world import ServoMotion, World
+from goniorig.drivers.dxl_codec import BROADCAST_ID, crc16, status, take_packet
+from goniorig.drivers.dxl_units import CENTRE_TICK, EXTENDED_LIMIT, RPM_PER_UNIT, TICKS_PER_REV
+from goniorig.sim.faults import BusFaults
+from goniorig.sim.pty import Service
+from goniorig.sim.virtual import DEFAULT_LATENCY_S, VirtualPortHandler, VirtualServer, make_server
+from goniorig.sim.world import ServoMotion, World
 
 BAUD_CODES = {0: 9600, 1: 57600, 2: 115200, 3: 1_000_000, 4: 2_000_000, 5: 3_000_000, 6: 4_000_000, 7: 4_500_000}
 

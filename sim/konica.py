@@ -18,10 +18,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drivers.t10a_codec import FrameError, frame, take_frame
-from sim.pty import Service
-from sim.virtual import DEFAULT_LATENCY_S, VirtualLine, VirtualServer, make_server
-from sim.world import World
+from goniorig.drivers.t10a_codec import FrameError, frame, take_frame
+from goniorig.sim.pty import Service
+from goniorig.sim.virtual import DEFAULT_LATENCY_S, VirtualLine, VirtualServer, make_server
+from goniorig.sim.world import World
 
 
 @dataclass

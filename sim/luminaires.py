@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rig.geometry import angles, direction  # noqa: F401  (one geometry for rig and sim)
+from goniorig.geometry import angles, direction  # noqa: F401  (one geometry for rig and sim)
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
 

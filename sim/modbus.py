@@ -38,12 +38,12 @@ from pymodbus.server import ModbusSerialServer, ModbusTcpServer
 from pymodbus.simulator import DataType, SimData, SimDevice
 from pymodbus.simulator.simcore import SimCore
 
-from drivers.modbus_link import silent_interval_s
-from drivers.modbus_lux import PRESETS, LuxRegisterMap
-from drivers.sdm import float_to_registers
-from sim.pty import PtyServer, Service
-from sim.virtual import VirtualServer
-from sim.world import World
+from goniorig.drivers.modbus_link import silent_interval_s
+from goniorig.drivers.modbus_lux import PRESETS, LuxRegisterMap
+from goniorig.drivers.sdm import float_to_registers
+from goniorig.sim.pty import PtyServer, Service
+from goniorig.sim.virtual import VirtualServer
+from goniorig.sim.world import World
 
 #: the relay board's line: 9600 baud 8N1, unit 1 (the Waveshare Modbus RTU Relay's defaults)
 RELAY_BAUD = 9600

@@ -30,9 +30,9 @@ import math
 
 import numpy as np
 
-from drivers.t10a_codec import encode_value, frame, long_frame
-from sim.konica import KonicaEmulator, KonicaFaults
-from sim.world import World
+from goniorig.drivers.t10a_codec import encode_value, frame, long_frame
+from goniorig.sim.konica import KonicaEmulator, KonicaFaults
+from goniorig.sim.world import World
 
 RANGE_MAX = {k: 29.99 * 10 ** (k - 1) for k in range(1, 6)}
 #: rig seconds after a change of the measurement conditions before readings are taken under them

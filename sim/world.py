@@ -27,8 +27,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drivers.base import Clock
-from drivers.dxl_units import (  # noqa: F401  (re-exported for the emulator)
+from goniorig.drivers.base import Clock
+from goniorig.drivers.dxl_units import (  # noqa: F401  (re-exported for the emulator)
     CENTRE_TICK,
     RPM2_PER_UNIT,
     RPM_PER_UNIT,
@@ -36,7 +36,7 @@ from drivers.dxl_units import (  # noqa: F401  (re-exported for the emulator)
     angle_to_ticks,
     ticks_to_angle,
 )
-from sim.luminaires import Luminaire, WarnSpot, direction
+from goniorig.sim.luminaires import Luminaire, WarnSpot, direction
 
 
 def velocity_ticks_per_s(units: int) -> float:

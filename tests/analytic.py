@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from rig.distribution import Distribution, Symmetry
+from goniorig.distribution import Distribution, Symmetry
 
 SYMMETRIES = {
     # symmetry: (stored C planes, f(C) respecting it)

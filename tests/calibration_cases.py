@@ -22,8 +22,8 @@ import numpy as np
 from analytic import SYMMETRIES
 from scipy.integrate import quad
 
-from rig.distribution import Distribution, Symmetry
-from rig.formats import read_distribution
+from goniorig.distribution import Distribution, Symmetry
+from goniorig.formats import read_distribution
 
 I0 = 1000.0
 GAMMA_STEPS = (1.0, 2.5, 5.0, 10.0, 15.0, 22.5)

@@ -19,7 +19,7 @@ def sim_run(tmp_path_factory):
 
     from typer.testing import CliRunner
 
-    from rig.cli import app
+    from goniorig.cli import app
 
     tmp = tmp_path_factory.mktemp("sim-run")
     cfg = tmp / "rig.toml"

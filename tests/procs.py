@@ -9,7 +9,7 @@ import sys
 import time
 from pathlib import Path
 
-RIG = [sys.executable, "-m", "rig"]
+RIG = [sys.executable, "-m", "goniorig"]
 
 #: a small, fast simulated scan (55 points at 200× speed, the lamp already warm), on ptys: these
 #: tests are about real processes, signals and transports, and stop a scan while it runs

@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-import rig
-from rig.cli import app
-from rig.errors import UsageError
+import goniorig
+from goniorig.cli import app
+from goniorig.errors import UsageError
 
 ROOT = Path(__file__).resolve().parent.parent
 runner = CliRunner()
@@ -39,7 +39,7 @@ def test_the_from_python_example_gives_a_flux_a_fit_and_a_plot(tmp_path, no_leak
 
 def test_the_api_gives_what_the_cli_prints(sim_run):
     _, db, run_id, _ = sim_run
-    run = rig.open_run(run_id, db)
+    run = goniorig.open_run(run_id, db)
     show = json.loads(runner.invoke(app, ["show", run_id, "--db", str(db), "--json"]).stdout)
     assert json.loads(json.dumps(run.info())) == show
     integrate = json.loads(runner.invoke(app, ["integrate", run_id, "--db", str(db), "--json"]).stdout)
@@ -49,11 +49,11 @@ def test_the_api_gives_what_the_cli_prints(sim_run):
     assert abs(res["flux_lm"] - res["sim_truth_flux_lm"]) <= 3 * res["flux_u_lm"]
     dist = run.distribution()
     assert dist.input_watts == pytest.approx(run.flux().power_w)
-    assert [r["run_id"] for r in rig.runs(db)] == [run_id]
+    assert [r["run_id"] for r in goniorig.runs(db)] == [run_id]
 
 
 def test_a_file_through_the_api(tmp_path):
-    f = rig.read_file(ROOT / "examples" / "downlight.ies")
+    f = goniorig.read_file(ROOT / "examples" / "downlight.ies")
     cli = json.loads(runner.invoke(app, ["integrate", str(ROOT / "examples" / "downlight.ies"), "--json"]).stdout)
     assert f.summary()["flux_lm"] == pytest.approx(cli["flux_lm"]) and cli["flux_lm"] == pytest.approx(1200, rel=0.01)
     out = f.plot("cartesian", tmp_path / "c.svg")
@@ -66,21 +66,21 @@ def test_a_file_through_the_api(tmp_path):
 
 def test_errors_name_the_thing(tmp_path, sim_run):
     with pytest.raises(UsageError, match="none.sqlite: no such run database"):
-        rig.open_run("r-none", tmp_path / "none.sqlite")
+        goniorig.open_run("r-none", tmp_path / "none.sqlite")
     with pytest.raises(UsageError, match="no run 'r-none' in"):
-        rig.open_run("r-none", sim_run[1])
+        goniorig.open_run("r-none", sim_run[1])
     with pytest.raises(UsageError, match="--model must be spot, lambert, iso or auto"):
-        rig.read_file(ROOT / "examples" / "downlight.ies").fit("cone")
+        goniorig.read_file(ROOT / "examples" / "downlight.ies").fit("cone")
 
 
 def test_the_package_exports_the_api_lazily_and_is_typed():
-    assert all(callable(getattr(rig, name)) for name in rig.__all__)
+    assert all(callable(getattr(goniorig, name)) for name in goniorig.__all__)
     with pytest.raises(AttributeError):
-        rig.no_such_name  # noqa: B018
-    code = "import sys, rig; print('numpy' in sys.modules, 'rig.api' in sys.modules)"
+        goniorig.no_such_name  # noqa: B018
+    code = "import sys, goniorig; print('numpy' in sys.modules, 'goniorig.api' in sys.modules)"
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    assert r.stdout.split() == ["False", "False"]  # `import rig` stays light
-    for pkg in ("rig", "drivers", "sim"):
+    assert r.stdout.split() == ["False", "False"]  # `import goniorig` stays light
+    for pkg in ("goniorig", "goniorig.drivers", "goniorig.sim"):
         assert resources.files(pkg).joinpath("py.typed").is_file()
 
 
@@ -89,8 +89,8 @@ def test_a_large_file_is_thinned_for_the_fit_by_its_stated_rule():
     every k-th C plane and m-th γ (ends kept); the fit data say how, and keep the pole and the edge."""
     from analytic import spot
 
-    from rig.distribution import Symmetry
-    from rig.fit import MAX_FIT_POINTS, FitData
+    from goniorig.distribution import Symmetry
+    from goniorig.fit import MAX_FIT_POINTS, FitData
 
     dist = spot(8.0, Symmetry.NONE, step=0.5)
     data = FitData.from_distribution(dist, "big.ies")
@@ -105,12 +105,12 @@ def test_a_large_file_is_thinned_for_the_fit_by_its_stated_rule():
 def test_fit_progress_reports_steps_tau_and_eta(tmp_path):
     from analytic import spot
 
-    from rig.formats import WRITERS
+    from goniorig.formats import WRITERS
 
     p = tmp_path / "spot.ies"
     p.write_text(WRITERS["ies"].text(spot(8.0), False))
     seen = []
-    rig.read_file(p).fit("spot", max_steps=600, progress=lambda *a: seen.append(a))
+    goniorig.read_file(p).fit("spot", max_steps=600, progress=lambda *a: seen.append(a))
     assert seen and all(name == "spot" for name, *_ in seen)
     steps = [s for _, s, *_ in seen]
     assert steps == sorted(steps) and steps[-1] <= 600

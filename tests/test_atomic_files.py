@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from rig.cli import app
-from rig.files import write_atomic
+from goniorig.cli import app
+from goniorig.files import write_atomic
 
 runner = CliRunner()
 
@@ -71,7 +71,7 @@ def test_a_full_disk_is_one_line_and_leaves_nothing(sim_run_copy, tmp_path):
         ["plot", run_id, "--kind", "polar", "--out", str(out / "polar.png")],
     ):
         r = subprocess.run(
-            [sys.executable, "-m", "rig", *args, "--db", str(db)],
+            [sys.executable, "-m", "goniorig", *args, "--db", str(db)],
             capture_output=True,
             text=True,
             preexec_fn=small_disk,
@@ -89,8 +89,8 @@ def test_a_crafted_run_id_cannot_put_a_file_outside_the_folder(sim_run_copy, tmp
     name could reach outside the folder. Output names take the id made safe (rig.files.file_stem)."""
     import sqlite3
 
-    from rig import api
-    from rig.files import file_stem
+    from goniorig import api
+    from goniorig.files import file_stem
 
     db, run_id = sim_run_copy
     crafted = "../../evil/" + run_id
@@ -112,7 +112,7 @@ def test_temporary_files_a_killed_writer_left_are_removed(tmp_path):
     import subprocess
     import sys
 
-    from rig.files import write_atomic
+    from goniorig.files import write_atomic
 
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
     gone = int(dead.stdout)

@@ -11,12 +11,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from rig.cli import app
-from rig.distribution import Symmetry
-from rig.errors import ParseError, RigError
-from rig.formats import ies_text, ldt_text, read_distribution
-from rig.formats._text import MAX_BYTES
-from rig.photometry import summary
+from goniorig.cli import app
+from goniorig.distribution import Symmetry
+from goniorig.errors import ParseError, RigError
+from goniorig.formats import ies_text, ldt_text, read_distribution
+from goniorig.formats._text import MAX_BYTES
+from goniorig.photometry import summary
 
 runner = CliRunner()
 GOOD_IES = ies_text(spot(4, Symmetry.BILATERAL, a=0.2), "2002")
@@ -200,6 +200,6 @@ def test_usage_errors_are_one_line_and_exit_2(args, message):
     import subprocess
     import sys
 
-    r = subprocess.run([sys.executable, "-m", "rig", *args], capture_output=True, text=True, timeout=60)
+    r = subprocess.run([sys.executable, "-m", "goniorig", *args], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and r.stdout == ""
     assert len(r.stderr.strip().splitlines()) == 1 and r.stderr.startswith(message), r.stderr

@@ -7,8 +7,8 @@ import math
 import pytest
 from typer.testing import CliRunner
 
-from rig.budget import Budget, Component, coverage_factor, rectangular
-from rig.cli import app
+from goniorig.budget import Budget, Component, coverage_factor, rectangular
+from goniorig.cli import app
 
 runner = CliRunner()
 

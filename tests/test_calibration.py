@@ -9,7 +9,7 @@ import sqlite3
 import pytest
 from typer.testing import CliRunner
 
-from rig.cli import app
+from goniorig.cli import app
 
 runner = CliRunner()
 

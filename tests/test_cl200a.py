@@ -13,18 +13,18 @@ from hypothesis import given
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from drivers.base import Clock, HardwareFault
-from drivers.cl200a import CL200A, CL200AConfig
-from rig.cli import app
-from rig.colour import xy_to_uv_prime
-from rig.config import from_dict
-from rig.devices import PHOTOMETER, drivers_for, kind_of
-from rig.errors import UsageError
-from rig.geometry import direction
-from rig.simrig import parse_luminaire
-from sim.cl200a import CL200AEmulator, cct_duv, uv_prime_to_xy
-from sim.konica import KonicaFaults
-from sim.world import World
+from goniorig.cli import app
+from goniorig.colour import xy_to_uv_prime
+from goniorig.config import from_dict
+from goniorig.devices import PHOTOMETER, drivers_for, kind_of
+from goniorig.drivers.base import Clock, HardwareFault
+from goniorig.drivers.cl200a import CL200A, CL200AConfig
+from goniorig.errors import UsageError
+from goniorig.geometry import direction
+from goniorig.sim.cl200a import CL200AEmulator, cct_duv, uv_prime_to_xy
+from goniorig.sim.konica import KonicaFaults
+from goniorig.sim.world import World
+from goniorig.simrig import parse_luminaire
 
 runner = CliRunner()
 LUMINAIRE = "spot:flux=1000,s=8,cct=5000,cct_edge=4000,duv=0.002"

@@ -9,8 +9,8 @@ import json
 import pytest
 from typer.testing import CliRunner
 
-from rig import __version__
-from rig.cli import app
+from goniorig import __version__
+from goniorig.cli import app
 
 runner = CliRunner()
 

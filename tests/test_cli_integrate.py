@@ -10,9 +10,9 @@ import pytest
 from analytic import isotropic, spot, spot_beam, spot_flux, spot_flux_code
 from typer.testing import CliRunner
 
-from rig.cli import app
-from rig.distribution import Symmetry
-from rig.formats import write_ies, write_ldt
+from goniorig.cli import app
+from goniorig.distribution import Symmetry
+from goniorig.formats import write_ies, write_ldt
 
 runner = CliRunner()
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "downlight.ies"

@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from rig.cli import app
+from goniorig.cli import app
 
-RIG = [sys.executable, "-m", "rig"]
+RIG = [sys.executable, "-m", "goniorig"]
 runner = CliRunner()
 
 

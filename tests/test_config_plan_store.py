@@ -8,11 +8,11 @@ import tomllib
 import pytest
 from typer.testing import CliRunner
 
-from rig.cli import app
-from rig.config import EXAMPLE, RigConfig, from_dict, load, parse_grid
-from rig.errors import UsageError
-from rig.plan import DARK, MEASURE, REFERENCE, build, grid_directions, summarize
-from rig.store import SCHEMA_VERSION, PointRecord, Sample, Store, content_hash, signals_held
+from goniorig.cli import app
+from goniorig.config import EXAMPLE, RigConfig, from_dict, load, parse_grid
+from goniorig.errors import UsageError
+from goniorig.plan import DARK, MEASURE, REFERENCE, build, grid_directions, summarize
+from goniorig.store import SCHEMA_VERSION, PointRecord, Sample, Store, content_hash, signals_held
 
 runner = CliRunner()
 

@@ -13,10 +13,10 @@ import pytest
 from analytic import spot
 from typer.testing import CliRunner
 
-from rig.cli import app
-from rig.distribution import Symmetry
-from rig.formats import read_distribution, write_ies
-from rig.photometry import stated_flux
+from goniorig.cli import app
+from goniorig.distribution import Symmetry
+from goniorig.formats import read_distribution, write_ies
+from goniorig.photometry import stated_flux
 
 sys.path.insert(0, str(Path(__file__).parent))
 from calibration_cases import flood_exact, flood_file  # noqa: E402

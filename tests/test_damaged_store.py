@@ -75,8 +75,8 @@ def test_the_listing_of_a_damaged_store_is_a_list_or_one_line_and_touches_nothin
     """`rig runs` checks only the pages it reads (the runs and meta tables; issue 29: a full check
     of a 700 MB store took 2.3 s). Whatever the damage, it lists or refuses in one line, and
     leaves the file as it was."""
-    from rig import api
-    from rig.errors import RigError
+    from goniorig import api
+    from goniorig.errors import RigError
 
     db, _ = damaged
     before = _fingerprint(db.parent)

@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from rig.bug import bug_rating, ratings, zone_lumens
-from rig.cli import app
-from rig.cu import ZONAL_A, ZONAL_B, cavity, cu_table, direct_ratio, form_factor
-from rig.distribution import Distribution
-from rig.opening import Opening, opening_from_config, opening_of
-from rig.photometry import flux, summary
-from rig.spacing import spacing_criterion
-from rig.ugr import REFLECTANCES, ROOMS_H, background_illuminance, glare_sum, layout, ugr_table
+from goniorig.bug import bug_rating, ratings, zone_lumens
+from goniorig.cli import app
+from goniorig.cu import ZONAL_A, ZONAL_B, cavity, cu_table, direct_ratio, form_factor
+from goniorig.distribution import Distribution
+from goniorig.opening import Opening, opening_from_config, opening_of
+from goniorig.photometry import flux, summary
+from goniorig.spacing import spacing_criterion
+from goniorig.ugr import REFLECTANCES, ROOMS_H, background_illuminance, glare_sum, layout, ugr_table
 
 runner = CliRunner()
 
@@ -118,7 +118,7 @@ def test_a_lambertian_downlights_cu_table_matches_the_hand_derivation():
 
 
 def test_the_cu_table_has_the_printed_columns_and_is_ordered_as_physics_says():
-    from rig.formats import read_distribution
+    from goniorig.formats import read_distribution
 
     d = read_distribution("examples/downlight.ies")
     fr = flux(d)
@@ -424,7 +424,7 @@ def test_the_ugr_table_matches_the_catalogue_tables_of_relux_and_dialux(ldt, tab
     """Outside references: the tables Relux and DIALux print for two real luminaire files (the CIE
     190 example luminaire and a linear LED luminaire; tests/data/ugr/README.md), every printed
     cell of the 19 rooms × 5 reflectances × 2 views."""
-    from rig.formats import read_distribution
+    from goniorig.formats import read_distribution
 
     d = read_distribution(UGR_DATA / ldt)
     fr = flux(d)
@@ -470,8 +470,8 @@ def test_no_luminous_opening_means_no_ugr_table_and_a_reason():
 
 
 def test_the_opening_is_read_from_ies_ldt_and_the_config(tmp_path):
-    from rig.formats import read_distribution
-    from rig.formats.ies import ies_text
+    from goniorig.formats import read_distribution
+    from goniorig.formats.ies import ies_text
 
     d = lambertian()
     assert opening_of(d) is None
@@ -555,8 +555,8 @@ def test_a_scanned_runs_tables_match_those_of_the_simulated_luminaire(sim_run):
     """End to end: the run (a 1000 lm cos⁶ spot, 80 mm round opening, 15° × 5° grid) against the
     simulator's own luminaire tabulated on a 1° grid: CU within 1 point, SC within 0.03, UGR within
     0.3 and the same BUG rating."""
-    from rig.api import open_run
-    from rig.simrig import parse_luminaire
+    from goniorig.api import open_run
+    from goniorig.simrig import parse_luminaire
 
     _, db, run_id, _ = sim_run
     got = open_run(run_id, db).summary()
@@ -593,9 +593,9 @@ def test_the_street_side_follows_the_files_convention(tmp_path):
     """TM-15-11: forward is "270 to 90 degrees horizontal" in an IES file (centred on H 0); in
     EULUMDAT the street side is centred on C 90. The same physical luminaire written in each
     file's convention: FH ≫ BH, and the same zones and rating from both."""
-    from rig.formats import read_distribution
-    from rig.formats.ies import write_ies
-    from rig.formats.ldt import ldt_text
+    from goniorig.formats import read_distribution
+    from goniorig.formats.ies import write_ies
+    from goniorig.formats.ldt import ldt_text
 
     c, g, cd = _roadway(0.0)
     ies = tmp_path / "road.ies"
@@ -643,7 +643,7 @@ def test_the_observer_position_variation_is_stated_for_three_spacings_and_marked
     """CIE 190's observer-position variation for S = 1.0, 1.5, 2.0 H: a [max, min] pair per spacing
     and view. Checked against an independent sum (:func:`cie117_ugr`'s rules, the eye moved by
     shifting the array) at the positions that set the extremes; the method is marked UNVERIFIED."""
-    from rig.ugr import observer_variation
+    from goniorig.ugr import observer_variation
 
     d = lambertian(1000.0)
     fr = flux(d)

@@ -4,12 +4,12 @@ from typing import Literal
 
 import pytest
 
-from drivers.base import DeviceError, OpenContext, Photometer, Positioner, PowerMeter, ProtocolError, Reading
-from rig.config import PhotometerConfig, from_dict
-from rig.devices import PHOTOMETER, DeviceKind, Guarded, register, unregister
-from rig.errors import UsageError
-from rig.runner import execute
-from rig.store import Store
+from goniorig.config import PhotometerConfig, from_dict
+from goniorig.devices import PHOTOMETER, DeviceKind, Guarded, register, unregister
+from goniorig.drivers.base import DeviceError, OpenContext, Photometer, Positioner, PowerMeter, ProtocolError, Reading
+from goniorig.errors import UsageError
+from goniorig.runner import execute
+from goniorig.store import Store
 
 
 class FakeLuxConfig(PhotometerConfig):
@@ -23,7 +23,7 @@ class FakeLux:
     opened: list = []
 
     def __init__(self, section, ctx):
-        from drivers import t10a
+        from goniorig.drivers import t10a
 
         inner = {"range": "auto", "head": 0, "range_policy": "flag", "low_battery": "flag"}
         inner.update(timeout_s=section.timeout_s, retries=section.retries, port=section.port)
@@ -77,8 +77,8 @@ def test_an_unregistered_driver_is_refused_with_the_known_ones():
 def test_every_registered_driver_satisfies_its_protocol(tmp_path, no_leaks):
     from contextlib import ExitStack
 
-    from rig.devices import POSITIONER, POWER, open_device, sim_ports
-    from rig.simrig import parse_luminaire, start_sim
+    from goniorig.devices import POSITIONER, POWER, open_device, sim_ports
+    from goniorig.simrig import parse_luminaire, start_sim
 
     with ExitStack() as stack:
         services = start_sim(parse_luminaire("spot:flux=1000,s=8"), stack, speedup=100)

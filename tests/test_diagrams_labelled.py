@@ -11,9 +11,9 @@ import pytest
 from analytic import spot
 from typer.testing import CliRunner
 
-from rig import api, diagrams
-from rig.cli import app
-from rig.distribution import Distribution, Symmetry
+from goniorig import api, diagrams
+from goniorig.cli import app
+from goniorig.distribution import Distribution, Symmetry
 
 runner = CliRunner()
 

@@ -9,8 +9,8 @@ import json
 import pytest
 from typer.testing import CliRunner
 
-from rig.cli import app
-from rig.config import from_dict, load
+from goniorig.cli import app
+from goniorig.config import from_dict, load
 
 runner = CliRunner()
 

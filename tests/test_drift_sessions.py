@@ -10,10 +10,10 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from rig.analysis import DriftModel, drift_model, drift_u
-from rig.plan import REFERENCE
-from rig.simrig import session_seed
-from rig.store import GateRow, PointRecord
+from goniorig.analysis import DriftModel, drift_model, drift_u
+from goniorig.plan import REFERENCE
+from goniorig.simrig import session_seed
+from goniorig.store import GateRow, PointRecord
 
 
 def ref(k: int, lux: float, t: float, session: int, sd: float = 1.0, n: int = 4) -> PointRecord:
@@ -72,8 +72,8 @@ def test_each_sessions_level_error_is_counted_on_its_share_of_the_flux():
 def test_a_resumed_simulated_session_draws_new_meter_noise():
     """The simulated meter's noise of a resumed session is a stream of its own, drawn from (seed,
     session): not the first session's noise again, and the same for the same session."""
-    from drivers.base import ManualClock
-    from sim.world import World
+    from goniorig.drivers.base import ManualClock
+    from goniorig.sim.world import World
 
     def noise(seed: int) -> list[float]:
         w = World(clock=ManualClock(0.0), seed=seed)

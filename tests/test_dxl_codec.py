@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from drivers.dxl_codec import crc16, has_unstuffed_header, packet, status, stuff, take_packet, unstuff
+from goniorig.drivers.dxl_codec import crc16, has_unstuffed_header, packet, status, stuff, take_packet, unstuff
 
 # Communication from the manual (e-Manual Protocol 2.0 examples).
 PING_1 = "FF FF FD 00 01 03 00 01 19 4E"

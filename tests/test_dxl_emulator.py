@@ -18,13 +18,13 @@ from dynamixel_sdk import (
     PortHandler,
 )
 
-from drivers.base import Clock
-from drivers.dxl_codec import packet, take_packet
-from drivers.dynamixel import StuffingPacketHandler
-from sim.dynamixel import DynamixelBusEmulator
-from sim.faults import BusFaultConfig, BusFaults, HardwareFaultEvent
-from sim.virtual import VirtualClock
-from sim.world import World
+from goniorig.drivers.base import Clock
+from goniorig.drivers.dxl_codec import packet, take_packet
+from goniorig.drivers.dynamixel import StuffingPacketHandler
+from goniorig.sim.dynamixel import DynamixelBusEmulator
+from goniorig.sim.faults import BusFaultConfig, BusFaults, HardwareFaultEvent
+from goniorig.sim.virtual import VirtualClock
+from goniorig.sim.world import World
 
 pytestmark = pytest.mark.usefixtures("no_leaks")
 

@@ -14,15 +14,15 @@ import signal
 
 import pytest
 
-from drivers.base import HardwareFault, ManualClock, Photometer, Positioner, PowerMeter, ProtocolError, Reading
-from rig import strategies
-from rig.config import from_dict
-from rig.engine import Executor, Interrupts
-from rig.errors import ScanFailed
-from rig.plan import REFERENCE, build
-from rig.runner import new_run, resume_config
-from rig.store import Store
-from rig.strategies.step import StepStrategy
+from goniorig import strategies
+from goniorig.config import from_dict
+from goniorig.drivers.base import HardwareFault, ManualClock, Photometer, Positioner, PowerMeter, ProtocolError, Reading
+from goniorig.engine import Executor, Interrupts
+from goniorig.errors import ScanFailed
+from goniorig.plan import REFERENCE, build
+from goniorig.runner import new_run, resume_config
+from goniorig.store import Store
+from goniorig.strategies.step import StepStrategy
 
 INTENSITY_CD = 100.0
 DISTANCE_M = 2.0
@@ -359,7 +359,7 @@ def test_the_strategy_is_stored_with_the_run_and_resume_uses_it(store):
 
 
 def test_an_unknown_strategy_is_refused_by_name():
-    from rig.errors import UsageError
+    from goniorig.errors import UsageError
 
     with pytest.raises(UsageError, match="scan.mode: must be one of fly, step, got 'fly-by'"):
         config(mode="fly-by")

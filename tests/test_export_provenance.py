@@ -11,9 +11,9 @@ import sqlite3
 import pytest
 from typer.testing import CliRunner
 
-from rig.cli import app
-from rig.formats import read_distribution
-from rig.photometry import summary
+from goniorig.cli import app
+from goniorig.formats import read_distribution
+from goniorig.photometry import summary
 
 runner = CliRunner()
 
@@ -48,7 +48,7 @@ def test_a_measured_runs_keywords_come_from_the_config(sim_run_copy, tmp_path):
         cfg, src = (json.loads(x) for x in c.execute("SELECT config, config_source FROM runs").fetchone())
     cfg["run"].update(test_lab="Example Photometry Lab", test="TR-2026-117", issue_date="2026-12-20")
     src["sim"] = False
-    from rig.config import dict_hash
+    from goniorig.config import dict_hash
 
     with sqlite3.connect(db) as c:
         c.execute(

@@ -9,10 +9,10 @@ import re
 import pytest
 from typer.testing import CliRunner
 
-from drivers.t10a import T10A, T10AConfig
-from sim.luminaires import WarnSpot
-from sim.t10a import T10AEmulator
-from sim.world import ServoDynamics, ServoMotion, World
+from goniorig.drivers.t10a import T10A, T10AConfig
+from goniorig.sim.luminaires import WarnSpot
+from goniorig.sim.t10a import T10AEmulator
+from goniorig.sim.world import ServoDynamics, ServoMotion, World
 
 pytestmark = pytest.mark.usefixtures("no_leaks")
 
@@ -28,7 +28,7 @@ def test_a_past_position_is_the_one_the_shaft_had_then():
 
 
 def test_a_free_running_meter_reports_the_window_mean_along_a_sweep():
-    from sim.virtual import VirtualClock
+    from goniorig.sim.virtual import VirtualClock
 
     world = World(luminaire=WarnSpot(1000.0, s=30.0), clock=VirtualClock(0.0), seed=2)
     el = world.config.axes["elevation"]
@@ -66,10 +66,10 @@ def test_a_free_running_meter_reports_the_window_mean_along_a_sweep():
 
 
 def test_a_non_blocking_sweep_is_followed_by_a_position_stream():
-    from drivers.base import SoftLimitError
-    from drivers.dynamixel import DynamixelBus, Gantry, default_azimuth, default_elevation
-    from sim.dynamixel import DynamixelBusEmulator
-    from sim.virtual import VirtualClock
+    from goniorig.drivers.base import SoftLimitError
+    from goniorig.drivers.dynamixel import DynamixelBus, Gantry, default_azimuth, default_elevation
+    from goniorig.sim.dynamixel import DynamixelBusEmulator
+    from goniorig.sim.virtual import VirtualClock
 
     # on the rig's own clock (the virtual line): on a pty at 20× the samples' time stamps followed the
     # host's load, and beside two busy loops the measured speed came out 28.3 °/s for the 30 set
@@ -107,8 +107,8 @@ def test_a_non_blocking_sweep_is_followed_by_a_position_stream():
 
 def test_a_fly_scan_measures_the_rings_on_the_move_in_about_half_the_time(tmp_path, no_leaks):
     """First step of issue 12: the fly strategy against the free-running meter, beside a step scan."""
-    from rig import api
-    from rig.config import from_dict
+    from goniorig import api
+    from goniorig.config import from_dict
 
     data = {
         "scan": {"grid": "30x10", "reference_every": 50, "stabilisation": {"enabled": False}},
@@ -151,10 +151,10 @@ def test_the_blur_correction_brings_a_c_asymmetric_fly_scan_to_the_step_scan(tmp
     truth, with the blur term in the budget."""
     import numpy as np
 
-    from rig import api
-    from rig.analysis import _readback_grid, good_points, intensities, run_flux
-    from rig.config import from_dict
-    from rig.store import Store
+    from goniorig import api
+    from goniorig.analysis import _readback_grid, good_points, intensities, run_flux
+    from goniorig.config import from_dict
+    from goniorig.store import Store
 
     data = {  # in a fixed range, as a lab sets a fly scan: no window is lost to an auto-range change
         "scan": {"grid": "30x10", "reference_every": 50, "stabilisation": {"enabled": False}},
@@ -183,7 +183,7 @@ def test_the_blur_correction_brings_a_c_asymmetric_fly_scan_to_the_step_scan(tmp
     (rms_b, max_b), (rms_a, max_a) = rms_max(before), rms_max(after)
     assert rms_a < 0.5 * rms_b and max_a < 0.33 * max_b, (rms_b, rms_a, max_b, max_a)
     assert fly_rf.budget_lm["blur"] > 0
-    from rig.simrig import sim_truth_flux
+    from goniorig.simrig import sim_truth_flux
 
     truth = sim_truth_flux(from_dict(run.config), 0.0)  # the lamp does not drift here (warmup_flux_rel 0)
     assert abs(fly_rf.flux_lm - truth) <= 2 * fly_rf.flux_u_lm
@@ -195,8 +195,8 @@ def test_a_fly_scan_with_faults_at_1_percent_completes_with_known_windows(tmp_pa
     but measured again at rest, so every fly reading has its window's positions."""
     from procs import assert_windows_known
 
-    from rig import api
-    from rig.config import from_dict
+    from goniorig import api
+    from goniorig.config import from_dict
 
     cfg = from_dict(
         {
@@ -217,8 +217,8 @@ def test_a_fly_scan_with_faults_at_1_percent_completes_with_known_windows(tmp_pa
 
 
 def test_the_progress_line_shows_the_ring_its_speed_and_the_blur():
-    from rig.display import fly_text
-    from rig.store import PointRecord
+    from goniorig.display import fly_text
+    from goniorig.store import PointRecord
 
     rec = PointRecord(7, "measure", 90.0, 30.0, 89.9, 30.0, 10.0, 10.5, 12.0, 0.0, 1,
                       flags=("fly",), extra={"fly_arc_deg": -15.0})  # fmt: skip
@@ -234,11 +234,11 @@ def test_a_fly_scan_gives_the_beam_angle_and_fit_intervals_that_hold_the_truth(t
     and the emcee fit's intervals hold the true flux, s and beam angle."""
     import math
 
-    from rig import api
-    from rig.config import from_dict
-    from rig.fit import FitData, fit_preferred
-    from rig.simrig import sim_truth_flux
-    from rig.store import Store
+    from goniorig import api
+    from goniorig.config import from_dict
+    from goniorig.fit import FitData, fit_preferred
+    from goniorig.simrig import sim_truth_flux
+    from goniorig.store import Store
 
     cfg = from_dict(
         {
@@ -272,8 +272,8 @@ def test_a_fly_scan_gives_the_beam_angle_and_fit_intervals_that_hold_the_truth(t
 def test_a_step_point_reads_windows_back_to_back(tmp_path, no_leaks):
     """A stop-and-go point on the free-running T-10A: after settling it waits for the next window
     boundary, then reads ``photometer.samples`` windows one after the other (not every other one)."""
-    from rig import api
-    from rig.config import from_dict
+    from goniorig import api
+    from goniorig.config import from_dict
 
     cfg = from_dict({"scan": {"grid": "90x45", "stabilisation": {"enabled": False}}, "sim": {"speedup": 20}}, "test")
     run = api.scan(cfg=cfg, sim=True, db=tmp_path / "s.sqlite")
@@ -299,7 +299,7 @@ def test_a_fly_scan_that_falls_back_to_rest_says_so(tmp_path, no_leaks):
     windows while the arm sweeps, so the fly scan reads its points at rest; it says so in
     ``fly_fell_back`` (with the share) and ``points_at_rest``, in --json and on stderr. The same scan
     at the default latency stays on the fly and does not warn."""
-    from rig.cli import app
+    from goniorig.cli import app
 
     outs = {}
     for latency in (0.001, 0.2):

@@ -8,8 +8,8 @@ from contextlib import contextmanager
 import pytest
 from dynamixel_sdk import COMM_RX_TIMEOUT, COMM_SUCCESS, PacketHandler, PortHandler
 
-from drivers.base import Clock, DeviceTimeout, HardwareFault, ProtocolError, SettleTimeout, SoftLimitError
-from drivers.dynamixel import (
+from goniorig.drivers.base import Clock, DeviceTimeout, HardwareFault, ProtocolError, SettleTimeout, SoftLimitError
+from goniorig.drivers.dynamixel import (
     GOAL_POSITION,
     PRESENT_POSITION,
     TORQUE_ENABLE,
@@ -20,10 +20,10 @@ from drivers.dynamixel import (
     default_azimuth,
     default_elevation,
 )
-from sim.dynamixel import DynamixelBusEmulator
-from sim.faults import BusFaultConfig, BusFaults, ExchangeFault, HardwareFaultEvent
-from sim.virtual import VirtualClock
-from sim.world import AxisMechanics, World, WorldConfig
+from goniorig.sim.dynamixel import DynamixelBusEmulator
+from goniorig.sim.faults import BusFaultConfig, BusFaults, ExchangeFault, HardwareFaultEvent
+from goniorig.sim.virtual import VirtualClock
+from goniorig.sim.world import AxisMechanics, World, WorldConfig
 
 pytestmark = pytest.mark.usefixtures("no_leaks")
 

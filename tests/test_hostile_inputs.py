@@ -18,7 +18,7 @@ import time
 import pytest
 from hostile import corpus
 
-from rig.cli import main
+from goniorig.cli import main
 
 BOUND_S = 20.0
 
@@ -106,7 +106,7 @@ def _peak_mb(args, cwd) -> tuple[int, float]:
 
     wrapper = (
         "import json, resource, subprocess, sys\n"
-        "rc = subprocess.run([sys.executable, '-m', 'rig', *sys.argv[1:]], capture_output=True).returncode\n"
+        "rc = subprocess.run([sys.executable, '-m', 'goniorig', *sys.argv[1:]], capture_output=True).returncode\n"
         "print(json.dumps([rc, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024]))\n"
     )
     out = subprocess.run([sys.executable, "-c", wrapper, *args], capture_output=True, text=True, cwd=cwd, timeout=120)

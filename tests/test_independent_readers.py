@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from analytic import spot, spot_flux, zonal_constant_flux
 
-from rig.distribution import Distribution, Symmetry
-from rig.formats import read_ies, read_ldt, write_ies, write_ldt
-from rig.photometry import flux
+from goniorig.distribution import Distribution, Symmetry
+from goniorig.formats import read_ies, read_ldt, write_ies, write_ldt
+from goniorig.photometry import flux
 
 pyldt = pytest.importorskip("pyldt")
 photompy = pytest.importorskip("photompy")
@@ -134,7 +134,7 @@ def test_an_export_of_a_lower_bound_run_carries_its_warning_when_read_back(tmp_p
 
     from typer.testing import CliRunner
 
-    from rig.cli import app
+    from goniorig.cli import app
 
     runner = CliRunner()
     cfg = tmp_path / "rig.toml"

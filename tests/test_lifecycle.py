@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 from procs import FAST, assert_windows_known, finish, one_line, run, start, wait_for_points
 
-from rig.store import Store
+from goniorig.store import Store
 
 pytestmark = pytest.mark.wire
 
@@ -251,7 +251,7 @@ def sim_serve(tmp_path):
 
     def serve():
         p = subprocess.Popen(
-            [sys.executable, "-m", "rig", "sim", "serve", "--speedup", "50"],
+            [sys.executable, "-m", "goniorig", "sim", "serve", "--speedup", "50"],
             stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL,
             text=True,
@@ -349,7 +349,7 @@ def test_a_full_disk_fails_the_run_safely_and_resume_completes_it(tmp_path):
         resource.setrlimit(resource.RLIMIT_FSIZE, (100_000, 100_000))
 
     proc = subprocess.Popen(
-        [sys.executable, "-m", "rig", "scan", "--sim", "--config", str(cfg), "--db", str(db), "--json"],
+        [sys.executable, "-m", "goniorig", "scan", "--sim", "--config", str(cfg), "--db", str(db), "--json"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

@@ -16,11 +16,11 @@ import pytest
 from browser import chromium, headless
 from typer.testing import CliRunner
 
-from rig.analysis import intensities
-from rig.cli import app
-from rig.live import LiveServer, state
-from rig.plan import MEASURE
-from rig.store import Store
+from goniorig.analysis import intensities
+from goniorig.cli import app
+from goniorig.live import LiveServer, state
+from goniorig.plan import MEASURE
+from goniorig.store import Store
 
 runner = CliRunner()
 

@@ -10,13 +10,13 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from drivers.base import Clock, ConfigError, DeviceTimeout, ManualClock, ProtocolError
-from drivers.modbus_link import ModbusLink, SerialSettings, parse_endpoint, registers_to_uint
-from drivers.modbus_lux import PRESETS, ModbusLux, OverRange
-from drivers.sdm import SDM, float_to_registers, registers_to_float
-from sim.modbus import ModbusFaults, ModbusSim, VirtualModbusSim
-from sim.virtual import VirtualClock
-from sim.world import World
+from goniorig.drivers.base import Clock, ConfigError, DeviceTimeout, ManualClock, ProtocolError
+from goniorig.drivers.modbus_link import ModbusLink, SerialSettings, parse_endpoint, registers_to_uint
+from goniorig.drivers.modbus_lux import PRESETS, ModbusLux, OverRange
+from goniorig.drivers.sdm import SDM, float_to_registers, registers_to_float
+from goniorig.sim.modbus import ModbusFaults, ModbusSim, VirtualModbusSim
+from goniorig.sim.virtual import VirtualClock
+from goniorig.sim.world import World
 
 pytestmark = pytest.mark.usefixtures("no_leaks")
 
@@ -310,7 +310,7 @@ def test_relay_frames_have_valid_crcs(frame):
 
 @pytest.mark.parametrize("transport", TRANSPORTS)
 def test_the_relay_switches_the_worlds_luminaire_with_the_documents_frames(transport):
-    from drivers.modbus_relay import ModbusRelay
+    from goniorig.drivers.modbus_relay import ModbusRelay
 
     with modbus(transport=transport) as (world, sim, ports, lines):
         sim.relay_bus.log = []
@@ -331,7 +331,7 @@ def test_a_relay_wired_the_other_way_and_one_that_does_not_act():
     """``closed_is_on`` False opens the contact to switch on; a welded contact (the write answered,
     the coil unchanged) is found by the read-back, and an absent unit times out: neither is ever
     taken for a switched luminaire."""
-    from drivers.modbus_relay import ModbusRelay
+    from goniorig.drivers.modbus_relay import ModbusRelay
 
     with modbus(transport="virtual") as (world, sim, ports, lines):
         with _link(ports["relay_rtu"], 9600, lines["relay_rtu"], retries=0) as link:

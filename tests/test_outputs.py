@@ -12,12 +12,12 @@ from analytic import spot
 from browser import chromium, headless
 from typer.testing import CliRunner
 
-from rig import diagrams
-from rig.cli import app
-from rig.distribution import Symmetry
-from rig.formats import read_ies, read_ldt, write_ies
-from rig.photometry import flux
-from rig.store import Store
+from goniorig import diagrams
+from goniorig.cli import app
+from goniorig.distribution import Symmetry
+from goniorig.formats import read_ies, read_ldt, write_ies
+from goniorig.photometry import flux
+from goniorig.store import Store
 
 pyldt = pytest.importorskip("pyldt")
 photompy = pytest.importorskip("photompy")
@@ -188,7 +188,7 @@ def test_report_is_self_contained(run):
     assert f"Φ = {run_flux_lm:.1f} lm" in html
     _check_pdf(out / f"report-{run_id}.pdf", (595.44, 841.68), tmp)  # A4 by default
     # the same report on Letter (drawn from the HTML: no second fit)
-    from rig.report_pdf import blocks_of, write_pdf
+    from goniorig.report_pdf import blocks_of, write_pdf
 
     pages = write_pdf(html, tmp / "letter.pdf", "letter", f"goniorig report {run_id}")
     assert pages == _check_pdf(tmp / "letter.pdf", (612.0, 792.0), tmp)
@@ -329,10 +329,10 @@ def test_bad_input_exits_2_and_leaves_no_file(run, tmp_path, args, message):
 
 
 def test_empty_run_is_refused(tmp_path):
-    from rig.config import RigConfig
-    from rig.plan import build
-    from rig.runner import new_run
-    from rig.store import Store
+    from goniorig.config import RigConfig
+    from goniorig.plan import build
+    from goniorig.runner import new_run
+    from goniorig.store import Store
 
     db = tmp_path / "runs.sqlite"
     with Store(db) as st:

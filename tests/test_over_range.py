@@ -17,13 +17,13 @@ import math
 import pytest
 from typer.testing import CliRunner
 
-from drivers.t10a import RANGE_CHANGE_WAIT_S, T10A, OverRange, T10AConfig
-from drivers.t10a_codec import take_frame
-from rig.cli import app
-from sim.luminaires import Isotropic
-from sim.t10a import T10AEmulator
-from sim.virtual import VirtualClock
-from sim.world import World
+from goniorig.cli import app
+from goniorig.drivers.t10a import RANGE_CHANGE_WAIT_S, T10A, OverRange, T10AConfig
+from goniorig.drivers.t10a_codec import take_frame
+from goniorig.sim.luminaires import Isotropic
+from goniorig.sim.t10a import T10AEmulator
+from goniorig.sim.virtual import VirtualClock
+from goniorig.sim.world import World
 
 pytestmark = pytest.mark.usefixtures("no_leaks")
 

@@ -8,8 +8,8 @@ import os
 
 import pytest
 
-from rig.errors import UsageError
-from rig.portlock import PortLock, lock_path
+from goniorig.errors import UsageError
+from goniorig.portlock import PortLock, lock_path
 
 
 @pytest.fixture

@@ -6,10 +6,10 @@ from decimal import Decimal
 
 import pytest
 
-from drivers.base import ManualClock, ProtocolError
-from drivers.cl200a import CL200A, CL200AConfig
-from drivers.t10a import T10A, T10AConfig
-from drivers.t10a_codec import encode_value, frame, long_frame
+from goniorig.drivers.base import ManualClock, ProtocolError
+from goniorig.drivers.cl200a import CL200A, CL200AConfig
+from goniorig.drivers.t10a import T10A, T10AConfig
+from goniorig.drivers.t10a_codec import encode_value, frame, long_frame
 
 
 class Replay:

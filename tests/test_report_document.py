@@ -13,12 +13,12 @@ import pytest
 from analytic import spot
 from typer.testing import CliRunner
 
-from rig import report_tables as tables
-from rig.cli import app
-from rig.config import LuminaireConfig
-from rig.distribution import Symmetry
-from rig.photometry import intensity_at
-from rig.report import _table
+from goniorig import report_tables as tables
+from goniorig.cli import app
+from goniorig.config import LuminaireConfig
+from goniorig.distribution import Symmetry
+from goniorig.photometry import intensity_at
+from goniorig.report import _table
 
 runner = CliRunner()
 

@@ -9,9 +9,9 @@ import shlex
 import pytest
 from typer.testing import CliRunner
 
-from rig import api
-from rig.cli import app
-from rig.store import Store
+from goniorig import api
+from goniorig.cli import app
+from goniorig.store import Store
 
 runner = CliRunner()
 
@@ -106,7 +106,7 @@ def test_runs_piped_at_80_columns_shows_every_id_whole(three_runs, monkeypatch):
 def test_runs_on_a_narrow_terminal_keeps_the_id_column_whole(three_runs):
     from rich.console import Console
 
-    from rig import present
+    from goniorig import present
 
     db, ids = three_runs
     console = Console(width=60, record=True, force_terminal=True)
@@ -128,7 +128,7 @@ def test_the_resume_hint_names_the_database_unless_it_is_the_default(tmp_path, m
 
 
 def test_an_interrupted_runs_result_carries_the_pastable_command(three_runs):
-    from rig import present
+    from goniorig import present
 
     db, ids = three_runs
     row = api.open_run(ids[2], db).result()

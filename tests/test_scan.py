@@ -14,14 +14,14 @@ import pytest
 from procs import FAST
 from typer.testing import CliRunner
 
-from rig.analysis import run_flux
-from rig.cli import app
-from rig.config import from_dict
-from rig.runner import execute, new_run, plan_or_refuse
-from rig.store import Store
+from goniorig.analysis import run_flux
+from goniorig.cli import app
+from goniorig.config import from_dict
+from goniorig.runner import execute, new_run, plan_or_refuse
+from goniorig.store import Store
 
 runner = CliRunner()
-RIG = [sys.executable, "-m", "rig"]
+RIG = [sys.executable, "-m", "goniorig"]
 
 
 def fast_config(tmp_path, extra=""):
@@ -391,7 +391,7 @@ def test_an_absent_device_leaves_no_run_behind(tmp_path):
 
 @pytest.mark.wire
 def test_second_press_raises_only_while_the_arm_may_move():
-    from rig.engine import Interrupts
+    from goniorig.engine import Interrupts
 
     it = Interrupts()
     it._handler(signal.SIGINT, None)

@@ -10,8 +10,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from drivers.base import ConfigError
-from drivers.dxl_units import (
+from goniorig.cli import app
+from goniorig.drivers.base import ConfigError
+from goniorig.drivers.dxl_units import (
     PROFILE_MAX_UNITS,
     RPM2_PER_UNIT,
     RPM_PER_UNIT,
@@ -20,11 +21,10 @@ from drivers.dxl_units import (
     profile_time,
     velocity_units,
 )
-from drivers.dynamixel import AxisConfig, DynamixelBus, Gantry, default_azimuth, default_elevation, open_gantry
-from rig.cli import app
-from sim.dynamixel import DynamixelBusEmulator
-from sim.virtual import VirtualClock
-from sim.world import World
+from goniorig.drivers.dynamixel import AxisConfig, DynamixelBus, Gantry, default_azimuth, default_elevation, open_gantry
+from goniorig.sim.dynamixel import DynamixelBusEmulator
+from goniorig.sim.virtual import VirtualClock
+from goniorig.sim.world import World
 
 pytestmark = pytest.mark.usefixtures("no_leaks")
 

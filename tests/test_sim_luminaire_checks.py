@@ -10,7 +10,7 @@ import json
 import pytest
 from typer.testing import CliRunner
 
-from rig.cli import app
+from goniorig.cli import app
 
 
 @pytest.mark.parametrize("spec", ["spot:offset=0.999/0/0", "spot:offset=0/0.3/-0.45"])

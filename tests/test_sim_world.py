@@ -7,11 +7,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drivers.base import Clock, ManualClock
-from rig.distribution import Distribution, Symmetry
-from rig.photometry import flux
-from sim.luminaires import Disk, Isotropic, Lambertian, Tabulated, WarnSpot, angles, direction
-from sim.world import AxisMechanics, MeterOptics, ServoDynamics, ServoMotion, World, WorldConfig
+from goniorig.distribution import Distribution, Symmetry
+from goniorig.drivers.base import Clock, ManualClock
+from goniorig.photometry import flux
+from goniorig.sim.luminaires import Disk, Isotropic, Lambertian, Tabulated, WarnSpot, angles, direction
+from goniorig.sim.world import AxisMechanics, MeterOptics, ServoDynamics, ServoMotion, World, WorldConfig
 
 
 def numeric_flux(lum, dc=5.0, dg=0.5):

@@ -15,12 +15,12 @@ import math
 import pytest
 from typer.testing import CliRunner
 
-from rig.cli import app
-from rig.config import from_dict
-from rig.darkroom import LightControl, NoOperator, control_for, terminal_ask
-from rig.errors import UsageError
-from rig.plan import DARK, MEASURE, REFERENCE, SHADOW, build
-from rig.runner import plan_or_refuse
+from goniorig.cli import app
+from goniorig.config import from_dict
+from goniorig.darkroom import LightControl, NoOperator, control_for, terminal_ask
+from goniorig.errors import UsageError
+from goniorig.plan import DARK, MEASURE, REFERENCE, SHADOW, build
+from goniorig.runner import plan_or_refuse
 
 runner = CliRunner()
 
@@ -147,7 +147,7 @@ def test_a_fit_that_models_the_offset_and_the_quadrature_no_longer_contradict(tm
     """Part 4: the issue's case, at 3 m with room light and no dark reading. The quadrature holds the
     offset (and warns); the fit models it; the adequacy check counts the fitted offset as the
     quadrature does, so the fit is adequate and its flux is the luminaire's."""
-    from rig import api
+    from goniorig import api
 
     cfg = tmp_path / "far.toml"
     cfg.write_text('[arm]\ndistance_m = 3.0\n[scan]\ngrid = "30x10"\ndark_points = 0\n[sim]\nambient_lx = 0.2\n')

@@ -14,11 +14,11 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from rig.distribution import Distribution, Symmetry
-from rig.formats import read_distribution
-from rig.formats.ies import ies_text_ab
-from rig.photometry import flux, summary
-from rig.systems import flux_hv, from_c, resample_to_c, to_c
+from goniorig.distribution import Distribution, Symmetry
+from goniorig.formats import read_distribution
+from goniorig.formats.ies import ies_text_ab
+from goniorig.photometry import flux, summary
+from goniorig.systems import flux_hv, from_c, resample_to_c, to_c
 
 
 def direction(c, g):
@@ -137,7 +137,7 @@ def test_a_laterally_symmetric_type_b_file_is_mirrored(tmp_path):
     ],
 )
 def test_bad_type_b_angles_are_named(tmp_path, angles, message):
-    from rig.errors import ParseError
+    from goniorig.errors import ParseError
 
     text = "IESNA:LM-63-2002\n[TEST] x\nTILT=NONE\n1 -1 1 5 3 2 2 0 0 0\n1 1 0\n" + angles + "\n" + "1 " * 15 + "\n"
     path = tmp_path / "bad.ies"
@@ -166,8 +166,8 @@ def test_a_scan_of_a_simulated_floodlight_exports_a_type_b_file_with_its_flux(tm
     """The simulated rig given a Type B file (a floodlight aimed 20° toward C90), scanned in C-γ,
     exported as Type B: the exported file's own flux within 0.2 % of the run's, and the run's within
     its stated u of the simulator's truth."""
-    from rig import api
-    from rig.config import from_dict
+    from goniorig import api
+    from goniorig.config import from_dict
 
     flood = tmp_path / "flood.ies"
     flood.write_text(ies_text_ab(_c_distribution(15, (90.0, 20.0)), "B", 2.5), newline="")

@@ -8,12 +8,12 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from drivers.base import Clock, DeviceTimeout, ManualClock
-from drivers.t10a import T10A, MeterError, OverRange, T10AConfig
-from drivers.t10a_codec import FrameError, bcc, decode_value, encode_value, frame, long_frame, take_frame
-from sim.t10a import T10AEmulator, T10AFaults
-from sim.virtual import VirtualClock
-from sim.world import MeterOptics, World, WorldConfig
+from goniorig.drivers.base import Clock, DeviceTimeout, ManualClock
+from goniorig.drivers.t10a import T10A, MeterError, OverRange, T10AConfig
+from goniorig.drivers.t10a_codec import FrameError, bcc, decode_value, encode_value, frame, long_frame, take_frame
+from goniorig.sim.t10a import T10AEmulator, T10AFaults
+from goniorig.sim.virtual import VirtualClock
+from goniorig.sim.world import MeterOptics, World, WorldConfig
 
 pytestmark = pytest.mark.usefixtures("no_leaks")
 

@@ -9,8 +9,8 @@ import json
 import pytest
 from typer.testing import CliRunner
 
-from rig.cli import app
-from rig.present import printable
+from goniorig.cli import app
+from goniorig.present import printable
 
 ESCAPES = "\x1b]0;owned\x07\x1b[31mred\x1b[0m\x9b2J"
 

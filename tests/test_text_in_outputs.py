@@ -10,8 +10,8 @@ import os
 import pytest
 from typer.testing import CliRunner
 
-from rig.cli import app
-from rig.report_pdf import write_pdf
+from goniorig.cli import app
+from goniorig.report_pdf import write_pdf
 
 IES = """IES:LM-63-2019
 [TEST] dollars

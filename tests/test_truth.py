@@ -16,16 +16,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from rig.analysis import run_flux
-from rig.cli import app
-from rig.config import RigConfig, dict_hash, from_dict
-from rig.distribution import Distribution, Symmetry
-from rig.engine import Display, Interrupts
-from rig.photometry import beam_angles, flux, summary
-from rig.runner import execute
-from rig.simrig import sim_truth_flux
-from rig.stability import GateReading, judge, readings_needed
-from rig.store import Store
+from goniorig.analysis import run_flux
+from goniorig.cli import app
+from goniorig.config import RigConfig, dict_hash, from_dict
+from goniorig.distribution import Distribution, Symmetry
+from goniorig.engine import Display, Interrupts
+from goniorig.photometry import beam_angles, flux, summary
+from goniorig.runner import execute
+from goniorig.simrig import sim_truth_flux
+from goniorig.stability import GateReading, judge, readings_needed
+from goniorig.store import Store
 
 runner = CliRunner()
 
@@ -119,7 +119,7 @@ def test_a_lamp_that_keeps_drifting_times_out(tmp_path, no_leaks):
     # (on ptys this needed a slower clock: a loaded machine's delays at 200× could outlast the gate's
     # spacing; on the rig's own clock each gate reading takes its own time)
     cfg = sim_cfg(**{"sim.warmup_flux_rel": 0.5, "sim.warmup_tau_s": 1e5, "scan.stabilisation.timeout_s": 5400})
-    from rig.engine import ScanFailed
+    from goniorig.engine import ScanFailed
 
     with Store(tmp_path / "runs.sqlite") as st:
         with pytest.raises(ScanFailed, match="not stable within 5400 s"):
@@ -174,7 +174,7 @@ def test_ctrl_c_during_the_gate_exits_130_without_a_traceback(tmp_path):
     db = tmp_path / "runs.sqlite"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen(
-        [sys.executable, "-m", "rig", "scan", "--sim", "--grid", "45x15", "--db", str(db), "--json"],
+        [sys.executable, "-m", "goniorig", "scan", "--sim", "--grid", "45x15", "--db", str(db), "--json"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -233,7 +233,7 @@ def test_the_simulator_states_its_truth_from_its_physics():
 
 def _uplight_file(tmp_path):
     """A luminaire with 40 % of its light going up: cos² down, a broad lobe up."""
-    from rig.formats import write_ies
+    from goniorig.formats import write_ies
 
     c = np.arange(0.0, 360.0, 15.0)
     g = np.arange(0.0, 180.01, 5.0)
@@ -282,7 +282,7 @@ def test_a_near_field_measurement_is_flagged_with_its_expected_bias(tmp_path):
     (w,) = [w for w in result.flux.warnings if w["code"] == "near_field"]
     assert "1.5 ×" in w["message"] and "-10.0 %" in w["message"]
     with Store(tmp_path / "runs.sqlite") as st:
-        from rig.analysis import intensities
+        from goniorig.analysis import intensities
 
         dirs, i_cd, *_ = intensities(run, st.points(run.run_id))
     nadir = i_cd[np.argmin(dirs[:, 2])]
@@ -292,7 +292,7 @@ def test_a_near_field_measurement_is_flagged_with_its_expected_bias(tmp_path):
     measured = summary(result.flux.distribution)["beam_angle_deg"]
     assert all(abs(v - 130.4) < 1.0 for v in measured.values() if v is not None), measured
     far = sim_cfg(**{"luminaire.luminous_diameter_m": 0.2})
-    from rig.checks import near_field_warning
+    from goniorig.checks import near_field_warning
 
     assert near_field_warning(far) is None  # 1 m is 5 × 0.2 m
 
@@ -302,10 +302,10 @@ def test_a_near_field_measurement_is_flagged_with_its_expected_bias(tmp_path):
 
 def _synthetic_run(tmp_path, lum, gamma_error_deg, readback=True):
     """A stored run whose points were measured with every γ goal off by a systematic error."""
-    from rig.plan import MEASURE, build
-    from rig.runner import new_run
-    from rig.store import PointRecord
-    from sim.luminaires import direction
+    from goniorig.plan import MEASURE, build
+    from goniorig.runner import new_run
+    from goniorig.sim.luminaires import direction
+    from goniorig.store import PointRecord
 
     cfg = from_dict({"scan": {"grid": "15x5", "reference_every": 0, "stabilisation": {"enabled": False}}})
     plan = build(cfg)
@@ -339,7 +339,7 @@ def _synthetic_run(tmp_path, lum, gamma_error_deg, readback=True):
 
 
 def test_the_flux_uses_the_read_back_angles(tmp_path):
-    from sim.luminaires import WarnSpot
+    from goniorig.sim.luminaires import WarnSpot
 
     lum = WarnSpot(1000.0, s=30.0)
     with_rb = run_flux(*_synthetic_run(tmp_path, lum, 0.044, readback=True))
@@ -432,8 +432,8 @@ def test_a_config_stored_before_the_new_keys_still_matches_its_hash():
 def test_a_lambertian_source_in_ambient_light_is_reported_as_lambertian_with_an_offset():
     from test_fit import synthetic
 
-    from rig.fit import fit_preferred
-    from sim.luminaires import Lambertian
+    from goniorig.fit import fit_preferred
+    from goniorig.sim.luminaires import Lambertian
 
     # (a 95 % interval misses one time in 20: the seed is fixed, and benchmarks/fit_calibration.py
     # checks the coverage itself over many scans)
@@ -448,7 +448,7 @@ def test_a_lambertian_source_in_ambient_light_is_reported_as_lambertian_with_an_
 
 @pytest.mark.slow
 def test_a_beam_that_is_not_a_cosine_power_is_flagged_inadequate(tmp_path):
-    from rig.formats import write_ies
+    from goniorig.formats import write_ies
 
     c = np.arange(0.0, 360.0, 15.0)
     g = np.arange(0.0, 90.01, 2.5)
@@ -468,7 +468,7 @@ def test_a_beam_that_is_not_a_cosine_power_is_flagged_inadequate(tmp_path):
 
 
 def _fit_scan(tmp_path, spec, grid, coverage="hemisphere"):
-    from rig.fit import FitData, adequacy, fit_preferred
+    from goniorig.fit import FitData, adequacy, fit_preferred
 
     cfg = sim_cfg(
         **{
@@ -534,8 +534,8 @@ def test_a_fit_of_an_isotropic_sphere_scan_converges_holds_the_truth_and_names_t
 
 
 def test_exports_carry_the_luminaire_identification_and_dimensions(tmp_path, sim_run):
-    from rig.exports import export_run
-    from rig.formats import read_distribution
+    from goniorig.exports import export_run
+    from goniorig.formats import read_distribution
 
     _, db, run_id, _ = sim_run  # its config names the luminaire (conftest)
     with Store(db) as st:
@@ -574,7 +574,7 @@ def test_the_report_and_show_carry_the_warnings(tmp_path):
 def test_a_version_2_store_is_migrated_and_its_runs_open(tmp_path):
     import sqlite3
 
-    from rig.store import SCHEMA_VERSION
+    from goniorig.store import SCHEMA_VERSION
 
     db = tmp_path / "v2.sqlite"
     cfg = sim_cfg(**{"scan.grid": "90x45"})

@@ -5,9 +5,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from rig.cli import app
-from rig.errors import UsageError
-from rig.units import LUMENS_PER_WATT_555NM, convert, lookup, units_of
+from goniorig.cli import app
+from goniorig.errors import UsageError
+from goniorig.units import LUMENS_PER_WATT_555NM, convert, lookup, units_of
 
 runner = CliRunner()
 FT2 = 0.3048**2

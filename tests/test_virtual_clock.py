@@ -16,15 +16,15 @@ import threading
 import pytest
 from typer.testing import CliRunner
 
-from drivers.base import DeviceTimeout
-from drivers.dynamixel import DynamixelBus, Gantry, default_azimuth, default_elevation
-from drivers.t10a import T10A, T10AConfig
-from rig.cli import app
-from sim.dynamixel import DynamixelBusEmulator
-from sim.faults import BusFaultConfig, BusFaults
-from sim.t10a import T10AEmulator, T10AFaults
-from sim.virtual import VirtualClock
-from sim.world import World
+from goniorig.cli import app
+from goniorig.drivers.base import DeviceTimeout
+from goniorig.drivers.dynamixel import DynamixelBus, Gantry, default_azimuth, default_elevation
+from goniorig.drivers.t10a import T10A, T10AConfig
+from goniorig.sim.dynamixel import DynamixelBusEmulator
+from goniorig.sim.faults import BusFaultConfig, BusFaults
+from goniorig.sim.t10a import T10AEmulator, T10AFaults
+from goniorig.sim.virtual import VirtualClock
+from goniorig.sim.world import World
 
 pytestmark = pytest.mark.usefixtures("no_leaks")
 

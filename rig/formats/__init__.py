@@ -10,10 +10,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from rig.distribution import Distribution
-from rig.errors import ParseError
-from rig.formats.ies import filegen_for, ies_text, read_ies, write_ies
-from rig.formats.ldt import ldt_text, read_ldt, write_ldt
+from goniorig.distribution import Distribution
+from goniorig.errors import ParseError
+from goniorig.formats.ies import filegen_for, ies_text, read_ies, write_ies
+from goniorig.formats.ldt import ldt_text, read_ldt, write_ldt
 
 __all__ = [
     "READERS",

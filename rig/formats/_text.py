@@ -11,7 +11,7 @@ import unicodedata
 from dataclasses import dataclass
 from pathlib import Path
 
-from rig.errors import ParseError
+from goniorig.errors import ParseError
 
 #: Files larger than this are refused before they are read (the largest real IES/LDT files are ~1 MB).
 MAX_BYTES = 16 * 1024 * 1024

@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from rig.distribution import Distribution, Symmetry
-from rig.errors import ParseError
-from rig.formats._text import (
+from goniorig.distribution import Distribution, Symmetry
+from goniorig.errors import ParseError
+from goniorig.formats._text import (
     MAX_WATTS,
     MIN_WATTS,
     Token,
@@ -253,7 +253,7 @@ def ldt_text(dist: Distribution, flux_lm: float | None = None) -> str:
     ``flux_lm`` is the luminaire flux written for absolute photometry (lamp count −1), to which the
     cd/klm values refer; by default it is computed with :func:`rig.photometry.flux`.
     """
-    from rig.photometry import flux  # local: photometry imports nothing from formats
+    from goniorig.photometry import flux  # local: photometry imports nothing from formats
 
     fr = flux(dist)
     ref = round(dist.lamp_lumens if dist.lamp_lumens is not None else (flux_lm or fr.flux_lm), 3)
@@ -323,7 +323,7 @@ def ldt_text(dist: Distribution, flux_lm: float | None = None) -> str:
 
 def write_ldt(dist: Distribution, path: str | Path, flux_lm: float | None = None) -> None:
     """Write :func:`ldt_text` to ``path`` (ASCII)."""
-    from rig.files import write_atomic
+    from goniorig.files import write_atomic
 
     write_atomic(path, ldt_text(dist, flux_lm).encode("ascii"))
 

@@ -9,14 +9,14 @@ from __future__ import annotations
 
 import importlib
 
-from rig.strategies.base import Context, Strategy
+from goniorig.strategies.base import Context, Strategy
 
 __all__ = ["Context", "Strategy", "STRATEGIES", "names", "get", "register"]
 
 #: name → "module:Class" (imported when first used)
 STRATEGIES: dict[str, str | type] = {
-    "step": "rig.strategies.step:StepStrategy",
-    "fly": "rig.strategies.fly:FlyStrategy",
+    "step": "goniorig.strategies.step:StepStrategy",
+    "fly": "goniorig.strategies.fly:FlyStrategy",
 }
 
 

@@ -6,10 +6,10 @@ from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
-from drivers.base import Clock
-from rig.config import RigConfig
-from rig.plan import Point
-from rig.store import PointRecord
+from goniorig.config import RigConfig
+from goniorig.drivers.base import Clock
+from goniorig.plan import Point
+from goniorig.store import PointRecord
 
 
 @dataclass

@@ -41,13 +41,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from drivers.dxl_units import RPM_PER_UNIT
-from rig.errors import ScanFailed
-from rig.plan import MEASURE, REFERENCE, ZERO_KINDS, Point
-from rig.store import PointRecord, Sample
-from rig.strategies.base import Context
-from rig.strategies.step import StepStrategy, near, record
-from rig.strategies.windows import AFTER, DISCARDED, MeterWindows, prime, read_reply
+from goniorig.drivers.dxl_units import RPM_PER_UNIT
+from goniorig.errors import ScanFailed
+from goniorig.plan import MEASURE, REFERENCE, ZERO_KINDS, Point
+from goniorig.store import PointRecord, Sample
+from goniorig.strategies.base import Context
+from goniorig.strategies.step import StepStrategy, near, record
+from goniorig.strategies.windows import AFTER, DISCARDED, MeterWindows, prime, read_reply
 
 #: the margin (deg) added to the acceleration's run-up at either end of a sweep
 RUN_UP_MARGIN_DEG = 2.0

@@ -28,12 +28,12 @@ import math
 import statistics
 from collections.abc import Iterator
 
-from drivers.base import SettleTimeout
-from rig.errors import ScanFailed
-from rig.plan import ZERO_KINDS, Point
-from rig.store import PointRecord, Sample
-from rig.strategies.base import Context
-from rig.strategies.windows import DISCARDED, MeterWindows, free_running
+from goniorig.drivers.base import SettleTimeout
+from goniorig.errors import ScanFailed
+from goniorig.plan import ZERO_KINDS, Point
+from goniorig.store import PointRecord, Sample
+from goniorig.strategies.base import Context
+from goniorig.strategies.windows import DISCARDED, MeterWindows, free_running
 
 #: after this many last windows lost once the arm was sent on (replies that could not be placed: a
 #: phase known too loosely for the exchange's length), points wait at rest for their last reading

@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from rig.errors import ScanFailed
+from goniorig.errors import ScanFailed
 
 #: a reply this close to a boundary (as a fraction of T) cannot say which window it carries
 EDGE = 0.02
