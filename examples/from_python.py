@@ -12,7 +12,7 @@ from pathlib import Path
 import goniorig
 
 
-def main(out_dir: str = "goniorig-example") -> dict:
+def main(out_dir: str = "goniorig-example") -> dict[str, object]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
 

@@ -22,19 +22,20 @@ import os
 from collections import Counter
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from goniorig import __all__ as _PACKAGE_NAMES
 from goniorig.errors import DataError, UsageError
+from goniorig.results import JSON, Conversion, DryRun, Export, RunInfo, RunResult, RunStatus
 from goniorig.store import Store, default_db
 
 
-def uncertainty_fields(rf: RunFlux | None) -> dict:
+def uncertainty_fields(rf: RunFlux | None) -> JSON:
     """The GUM keys of a run's flux (rig.budget): ``flux_U_lm`` (the expanded uncertainty U),
     ``coverage_factor`` (k), ``dof_eff`` (ν_eff, None for ∞), ``uncertainty_budget`` (every
     component) and ``zero_level`` (what was subtracted as dark and stray light); None without a flux."""
     b = rf.budget if rf is not None else None
-    if b is None:
+    if rf is None or b is None:
         return {
             "flux_U_lm": None,
             "coverage_factor": None,
@@ -62,7 +63,7 @@ def uncertainty_fields(rf: RunFlux | None) -> dict:
     }
 
 
-def _points_at_rest(points) -> int:
+def _points_at_rest(points: list[PointRecord]) -> int:
     """``points_at_rest`` of ``scan --json`` and ``show --json``: measurement points read with the arm
     still (every one in a step scan; in a fly scan those that fell back, :func:`rig.checks.points_at_rest`)."""
     from goniorig.checks import points_at_rest
@@ -71,8 +72,21 @@ def _points_at_rest(points) -> int:
 
 
 if TYPE_CHECKING:  # (the photometry is imported where it is used: a refusal need not load numpy and scipy)
+    from collections.abc import Callable
+
+    from matplotlib.figure import Figure
+
     from goniorig.analysis import RunFlux
+    from goniorig.colour import RunColour
+    from goniorig.config import RigConfig
+    from goniorig.display import Display
     from goniorig.distribution import Distribution
+    from goniorig.engine import Interrupts, Outcome
+    from goniorig.fit import FitData, FitResult, Posterior
+    from goniorig.store import PointRecord, RunRow
+
+    #: a fit's progress: (model, steps done, steps at most, τ estimate or None), as ``rig fit`` shows it
+    Progress = Callable[..., None]
 
 #: the package's names (``goniorig.__all__``: what ``import goniorig`` offers) and the checks the CLI calls first
 __all__ = [*_PACKAGE_NAMES, "check_model", "check_plot", "is_file"]
@@ -116,13 +130,13 @@ def is_file(source: str | Path) -> bool:
 
 def check_model(model: str) -> None:
     """UsageError unless ``model`` is a fit model's name or "auto"."""
-    from goniorig.fit import MODELS
+    from goniorig.models import MODELS
 
     if model not in (*MODELS, "auto"):
         raise UsageError(f"--model must be {', '.join(MODELS)} or auto, got '{model}'")
 
 
-def check_plot(kind: str, units: str, out) -> None:
+def check_plot(kind: str, units: str, out: str | Path | None) -> None:
     """UsageError unless the diagram kind, its units and its output file can be drawn."""
     from goniorig import diagrams
 
@@ -143,17 +157,18 @@ class FitOutcome:
 
     chosen: str
     preferred: str
-    results: dict
-    summary: dict
-    data: object = None
+    results: dict[str, FitResult]
+    summary: JSON
+    data: FitData | None = None
 
     @property
-    def result(self):
+    def result(self) -> FitResult:
         return self.results[self.chosen]
 
     @property
-    def warnings(self) -> list[dict]:
-        return self.summary["warnings"]
+    def warnings(self) -> list[JSON]:
+        warnings: list[JSON] = self.summary["warnings"]
+        return warnings
 
 
 class _Measured:
@@ -164,11 +179,23 @@ class _Measured:
     def distribution(self) -> Distribution:  # pragma: no cover - both subclasses define it
         raise NotImplementedError
 
-    def fit_data(self):
+    def grid_distribution(self) -> Distribution | None:  # pragma: no cover - both subclasses define it
         raise NotImplementedError
 
-    def quadrature(self) -> dict:
+    def fit_data(self) -> FitData:  # pragma: no cover - both subclasses define it
+        raise NotImplementedError
+
+    def quadrature(self) -> JSON:  # pragma: no cover - both subclasses define it
         """The flux of the measured angles by quadrature: flux_lm, flux_u_lm, down_lm."""
+        raise NotImplementedError
+
+    def source_name(self) -> str:  # pragma: no cover - both subclasses define it
+        raise NotImplementedError
+
+    def colour(self) -> RunColour | None:  # pragma: no cover - both subclasses define it
+        raise NotImplementedError
+
+    def _chain_store(self, save: bool) -> _Chains | None:  # pragma: no cover - both subclasses define it
         raise NotImplementedError
 
     def title(self) -> str:
@@ -189,7 +216,7 @@ class _Measured:
         seed: int = 0,
         max_steps: int = 20_000,
         save: bool = False,
-        progress=None,
+        progress: Progress | None = None,
     ) -> FitOutcome:
         """Fit Warn-spot, Lambertian and isotropic models with emcee (see ``rig fit``).
 
@@ -199,7 +226,9 @@ class _Measured:
         check_model(model)
         return _fit(self, model, tilt, offset, gain, fixed_noise, seed, max_steps, save, progress)
 
-    def plot(self, kind: str, out: str | Path | None = None, *, height_m: float = 3.0, units: str = "", seed: int = 0):
+    def plot(
+        self, kind: str, out: str | Path | None = None, *, height_m: float = 3.0, units: str = "", seed: int = 0
+    ) -> Path | Figure:
         """Draw one diagram (``kind`` one of :data:`rig.diagrams.KINDS`) into F.png, F.svg or F.pdf and
         return its path; with no ``out``, return the matplotlib Figure (a notebook shows it)."""
         from goniorig import diagrams
@@ -229,10 +258,22 @@ class _Measured:
                 drawn = diagrams.cone(dist, out, title=title, subtitle=small)
             else:
                 drawn = diagrams.isolux(dist, out, height_m=height_m, title=title, subtitle=small)
-        return drawn["figure"] if out is None else Path(out)
+        figure: Figure = drawn["figure"]
+        return figure if out is None else Path(out)
 
 
-def _fit(src: _Measured, model, tilt, offset, gain, fixed_noise, seed, max_steps, save, progress=None) -> FitOutcome:
+def _fit(
+    src: _Measured,
+    model: str,
+    tilt: bool,
+    offset: bool,
+    gain: bool,
+    fixed_noise: bool,
+    seed: int,
+    max_steps: int,
+    save: bool,
+    progress: Progress | None = None,
+) -> FitOutcome:
     from goniorig.checks import warning
     from goniorig.fit import (
         PRIORS_TEXT,
@@ -320,11 +361,11 @@ def _fit(src: _Measured, model, tilt, offset, gain, fixed_noise, seed, max_steps
 class _Chains:
     """Saved chains of one run (``rig fit --save``): a saved chain is extended, not restarted."""
 
-    def __init__(self, db: str, run_id: str):
+    def __init__(self, db: str, run_id: str) -> None:
         self.db, self.run_id = db, run_id
         self.damaged: list[str] = []  # what could not be read back (the fit then starts afresh)
 
-    def load(self, key: dict, post):
+    def load(self, key: JSON, post: Posterior) -> tuple[Any, Any] | None:
         """The saved (chain, log_prob) of this fit, or None. A chain saved before the gain was sampled
         in ln g (its key has no ``parametrisation``) is carried over exactly (:func:`rig.fit.migrate_chain`)."""
         from goniorig.fit import CHAIN_PARAMETRISATION, migrate_chain
@@ -335,17 +376,17 @@ class _Chains:
                 found = load_chain(store, self.run_id, key | {"parametrisation": CHAIN_PARAMETRISATION})
                 if found is None:
                     old = load_chain(store, self.run_id, key)
-                    found = None if old is None else migrate_chain(*old, post, from_version=1)
+                    found = None if old is None else migrate_chain(old[0], old[1], post, from_version=1)
                 if found is not None and found[0].shape[2] != len(post.names):
                     n, m = found[0].shape[2], len(post.names)
                     raise DamagedChain(f"the saved chain has {n} parameters where the fit has {m}")
-                return found
+                return None if found is None else (found[0], found[1])
             except DamagedChain as exc:
                 why = str(exc)
                 self.damaged.append(why if why.startswith("run ") else f"run {self.run_id}: {why}")
                 return None
 
-    def save(self, key: dict, result) -> None:
+    def save(self, key: JSON, result: FitResult) -> None:
         from goniorig.fit import CHAIN_PARAMETRISATION
         from goniorig.store import save_chain
 
@@ -360,7 +401,7 @@ class _Chains:
 class PhotometricFile(_Measured):
     """An IES LM-63 or EULUMDAT file, read once."""
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path) -> None:
         from goniorig.formats import read_distribution
 
         self.path = Path(path)
@@ -376,7 +417,7 @@ class PhotometricFile(_Measured):
     def source_name(self) -> str:
         return str(self.path)
 
-    def colour(self):
+    def colour(self) -> None:
         """A photometric file has no colour over angle."""
         return None
 
@@ -388,12 +429,12 @@ class PhotometricFile(_Measured):
         maker = " ".join(x for x in (kw.get("MANUFAC", ""), kw.get("LUMCAT", "")) if x)
         return f"{self.path.name}" + (f" · {maker}" if maker else "")
 
-    def fit_data(self):
+    def fit_data(self) -> FitData:
         from goniorig.fit import FitData
 
         return FitData.from_distribution(self._dist, str(self.path))
 
-    def quadrature(self) -> dict:
+    def quadrature(self) -> JSON:
         from goniorig.photometry import coverage_gap, flux
 
         gap = coverage_gap(self._dist)
@@ -402,24 +443,26 @@ class PhotometricFile(_Measured):
         q = flux(self._dist)
         return {"flux_lm": q.flux_lm, "flux_u_lm": q.u_lm or 0.0, "down_lm": q.down_lm}
 
-    def summary(self) -> dict:
+    def summary(self) -> JSON:
         """Total flux, zonal lumens, beam/field angles, CIE flux code and efficacy (``rig integrate``)."""
         from goniorig.photometry import summary
 
         return {"source": str(self.path), **summary(self._dist)}
 
-    def _chain_store(self, save: bool):
+    def _chain_store(self, save: bool) -> None:
         if save:
             raise UsageError("--save keeps a chain with a run; it does not apply to a file")
         return None
 
 
-def convert(source: str | Path, to: str, out: str | Path, system: str = "C", system_step_deg: float = 2.5) -> dict:
+def convert(
+    source: str | Path, to: str, out: str | Path, system: str = "C", system_step_deg: float = 2.5
+) -> Conversion:
     """``rig convert``: ``source`` written as ``to`` (ies, ies2002, ldt) in ``system`` at ``out``,
-    with the flux before and after (:func:`rig.convert.convert`)."""
-    from goniorig.convert import convert as _convert
+    with the flux before and after (:func:`goniorig.conversion.convert`)."""
+    from goniorig.conversion import convert as _convert
 
-    return _convert(source, to, out, system, system_step_deg)
+    return Conversion.from_mapping(_convert(source, to, out, system, system_step_deg))
 
 
 def read_file(path: str | Path) -> PhotometricFile:
@@ -440,15 +483,15 @@ class Run(_Measured):
 
     run_id: str
     db: str
-    outcome: object = None
-    injected: dict | None = None
+    outcome: Outcome | None = None
+    injected: JSON | None = None
     driver_retries: int = 0
     #: a photometer calibration to compute with instead of the stored one (``rig integrate RUN
     #: --calibration FILE``; :func:`rig.config.load_calibration`): the stored run is not changed
-    calibration: dict | None = None
+    calibration: JSON | None = None
     #: what laid out the last report's PDF: "chromium", or "matplotlib" where no Chromium is installed
     pdf_engine: str | None = None
-    _cache: dict = field(default_factory=dict, repr=False)
+    _cache: JSON = field(default_factory=dict, repr=False)
 
     @property
     def label(self) -> str:  # type: ignore[override]
@@ -467,11 +510,12 @@ class Run(_Measured):
     def subtitle(self) -> str:
         return f"run {self.run_id}"
 
-    def _run_row(self):
+    def _run_row(self) -> RunRow:
         with open_store(self.db, create=False) as store:
-            return store.run(self.run_id)
+            run: RunRow = store.run(self.run_id)
+        return run
 
-    def _load(self):
+    def _load(self) -> tuple[RunRow, list[PointRecord], list[JSON]]:
         with open_store(self.db, create=False) as store:
             run, points, events = store.run(self.run_id), store.points(self.run_id), store.events(self.run_id)
         if self.calibration is not None:
@@ -480,14 +524,14 @@ class Run(_Measured):
             run = with_calibration(run, self.calibration)
         return run, points, events
 
-    def row(self):
+    def row(self) -> RunRow:
         """The stored run row (:class:`rig.store.RunRow`)."""
         return self._load()[0]
 
-    def points(self):
+    def points(self) -> list[PointRecord]:
         return self._load()[1]
 
-    def events(self) -> list[dict]:
+    def events(self) -> list[JSON]:
         return self._load()[2]
 
     def flux(self) -> RunFlux:
@@ -497,7 +541,7 @@ class Run(_Measured):
 
         return run_flux(run, points)
 
-    def flux_or_none(self, run=None, points=None) -> RunFlux | None:
+    def flux_or_none(self, run: RunRow | None = None, points: list[PointRecord] | None = None) -> RunFlux | None:
         """The flux, or None where the run cannot give one yet (from ``run``/``points`` if loaded)."""
         try:
             if run is None or points is None:
@@ -508,7 +552,7 @@ class Run(_Measured):
         except DataError:
             return None
 
-    def colour(self):
+    def colour(self) -> RunColour | None:
         """Colour over angle (:class:`rig.colour.RunColour`), or None when no colour was measured."""
         from goniorig.colour import run_colour
 
@@ -532,21 +576,21 @@ class Run(_Measured):
     def grid_distribution(self) -> Distribution | None:
         return self.flux().distribution
 
-    def fit_data(self):
+    def fit_data(self) -> FitData:
         from goniorig.fit import FitData
 
         run, points, _ = self._load()
         return FitData.from_run(run, points)
 
-    def quadrature(self) -> dict:
+    def quadrature(self) -> JSON:
         rf = self.complete_flux()
         down = rf.grid_result.down_lm if rf.grid_result is not None else rf.flux_lm
         return {"flux_lm": rf.flux_lm, "flux_u_lm": rf.flux_u_lm, "down_lm": down}
 
-    def _chain_store(self, save: bool):
+    def _chain_store(self, save: bool) -> _Chains | None:
         return _Chains(self.db, self.run_id) if save else None
 
-    def summary(self) -> dict:
+    def summary(self) -> JSON:
         """The ``rig integrate RUN`` summary: the distribution's figures with the run's flux uncertainty."""
         from goniorig.opening import opening_from_config
         from goniorig.photometry import summary
@@ -582,7 +626,9 @@ class Run(_Measured):
             "notes": rf.notes,
         }
 
-    def flux_fields(self, rf: RunFlux | None = None, run=None, points=None) -> dict:
+    def flux_fields(
+        self, rf: RunFlux | None = None, run: RunRow | None = None, points: list[PointRecord] | None = None
+    ) -> JSON:
         """The flux keys of ``scan --json`` and ``show --json``: the number, its uncertainty, what it means."""
         run = run or self.row()
         row = {
@@ -617,7 +663,7 @@ class Run(_Measured):
             row["warnings"] = [*row["warnings"], *colour.warnings]
         return row
 
-    def result(self) -> dict:
+    def result(self) -> RunResult:
         """The ``rig scan --json`` object: the run's summary, flux fields and rig time."""
         run, points, _ = self._load()  # one read of the store for the flux, its fields and the colour
         rf = self.flux_or_none(run, points)
@@ -634,26 +680,28 @@ class Run(_Measured):
             row["colour"] = {k: v for k, v in row["colour"].items() if k != "points"}  # `rig show` has them
         if row["status"] in ("interrupted", "failed"):
             row["resume_command"] = resume_command(self.run_id, self.db)
-        return row
+        return RunResult.from_mapping(row)
 
-    def info(self) -> dict:
+    def info(self) -> RunInfo:
         """The ``rig show --json`` object: status, counts, flux, stabilisation record and events."""
         run, points, events = self._load()
         rf = self.flux_or_none(run, points)
-        return {
-            **run.summary(),
-            "updated": run.updated,
-            "rig_time_s": run.rig_time_s,
-            "config_hash": run.config_hash,
-            "software": run.software,
-            "points_flagged": sum(1 for p in points if p.flags),
-            "points_at_rest": _points_at_rest(points),
-            **self.flux_fields(rf, run, points),
-            "budget_lm": rf.budget_lm if rf else None,
-            "stabilisation": [asdict(g) for g in run.gate],
-            "event_counts": dict(Counter(e["kind"] for e in events)),
-            "events": events,
-        }
+        return RunInfo.from_mapping(
+            {
+                **run.summary(),
+                "updated": run.updated,
+                "rig_time_s": run.rig_time_s,
+                "config_hash": run.config_hash,
+                "software": run.software,
+                "points_flagged": sum(1 for p in points if p.flags),
+                "points_at_rest": _points_at_rest(points),
+                **self.flux_fields(rf, run, points),
+                "budget_lm": rf.budget_lm if rf else None,
+                "stabilisation": [asdict(g) for g in run.gate],
+                "event_counts": dict(Counter(e["kind"] for e in events)),
+                "events": events,
+            }
+        )
 
     def export(
         self,
@@ -664,7 +712,7 @@ class Run(_Measured):
         symmetry: str | None = None,
         system: str = "C",
         system_step_deg: float = 2.5,
-    ) -> dict:
+    ) -> Export:
         """Write an IES (LM-63-2019 or 2002), LDT, CSV or JSON export; returns what was written.
         ``system`` "B" or "A": an IES file of Type B or A photometry (rig.exports.export_run)."""
         from goniorig.config import parse_grid
@@ -683,16 +731,18 @@ class Run(_Measured):
                     f"{MAX_EXPORT_VALUES:,} (e.g. 1x1)"
                 )
         with open_store(self.db, create=False) as store:
-            return export_run(
-                store,
-                self.run_id,
-                fmt,
-                out,
-                grid=grid,
-                symmetry=symmetry,
-                system=system,
-                system_step_deg=system_step_deg,
-                calibration=self.calibration,
+            return Export.from_mapping(
+                export_run(
+                    store,
+                    self.run_id,
+                    fmt,
+                    out,
+                    grid=grid,
+                    symmetry=symmetry,
+                    system=system,
+                    system_step_deg=system_step_deg,
+                    calibration=self.calibration,
+                )
             )
 
     def report(
@@ -763,7 +813,7 @@ def resume_command(run_id: str, db: str | Path) -> str:
     return cmd
 
 
-def open_run(run_id: str, db: str | Path | None = None, calibration: str | Path | dict | None = None) -> Run:
+def open_run(run_id: str, db: str | Path | None = None, calibration: str | Path | JSON | None = None) -> Run:
     """A stored run (DataError if the database or the run does not exist). ``run_id``: the id, a
     prefix only one run's id starts with, or ``"latest"`` (:meth:`rig.store.Store.resolve`). ``calibration``: a
     calibration file (or its mapping) to compute the run's numbers with instead of the one it was
@@ -780,10 +830,10 @@ def open_run(run_id: str, db: str | Path | None = None, calibration: str | Path 
     return Run(run_id, db, calibration=calibration)
 
 
-def runs(db: str | Path | None = None) -> list[dict]:
+def runs(db: str | Path | None = None) -> list[RunStatus]:
     """The summary of every run in the database (its pages checked where the listing reads them)."""
     with open_store(db, create=False, pages="runs") as store:
-        return store.listing()
+        return [RunStatus.from_mapping(r) for r in store.listing()]
 
 
 # ------------------------------------------------------------------------------------------ scanning
@@ -797,14 +847,14 @@ def scan_config(
     seed: int | None = None,
     sim: bool = False,
     mode: str | None = None,
-):
+) -> tuple[RigConfig, JSON]:
     """(RigConfig, its source record): the config file (or the defaults) with the given overrides."""
     from goniorig import config as rc
 
-    raw: dict = {}
+    raw: JSON = {}
     if config:
         _, raw = rc.load(config)
-    overrides: dict = {}
+    overrides: JSON = {}
     if luminaire is not None:
         from goniorig.simrig import parse_luminaire
 
@@ -824,33 +874,35 @@ def scan_config(
     return cfg, {"file": str(config) if config else None, "overrides": overrides, "sim": sim}
 
 
-def dry_run(cfg, sim: bool = False) -> dict:
+def dry_run(cfg: RigConfig, sim: bool = False) -> DryRun:
     """The plan's size, travel and duration estimate, and its soft-limit violations (nothing moves);
     ``sim``: the plan of a simulated run (``scan.dark_points`` "auto" reads its dark points there)."""
     from goniorig.plan import build, fly_estimate, summarize
 
     plan = build(cfg, sim)
     s, fly = summarize(plan, cfg), fly_estimate(plan, cfg)
-    return {
-        "points": s.points,
-        "measure": s.measure,
-        "reference": s.reference,
-        "dark": s.dark,
-        "shadow": s.shadow,
-        "travel_deg": s.travel_deg,
-        "duration_s": s.duration_s,
-        "lower_bound_s": s.lower_bound_s,
-        "duration_fly_s": fly.duration_s,  # the same plan on the fly (rig.plan.fly_estimate)
-        "fly_bound_s": fly.bound_s,
-        "fly_velocity_deg_s": fly.velocity_deg_s,
-        "violations": s.violations,
-        "grid": cfg.scan.grid,
-        "coverage": cfg.scan.coverage,
-        **warmup_estimate(cfg),
-    }
+    return DryRun.from_mapping(
+        {
+            "points": s.points,
+            "measure": s.measure,
+            "reference": s.reference,
+            "dark": s.dark,
+            "shadow": s.shadow,
+            "travel_deg": s.travel_deg,
+            "duration_s": s.duration_s,
+            "lower_bound_s": s.lower_bound_s,
+            "duration_fly_s": fly.duration_s,  # the same plan on the fly (rig.plan.fly_estimate)
+            "fly_bound_s": fly.bound_s,
+            "fly_velocity_deg_s": fly.velocity_deg_s,
+            "violations": s.violations,
+            "grid": cfg.scan.grid,
+            "coverage": cfg.scan.coverage,
+            **warmup_estimate(cfg),
+        }
+    )
 
 
-def warmup_estimate(cfg) -> dict:
+def warmup_estimate(cfg: RigConfig) -> JSON:
     """The warm-up gate's share of a scan's time (s of rig time): ``warmup_min_s``, the shortest
     gate (its readings must span ``scan.stabilisation.window_s``, IES LM-79's 30 minutes by default),
     ``warmup_max_s``, its timeout (then the run fails, or goes on unstabilised with ``on_timeout =
@@ -870,9 +922,9 @@ def scan(
     seed: int | None = None,
     mode: str | None = None,
     db: str | Path | None = None,
-    cfg=None,
-    display=None,
-    interrupts=None,
+    cfg: RigConfig | None = None,
+    display: Display | None = None,
+    interrupts: Interrupts | None = None,
 ) -> Run:
     """Scan the luminaire (real devices, or the simulated rig with ``sim=True``) and return the run.
 
@@ -892,7 +944,9 @@ def scan(
     return Run(result.run_id, db, result.outcome, result.injected, result.driver_retries)
 
 
-def resume(run_id: str, *, config: str | Path | None = None, db: str | Path | None = None, display=None) -> Run:
+def resume(
+    run_id: str, *, config: str | Path | None = None, db: str | Path | None = None, display: Display | None = None
+) -> Run:
     """Measure the points an interrupted or failed run is missing (its config must not have changed).
     ``run_id`` as for :func:`open_run`: the id, a unique prefix, or ``"latest"``."""
     from goniorig.runner import execute, resume_config

@@ -11,6 +11,7 @@ import contextlib
 import functools
 import json
 import math
+from collections.abc import Mapping
 from typing import Annotated
 
 import typer
@@ -66,7 +67,7 @@ def _echo_json(obj) -> None:
 def _jsonable(obj):
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
+    if isinstance(obj, Mapping):  # a dict, or a typed result (goniorig.results)
         return {k: _jsonable(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):
         return [_jsonable(v) for v in obj]
@@ -401,7 +402,7 @@ def _scan_quietly(start, db, run_id, as_json: bool, out: str | None) -> None:
 
 
 def _print_result(run: api.Run, as_json: bool, out: str | None) -> None:
-    row = run.result()
+    row = run.result().as_dict()
     if out and row["status"] == "complete" and (rf := run.flux_or_none()) and rf.distribution is not None:
         row["files"] = run.write_files(out)
     _print_warnings(row["warnings"])
@@ -413,7 +414,7 @@ def _print_result(run: api.Run, as_json: bool, out: str | None) -> None:
 
 def _print_dry_run(cfg, as_json: bool, sim: bool = False) -> None:
     row = api.dry_run(cfg, sim)
-    for line in [json.dumps(row)] if as_json else present.dry_run(row):
+    for line in [json.dumps(row.as_dict())] if as_json else present.dry_run(row):
         typer.echo(line)
     if row["violations"]:
         raise typer.Exit(2)
@@ -465,7 +466,7 @@ def runs(
 
     rows = api.runs(db)
     if as_json:
-        return typer.echo(json.dumps(rows))
+        return typer.echo(json.dumps([r.as_dict() for r in rows]))
     if not sys.stdout.isatty():  # a pipe or a file: plain lines, ids whole, no table to cut them
         for line in present.runs(rows, plain=True):
             typer.echo(line)
@@ -483,7 +484,7 @@ def show(
     """Status, counts, duration, flux and the event log of one run."""
     row = api.open_run(run_id, db).info()
     if as_json:
-        return _echo_json(row)
+        return _echo_json(row.as_dict())
     _out(*present.show(row))
 
 
@@ -636,7 +637,7 @@ def convert(
     """Convert a photometric file: IES LM-63-2019 / 2002 and EULUMDAT, Type C, B or A; flux before and after."""
     from pathlib import Path
 
-    from goniorig.convert import TARGETS
+    from goniorig.conversion import TARGETS
 
     if not api.is_file(source) or not Path(source).is_file():
         raise UsageError(f"{source}: no such photometric file (rig convert takes an .ies or .ldt file)")
@@ -647,7 +648,7 @@ def convert(
             raise UsageError(f"{out}: give --to ({', '.join(TARGETS)}), or an --out ending in .ies or .ldt")
     info = api.convert(source, to, out, system=system, system_step_deg=system_step)
     if as_json:
-        return _echo_json(info)
+        return _echo_json(info.as_dict())
     how = "resampled" if info["resampled"] else "values as read"
     change = info["flux_change_rel"]
     typer.echo(

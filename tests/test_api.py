@@ -41,7 +41,7 @@ def test_the_api_gives_what_the_cli_prints(sim_run):
     _, db, run_id, _ = sim_run
     run = goniorig.open_run(run_id, db)
     show = json.loads(runner.invoke(app, ["show", run_id, "--db", str(db), "--json"]).stdout)
-    assert json.loads(json.dumps(run.info())) == show
+    assert json.loads(json.dumps(run.info().as_dict())) == show
     integrate = json.loads(runner.invoke(app, ["integrate", run_id, "--db", str(db), "--json"]).stdout)
     assert run.summary()["flux_lm"] == integrate["flux_lm"] == run.flux().flux_lm
     res = run.result()
@@ -50,6 +50,53 @@ def test_the_api_gives_what_the_cli_prints(sim_run):
     dist = run.distribution()
     assert dist.input_watts == pytest.approx(run.flux().power_w)
     assert [r["run_id"] for r in goniorig.runs(db)] == [run_id]
+
+
+def test_results_are_typed_objects_that_read_as_their_json(sim_run, tmp_path):
+    """Issue 27: the API's results are frozen dataclasses with typed fields (goniorig.results), and
+    each also reads as the ``--json`` object it is printed as, so key access keeps working."""
+    import dataclasses
+
+    from goniorig.results import Conversion, DryRun, Export, RunInfo, RunResult, RunStatus
+
+    _, db, run_id, _ = sim_run
+    run = goniorig.open_run(run_id, db)
+    res = run.result()
+    assert isinstance(res, RunResult) and res.flux_lm == res["flux_lm"] == run.flux().flux_lm
+    assert res.run_id == run_id and res.status == "complete" and res.resume_command is None
+    assert "resume_command" not in res and dict(res) == res.as_dict()  # absent where it does not apply
+    cli = json.loads(runner.invoke(app, ["show", run_id, "--db", str(db), "--json"]).stdout)
+    info = run.info()
+    assert isinstance(info, RunInfo) and info.event_counts == cli["event_counts"] and info.points_done > 0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        info.status = "complete"  # type: ignore[misc]
+    (listed,) = goniorig.runs(db)
+    assert isinstance(listed, RunStatus) and listed.run_id == run_id and listed.points_done == info.points_done
+    dry = goniorig.dry_run(goniorig.scan_config(grid="30x10")[0])
+    assert isinstance(dry, DryRun) and dry.points == dry["points"] > 0 and dry.warmup_min_s == 1800.0
+    conv = goniorig.convert(ROOT / "examples" / "downlight.ies", "ldt", tmp_path / "d.ldt")
+    assert isinstance(conv, Conversion) and conv.flux_lm == pytest.approx(conv.source_flux_lm, rel=1e-3)
+    exp = run.export("ies", tmp_path / "r.ies")
+    assert isinstance(exp, Export) and exp.file == str(tmp_path / "r.ies") and "symmetry" not in exp
+    assert exp.resampled is False  # the session run was measured on the export's 15 × 5 grid
+
+
+@pytest.mark.wire
+def test_the_api_is_clean_under_mypy_strict():
+    """``.ci/typecheck``: mypy --strict over goniorig.api, its result types, the package's lazy
+    names and examples/from_python.py (a user's script), on the repository's mapped sources."""
+    mypy = Path(sys.executable).with_name("mypy")
+    if not mypy.exists():
+        pytest.skip("mypy is not installed in this environment (the test extra installs it)")
+    r = subprocess.run(
+        ["bash", str(ROOT / ".ci" / "typecheck")],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={**__import__("os").environ, "MYPY": str(mypy)},
+    )
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-1000:]
+    assert "Success: no issues found in 4 source files" in r.stdout
 
 
 def test_a_file_through_the_api(tmp_path):

@@ -73,3 +73,13 @@ def test_the_wheel_installs_goniorig_and_no_generic_top_level_name(tmp_path):
                 assert f"{place}/{f.relative_to(ROOT / folder).as_posix()}" in names
     entry = zipfile.ZipFile(wheel).read(next(n for n in names if n.endswith("entry_points.txt"))).decode()
     assert "rig = goniorig.cli:main" in entry
+
+
+def test_no_module_shadows_a_name_of_the_api():
+    """``import goniorig.X`` sets the package's attribute X to the module, which would hide the
+    API's lazy name X (``goniorig.convert(...)`` calling a module): no module may share a name of
+    ``goniorig.__all__``."""
+    import goniorig
+
+    modules = {p.stem for p in (ROOT / "rig").glob("*.py")} | {p.name for p in (ROOT / "rig").iterdir() if p.is_dir()}
+    assert not modules & set(goniorig.__all__)
