@@ -285,10 +285,12 @@ def runs(rows: list[dict], plain: bool = False) -> Table | list[str]:
         return [fmt(columns)] + [fmt(b) for b in body]
     t = Table(title="runs")
     t.add_column("run", no_wrap=True, min_width=max([3] + [len(b[0]) for b in body]))
-    for col in columns[1:]:
+    t.add_column("status", no_wrap=True)
+    t.add_column("points", no_wrap=True)
+    for col in columns[3:]:
         t.add_column(col, overflow="fold")
-    for b in body:
-        t.add_row(*(printable(x) for x in b))
+    for b in body:  # the date and the time of day on lines of their own where the column wraps
+        t.add_row(*(printable(x) for x in (*b[:3], b[3].replace("T", " "), b[4])))
     return t
 
 

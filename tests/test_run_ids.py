@@ -5,6 +5,10 @@ from __future__ import annotations
 
 import json
 import shlex
+import shutil
+import subprocess
+import sys
+import time
 
 import pytest
 from typer.testing import CliRunner
@@ -69,8 +73,9 @@ def test_an_ambiguous_or_unknown_prefix_is_refused_naming_the_candidates(three_r
         ["integrate", "--json"],
         ["export", "--format", "csv", "--out", "{tmp}/out.csv"],
         ["plot", "--kind", "polar", "--out", "{tmp}/polar.png"],
+        ["fit", "--model", "spot", "--max-steps", "200", "--json"],
     ],
-    ids=["show", "integrate", "export", "plot"],
+    ids=["show", "integrate", "export", "plot", "fit"],
 )
 def test_every_command_that_takes_a_run_takes_a_prefix_and_latest(sim_run_copy, tmp_path, command):
     db, run_id = sim_run_copy
@@ -80,7 +85,7 @@ def test_every_command_that_takes_a_run_takes_a_prefix_and_latest(sim_run_copy, 
         assert r.exit_code == 0, (ref, r.output)
         if "--json" in args:
             out = json.loads(r.stdout)
-            assert out.get("run_id", run_id) == run_id
+            assert out.get("run_id", out.get("source")) in (run_id, f"run {run_id}")
 
 
 def test_resume_takes_latest(three_runs):
@@ -134,3 +139,40 @@ def test_an_interrupted_runs_result_carries_the_pastable_command(three_runs):
     row = api.open_run(ids[2], db).result()
     assert row["resume_command"] == f"rig resume {ids[2]} --db {db.resolve()}"
     assert present.result(row)[-1] == f"resume with: {row['resume_command']}"
+
+
+@pytest.mark.wire
+def test_in_tmux_at_80_columns_ids_are_whole_and_a_prefix_and_latest_work(three_runs, tmp_path):
+    """A real terminal 80 columns wide (a detached tmux session, its pane captured as text, lines
+    not re-joined): ``rig runs`` shows every id whole on one line of its table, and ``rig show`` of
+    a unique prefix and of ``latest`` names the run each resolved to."""
+    tmux = shutil.which("tmux")
+    if tmux is None:
+        pytest.skip("tmux is not installed")
+    db, ids = three_runs
+    rig, q = f"{shlex.quote(sys.executable)} -m goniorig", shlex.quote(str(db))
+    script = tmp_path / "session.sh"
+    script.write_text(
+        f"echo __runs__; {rig} runs --db {q}\n"
+        f"echo __prefix__; {rig} show {ids[0][:-2]} --db {q} | head -3\n"
+        f"echo __latest__; {rig} show latest --db {q} | head -3\n"
+        "echo __done__; sleep 60\n"
+    )
+    base = [tmux, "-S", str(tmp_path / "t.sock"), "-f", "/dev/null"]
+    subprocess.run([*base, "new-session", "-d", "-x", "80", "-y", "60", f"bash {script}"], check=True)
+    try:
+        deadline, text = time.monotonic() + 120, ""
+        while "__done__" not in text and time.monotonic() < deadline:
+            time.sleep(0.3)
+            text = subprocess.run([*base, "capture-pane", "-p", "-S", "-"], capture_output=True, text=True).stdout
+        width = subprocess.run([*base, "display", "-p", "#{pane_width}"], capture_output=True, text=True).stdout
+    finally:
+        subprocess.run([*base, "kill-server"], capture_output=True)
+    assert "__done__" in text, text
+    assert width.strip() == "80"
+    runs = text.split("__runs__")[1].split("__prefix__")[0]
+    prefix = text.split("__prefix__")[1].split("__latest__")[0]
+    latest = text.split("__latest__")[1].split("__done__")[0]
+    assert all(any(run_id in ln for ln in runs.splitlines()) for run_id in ids), runs
+    assert "…" not in runs and max(len(ln) for ln in runs.splitlines()) <= 80
+    assert ids[0] in prefix and ids[2] in latest, (prefix, latest)
