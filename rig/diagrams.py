@@ -82,9 +82,18 @@ def _save(fig, out: Path | None) -> None:
 
 
 def _small_print(fig, text: str) -> None:
-    """The diagram's provenance (a run id, a file name) in small print under its title."""
+    """The diagram's provenance (a run id, a file name) in small print under its title (a figure's
+    suptitle; :func:`_axes_title` where the title is the axes')."""
     if text:
         fig.text(0.5, 0.935, text, ha="center", va="top", fontsize=7, color="0.35")
+
+
+def _axes_title(ax, title: str, subtitle: str) -> None:
+    """An axes' title with the small print between it and the axes' frame: the title is padded by
+    the small print's height, so a tight layout leaves room for both and neither overlaps the plot."""
+    ax.set_title(title, fontsize=11, pad=15 if subtitle else 6)
+    if subtitle:
+        ax.text(0.5, 1.012, subtitle, transform=ax.transAxes, ha="center", va="bottom", fontsize=7, color="0.35")
 
 
 def _plane_profile(dist: Distribution, c_a: float, c_b: float) -> tuple[np.ndarray, np.ndarray]:
@@ -177,9 +186,8 @@ def cartesian(
     ax.set_ylabel(f"luminous intensity ({units})")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=9, frameon=False)
-    ax.set_title(title or "Luminous intensity", fontsize=11)
+    _axes_title(ax, title or "Luminous intensity", subtitle)
     fig.tight_layout()
-    _small_print(fig, subtitle)
     _save(fig, out)
     return {"figure": fig if out is None else None, "units": units, "peak": peak, "beam_angle_deg": b}
 
@@ -283,7 +291,7 @@ def isolux(
     ax.set_xlabel("x (m), along C0")
     ax.set_ylabel("y (m), along C90")
     ax.grid(alpha=0.3)
-    ax.set_title(title or "Isolux diagram, horizontal illuminance on the floor", fontsize=11)
+    _axes_title(ax, title or "Isolux diagram, horizontal illuminance on the floor", subtitle)
     fig.text(
         0.5,
         0.01,
@@ -292,7 +300,6 @@ def isolux(
         fontsize=9,
     )
     fig.tight_layout(rect=(0, 0.03, 1, 1))
-    _small_print(fig, subtitle)
     _save(fig, out)
     return {
         "figure": fig if out is None else None,
@@ -465,13 +472,13 @@ def cct_plot(colour, out: str | Path | None, title: str = "", subtitle: str = ""
     right.axhline(colour.limit, color="tab:blue", lw=0.8, ls="--")
     right.set_ylabel("Δu′v′ from the average (×, dashed: limit)", color="tab:blue")
     ax.legend(fontsize=9, frameon=False, loc="lower left")
-    ax.set_title(
+    _axes_title(
+        ax,
         title
         or f"Colour over angle: {colour.average['cct_k']:.0f} K average, uniformity Δu′v′ {colour.uniformity:.4f}",
-        fontsize=11,
+        subtitle,
     )
     fig.tight_layout()
-    _small_print(fig, subtitle)
     _save(fig, out)
     return {
         "figure": fig if out is None else None,

@@ -89,3 +89,28 @@ def test_plot_writes_pdf_and_the_run_is_titled_by_its_luminaire(sim_run, tmp_pat
         plt.close(fig)
     r = runner.invoke(app, ["plot", run_id, "--kind", "polar", "-o", str(tmp_path / "p.jpg"), "--db", str(db)])
     assert r.exit_code == 2 and "use .png, .svg or .pdf" in r.stderr
+
+
+@pytest.mark.parametrize("kind", ["polar", "cartesian", "isocandela", "isolux", "cone"])
+def test_the_small_print_sits_between_the_title_and_the_plot(kind):
+    """The run id under the title overlaps neither the title nor any axes' frame (as drawn: the
+    text boxes from the renderer)."""
+    draw = getattr(diagrams, kind)
+    info = draw(spot(8.0, Symmetry.AXIAL, step=2.5), None, title="ACME DL-100", subtitle="run r20261222-080808-4f38")
+    fig = info["figure"]
+    try:
+        fig.canvas.draw()
+        r = fig.canvas.get_renderer()
+        texts = [t for t in [*fig.texts, *(t for ax in fig.axes for t in ax.texts)] if t.get_text().startswith("run ")]
+        (small,) = texts
+        box = small.get_window_extent(r)
+        titles = [fig._suptitle] if fig._suptitle is not None else []
+        titles += [ax.title for ax in fig.axes if ax.title.get_text() == "ACME DL-100"]
+        (title,) = titles
+        assert not box.overlaps(title.get_window_extent(r)) and box.y1 <= title.get_window_extent(r).y0 + 1
+        for ax in fig.axes:
+            assert box.y0 >= ax.get_window_extent(r).y1 - 1, (kind, box, ax.get_window_extent(r))
+    finally:
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
