@@ -20,8 +20,9 @@ from rich.console import Console
 from goniorig import __version__, api, manual, present
 from goniorig.drivers.base import DeviceError
 from goniorig.errors import RigError, UsageError
+from goniorig.helptext import App
 
-app = typer.Typer(
+app = App(
     name="rig",
     help="goniorig: photometric rig controller, photometry and file formats.",
     no_args_is_help=True,
@@ -717,7 +718,7 @@ def report(
     typer.echo(f"wrote {path}" + (f" and {path.with_suffix('.pdf')}" if pdf else ""))
 
 
-config_app = typer.Typer(help="The rig configuration file.", no_args_is_help=True)
+config_app = App(help="The rig configuration file.", no_args_is_help=True)
 app.add_typer(config_app, name="config")
 
 
@@ -789,7 +790,7 @@ def config_example():
 
 # ------------------------------------------------------------------------------ simulator
 
-sim_app = typer.Typer(help="The simulated rig.", no_args_is_help=True)
+sim_app = App(help="The simulated rig.", no_args_is_help=True)
 app.add_typer(sim_app, name="sim")
 
 

@@ -89,3 +89,37 @@ def test_the_help_is_whole_at_80_columns_and_names_its_values(monkeypatch):
     assert "<str>" not in options and "--out FILE" in options and "--db FILE" in options
     assert "RUN_ID" in export
     assert "--out DIR" in runner.invoke(app, ["report", "-h"]).stdout
+
+
+def _every_command() -> list[list[str]]:
+    """Every command's argv to its help: the top level's commands and those of its groups."""
+    import typer
+
+    root = typer.main.get_command(app)
+    out = []
+    for name, cmd in root.commands.items():  # type: ignore[attr-defined]
+        if hasattr(cmd, "commands"):  # a group (rig config, rig sim)
+            out += [[name, sub] for sub in cmd.commands]
+        else:
+            out.append([name])
+    return out
+
+
+def test_no_help_shows_a_python_type_or_typers_braces(monkeypatch):
+    """Every command's help at 80 columns: a required argument is written as its name (RUN_ID,
+    SOURCE, FILE), not typer 0.29's ``{RUN_ID}``, and nothing shows a Python type (``<str>``,
+    ``<int>``, ``<float>``, ``<path>``)."""
+    import re
+
+    monkeypatch.setenv("COLUMNS", "80")
+    commands = _every_command()
+    assert len(commands) >= 20
+    for argv in commands:
+        text = runner.invoke(app, [*argv, "-h"]).stdout
+        assert text.startswith("Usage: rig " + " ".join(argv)), argv
+        assert not re.search(r"\{[A-Z_]+\}", text), (argv, text.splitlines()[0])
+        assert not re.search(r"<(str|int|float|path|bool|list\[.*?\])>", text), (argv, text)
+        assert max(len(line) for line in text.splitlines()) <= 80, argv
+    show = runner.invoke(app, ["show", "-h"]).stdout
+    assert show.splitlines()[0] == "Usage: rig show [OPTIONS] RUN_ID"
+    assert "  RUN_ID  The run.  [required]" in show
