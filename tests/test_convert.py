@@ -47,6 +47,9 @@ def test_ies_to_ldt_to_ies_keeps_the_flux(tmp_path, symmetry):
     assert back.keywords["LUMINAIRE"] == "DL" and back.input_watts == pytest.approx(12.0)
     theirs = photompy.IESFile.read(str(tmp_path / "back.ies")).photometry
     assert theirs.total_optical_power() == pytest.approx(before, rel=2e-3)  # their zonal rule's own error
+    # photompy's own rule on the source and on the round-tripped file: the conversion moves it < 0.1 %
+    source = photompy.IESFile.read(str(src)).photometry.total_optical_power()
+    assert theirs.total_optical_power() == pytest.approx(source, rel=1e-3)
 
 
 def test_lm63_2019_to_2002_and_back(tmp_path):
