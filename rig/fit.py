@@ -971,6 +971,21 @@ def candidate_specs(
 #: a model whose best log-likelihood is this far below the best model's cannot be preferred
 SCREEN_MARGIN = 50.0
 
+#: a variant whose best log-likelihood exceeds that of a kept model nested in it by less than this
+#: per extra parameter is not sampled (:func:`screen`): Akaike's break-even, where PSIS-LOO (whose
+#: penalty is about one per effective parameter) expects it to trail the nested model
+NESTED_GAIN = 1.0
+#: families nested in another: (the larger, the nested) — the Lambertian is the spot at s = 1
+NESTED_FAMILIES = {("spot", "lambert")}
+
+
+def nests(big: ModelSpec, small: ModelSpec) -> bool:
+    """Whether ``small`` is ``big`` with parameters held fixed: the same family (or one nested in it,
+    :data:`NESTED_FAMILIES`) and a subset of its nuisance parameters."""
+    family = big.model == small.model or (big.model, small.model) in NESTED_FAMILIES
+    flags = all(getattr(small, f) <= getattr(big, f) for f in ("tilt", "offset", "gain", "noise"))
+    return family and flags and small.scale_prior == big.scale_prior and small != big
+
 
 #: a nuisance parameter whose Laplace standard deviation is above this share of its prior's is not
 #: determined by the data (:func:`screen`): the readings narrow it less than tenfold
@@ -1013,8 +1028,12 @@ def screen(data: FitData, specs: dict[str, ModelSpec], margin: float = SCREEN_MA
     best by far more than any comparison's standard error. Nor a variant whose offset or tilt the
     data do not determine (:func:`_undetermined`; ``undetermined`` names it): its chain would only
     wander along the ridge between that parameter and the others, and the model without it says
-    the same. ``keep``: a model the user asked for by name, never screened as undetermined.
-    The modes found here start the kept models' samplers.
+    the same. Nor a variant that gains less than :data:`NESTED_GAIN` of maximum log-likelihood per
+    extra parameter over a kept model nested in it (``nested_in`` names that model, ``gain`` the
+    gain): its elpd is expected below the nested model's, and of two close models the comparison
+    prefers the one with fewer parameters, so it could not be preferred. ``keep``: a model the user
+    asked for by name, never screened as undetermined or nested. The modes found here start the
+    kept models' samplers.
     """
     best_ll, modes, vague = {}, {}, {}
     for name, spec in specs.items():
@@ -1029,12 +1048,24 @@ def screen(data: FitData, specs: dict[str, ModelSpec], margin: float = SCREEN_MA
             vague[name] = _undetermined(post, modes[name])
     top = max(best_ll.values())
     kept = {n: s for n, s in specs.items() if best_ll[n] >= top - margin and not vague.get(n)}
+    n_params = {n: len(_with_scale(s, data).names()) for n, s in kept.items()}
+    nested = {}
+    for n, big in kept.items():
+        if n == keep:
+            continue
+        for m, small in kept.items():
+            gain = best_ll[n] - best_ll[m]
+            if nests(big, small) and gain < NESTED_GAIN * (n_params[n] - n_params[m]):
+                nested[n] = {"nested_in": m, "gain": gain}
+                break
+    kept = {n: s for n, s in kept.items() if n not in nested}
     out = {}
     for n in specs:
         if n not in kept:
             out[n] = {"loglike_at_mode": best_ll[n], "below_best": top - best_ll[n]}
             if vague.get(n) and best_ll[n] >= top - margin:
                 out[n]["undetermined"] = vague[n]
+            out[n] |= nested.get(n, {})
     return kept, out, {n: modes.get(n) for n in kept}
 
 

@@ -140,7 +140,9 @@ def test_cli_fit_on_files_and_bad_input(tmp_path):
     assert {"spot", "spot+offset", "spot+tilt", "spot+tilt+offset"} <= set(out["comparison"])
     assert set(out["comparison"]) == set(candidate_specs()) and out["model_adequate"] and out["adequate"]
     assert out["warnings"] == []
-    assert not out["comparison"]["spot"].get("screened") and not out["comparison"]["spot+offset"].get("screened")
+    assert not out["comparison"]["spot"].get("screened")
+    offset = out["comparison"]["spot+offset"]  # sampled, or left out as gaining nothing over the spot
+    assert not offset.get("screened") or (offset["nested_in"] == "spot" and offset["gain"] < 1.0)
     # an axial file has one C plane: a tilt across it changes no value to first order, so the tilted
     # variants are not sampled, and the table says why
     assert all(out["comparison"][k].get("undetermined") == "tilt" for k in ("spot+tilt", "spot+tilt+offset"))
@@ -352,3 +354,47 @@ def test_an_azimuths_interval_is_one_interval_across_c0(centre):
     assert shift % 360.0 == pytest.approx(0.0, abs=1e-9) or shift % 360.0 == pytest.approx(360.0, abs=1e-9)
     for k in ("lo95", "lo68", "hi68", "hi95"):
         assert got[k] - got["median"] == pytest.approx(want[k] - want["median"], abs=1e-9), k
+
+
+@pytest.mark.slow
+def test_a_nested_variant_that_gains_nothing_is_not_sampled_and_changes_no_choice(monkeypatch):
+    """The screen leaves out a variant whose best log-likelihood gains less than one per extra
+    parameter over a model nested in it (rig.fit.NESTED_GAIN: the Lambertian is the spot at s = 1,
+    a variant without the offset nested in the one with it). On a Lambertian scan the search then
+    samples fewer chains, and the preferred model and its intervals are exactly those of the full
+    search (NESTED_GAIN 0: every variant sampled)."""
+    from goniorig import fit as fit_mod
+    from goniorig.api import _fit
+
+    class Source:  # the search as `rig fit --model auto` runs it, on synthetic data
+        label = "synthetic"
+
+        def __init__(self, data):
+            self.data = data
+
+        def fit_data(self):
+            return self.data
+
+        def quadrature(self):
+            return {"flux_lm": 750.0, "flux_u_lm": 1.0, "down_lm": 750.0}
+
+        def _chain_store(self, save):
+            return None
+
+        def source_name(self):
+            return "synthetic"
+
+        def grid_distribution(self):
+            return None
+
+    data = synthetic(Lambertian(750.0), noise=0.01, dg=10.0, seed=3)
+    screened = _fit(Source(data), "auto", False, False, False, False, 1, 6000, False)
+    monkeypatch.setattr(fit_mod, "NESTED_GAIN", 0.0)
+    full = _fit(Source(data), "auto", False, False, False, False, 1, 6000, False)
+    nested = {k: v for k, v in screened.summary["comparison"].items() if "nested_in" in v}
+    assert nested and len(screened.results) < len(full.results)
+    for name, why in nested.items():
+        assert fit_mod.nests(fit_mod.candidate_specs()[name], fit_mod.candidate_specs()[why["nested_in"]])
+        assert why["gain"] < len(full.results[name].names) - len(full.results[why["nested_in"]].names)
+    assert screened.chosen == full.chosen == "lambert"
+    assert screened.result.params == full.result.params
