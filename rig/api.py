@@ -20,12 +20,13 @@ from __future__ import annotations
 import math
 import os
 from collections import Counter
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from goniorig import __all__ as _PACKAGE_NAMES
 from goniorig.errors import DataError, UsageError
+from goniorig.records import RunData
 from goniorig.results import JSON, Conversion, DryRun, Export, RunInfo, RunResult, RunStatus
 from goniorig.store import Store, default_db
 
@@ -83,7 +84,7 @@ if TYPE_CHECKING:  # (the photometry is imported where it is used: a refusal nee
     from goniorig.distribution import Distribution
     from goniorig.engine import Interrupts, Outcome
     from goniorig.fit import FitData, FitResult, Posterior
-    from goniorig.store import PointRecord, RunRow
+    from goniorig.records import PointRecord, RunRow
 
     #: a fit's progress: (model, steps done, steps at most, τ estimate or None), as ``rig fit`` shows it
     Progress = Callable[..., None]
@@ -224,7 +225,8 @@ class _Measured:
         and reports the preferred one (PSIS-LOO); a named model is reported as asked.
         """
         check_model(model)
-        return _fit(self, model, tilt, offset, gain, fixed_noise, seed, max_steps, save, progress)
+        chains = self._chain_store(save)
+        return _fit(self, model, tilt, offset, gain, fixed_noise, seed, max_steps, chains, progress)
 
     def plot(
         self, kind: str, out: str | Path | None = None, *, height_m: float = 3.0, units: str = "", seed: int = 0
@@ -271,9 +273,10 @@ def _fit(
     fixed_noise: bool,
     seed: int,
     max_steps: int,
-    save: bool,
+    chains: _Chains | None,
     progress: Progress | None = None,
 ) -> FitOutcome:
+    """The search (or the named model) fitted to ``src``; ``chains`` keeps them with a stored run."""
     from goniorig.checks import warning
     from goniorig.fit import (
         PRIORS_TEXT,
@@ -288,7 +291,6 @@ def _fit(
     )
 
     data, quad = src.fit_data(), src.quadrature()
-    chains = src._chain_store(save)
     specs = candidate_specs(
         search=model == "auto" and not (tilt or offset or gain),
         tilt=tilt,
@@ -473,29 +475,30 @@ def read_file(path: str | Path) -> PhotometricFile:
 # ------------------------------------------------------------------------------------------ runs
 
 
-@dataclass
-class Run(_Measured):
-    """A stored run of the rig: its points, events, flux, fits, exports and report.
+class RunSnapshot(_Measured):
+    """A stored run as read once (:class:`goniorig.records.RunData`), its flux computed once: what
+    one call of :class:`Run` computes its answer from (a flux, a fit, a diagram, a report), so that
+    none of them reads the store or computes the flux again. ``calibration``: a photometer
+    calibration to compute with instead of the stored one (the stored run is not changed)."""
 
-    Each call reads the store afresh (a run being scanned by another process shows its progress).
-    ``outcome`` is set when the run came from :func:`scan` or :func:`resume` in this process.
-    """
+    def __init__(self, data: RunData, calibration: JSON | None = None) -> None:
+        run = data.run
+        if calibration is not None:
+            from goniorig.analysis import with_calibration
 
-    run_id: str
-    db: str
-    outcome: Outcome | None = None
-    injected: JSON | None = None
-    driver_retries: int = 0
-    #: a photometer calibration to compute with instead of the stored one (``rig integrate RUN
-    #: --calibration FILE``; :func:`rig.config.load_calibration`): the stored run is not changed
-    calibration: JSON | None = None
-    #: what laid out the last report's PDF: "chromium", or "matplotlib" where no Chromium is installed
-    pdf_engine: str | None = None
-    _cache: JSON = field(default_factory=dict, repr=False)
+            run = with_calibration(run, calibration)
+        self.data = RunData(run, data.points, data.events)
+        self.run_id = self.label = data.run_id
+        self._flux: RunFlux | DataError | None = None
+        self._colour: list[RunColour | None] = []
 
     @property
-    def label(self) -> str:  # type: ignore[override]
-        return self.run_id
+    def run(self) -> RunRow:
+        return self.data.run
+
+    @property
+    def points(self) -> list[PointRecord]:
+        return self.data.points
 
     def source_name(self) -> str:
         return self.run_id
@@ -505,59 +508,39 @@ class Run(_Measured):
         luminaire``, else the simulated luminaire, else the run."""
         from goniorig.exports import luminaire_name
 
-        return luminaire_name(self._run_row())
+        return luminaire_name(self.run)
 
     def subtitle(self) -> str:
         return f"run {self.run_id}"
 
-    def _run_row(self) -> RunRow:
-        with open_store(self.db, create=False) as store:
-            run: RunRow = store.run(self.run_id)
-        return run
-
-    def _load(self) -> tuple[RunRow, list[PointRecord], list[JSON]]:
-        with open_store(self.db, create=False) as store:
-            run, points, events = store.run(self.run_id), store.points(self.run_id), store.events(self.run_id)
-        if self.calibration is not None:
-            from goniorig.analysis import with_calibration
-
-            run = with_calibration(run, self.calibration)
-        return run, points, events
-
-    def row(self) -> RunRow:
-        """The stored run row (:class:`rig.store.RunRow`)."""
-        return self._load()[0]
-
-    def points(self) -> list[PointRecord]:
-        return self._load()[1]
-
-    def events(self) -> list[JSON]:
-        return self._load()[2]
-
     def flux(self) -> RunFlux:
-        """The total flux (lm) with its uncertainty budget and warnings (:func:`rig.analysis.run_flux`)."""
-        run, points, _ = self._load()
-        from goniorig.analysis import run_flux
-
-        return run_flux(run, points)
-
-    def flux_or_none(self, run: RunRow | None = None, points: list[PointRecord] | None = None) -> RunFlux | None:
-        """The flux, or None where the run cannot give one yet (from ``run``/``points`` if loaded)."""
-        try:
-            if run is None or points is None:
-                return self.flux()
+        """The total flux (lm) with its uncertainty budget and warnings (:func:`goniorig.analysis.run_flux`),
+        computed on first use (a run that cannot give one raises the same DataError each time)."""
+        if self._flux is None:
             from goniorig.analysis import run_flux
 
-            return run_flux(run, points)
+            try:
+                self._flux = run_flux(self.run, self.points)
+            except DataError as exc:
+                self._flux = exc
+        if isinstance(self._flux, DataError):
+            raise self._flux
+        return self._flux
+
+    def flux_or_none(self) -> RunFlux | None:
+        """The flux, or None where the run cannot give one yet."""
+        try:
+            return self.flux()
         except DataError:
             return None
 
     def colour(self) -> RunColour | None:
-        """Colour over angle (:class:`rig.colour.RunColour`), or None when no colour was measured."""
-        from goniorig.colour import run_colour
+        """Colour over angle (:class:`goniorig.colour.RunColour`), or None when no colour was measured."""
+        if not self._colour:
+            from goniorig.colour import run_colour
 
-        run, points, _ = self._load()
-        return run_colour(run, points)
+            self._colour.append(run_colour(self.run, self.points))
+        return self._colour[0]
 
     def complete_flux(self) -> RunFlux:
         """The flux of a run that has every planned point, or DataError with why it has no total."""
@@ -579,8 +562,7 @@ class Run(_Measured):
     def fit_data(self) -> FitData:
         from goniorig.fit import FitData
 
-        run, points, _ = self._load()
-        return FitData.from_run(run, points)
+        return FitData.from_run(self.run, self.points)
 
     def quadrature(self) -> JSON:
         rf = self.complete_flux()
@@ -588,7 +570,9 @@ class Run(_Measured):
         return {"flux_lm": rf.flux_lm, "flux_u_lm": rf.flux_u_lm, "down_lm": down}
 
     def _chain_store(self, save: bool) -> _Chains | None:
-        return _Chains(self.db, self.run_id) if save else None
+        if save:
+            raise UsageError("--save keeps a chain with a stored run; a snapshot has no store")
+        return None
 
     def summary(self) -> JSON:
         """The ``rig integrate RUN`` summary: the distribution's figures with the run's flux uncertainty."""
@@ -613,7 +597,7 @@ class Run(_Measured):
                 f"({rf.flux_lm:.1f} lm from scattered directions)"
             )
         dist = replace(rf.distribution, input_watts=rf.power_w) if rf.power_w else rf.distribution
-        opening = opening_from_config(self.row().config.get("luminaire", {}))
+        opening = opening_from_config(self.run.config.get("luminaire", {}))
         return {
             "source": f"run {self.run_id}",
             **summary(dist, opening),
@@ -626,11 +610,9 @@ class Run(_Measured):
             "notes": rf.notes,
         }
 
-    def flux_fields(
-        self, rf: RunFlux | None = None, run: RunRow | None = None, points: list[PointRecord] | None = None
-    ) -> JSON:
+    def flux_fields(self) -> JSON:
         """The flux keys of ``scan --json`` and ``show --json``: the number, its uncertainty, what it means."""
-        run = run or self.row()
+        run, rf = self.run, self.flux_or_none()
         row = {
             "flux_lm": rf.flux_lm if rf else None,
             "flux_u_lm": rf.flux_u_lm if rf else None,
@@ -652,24 +634,132 @@ class Run(_Measured):
 
             # an extrapolated run claims the stabilised luminaire's flux: the truth long after switch-on
             row["sim_truth_flux_lm"] = sim_truth_flux(run_config(run), None if rf.extrapolated else rf.epoch_s)
-        if rf is None:
-            colour = None
-        else:
-            from goniorig.colour import run_colour
-
-            colour = run_colour(run, points) if points is not None else self.colour()
+        colour = self.colour() if rf is not None else None
         row["colour"] = colour.as_dict() if colour else None
         if colour:
             row["warnings"] = [*row["warnings"], *colour.warnings]
         return row
 
+
+@dataclass
+class Run(_Measured):
+    """A stored run of the rig: its points, events, flux, fits, exports and report.
+
+    Each call reads the store afresh, once (a :class:`RunSnapshot`; a run being scanned by another
+    process shows its progress), and computes its flux at most once.
+    ``outcome`` is set when the run came from :func:`scan` or :func:`resume` in this process.
+    """
+
+    run_id: str
+    db: str
+    outcome: Outcome | None = None
+    injected: JSON | None = None
+    driver_retries: int = 0
+    #: a photometer calibration to compute with instead of the stored one (``rig integrate RUN
+    #: --calibration FILE``; :func:`goniorig.config.load_calibration`): the stored run is not changed
+    calibration: JSON | None = None
+    #: what laid out the last report's PDF: "chromium", or "matplotlib" where no Chromium is installed
+    pdf_engine: str | None = None
+
+    @property
+    def label(self) -> str:  # type: ignore[override]
+        return self.run_id
+
+    def snapshot(self) -> RunSnapshot:
+        """The run as stored now, read once (with this run's calibration, if any)."""
+        with open_store(self.db, create=False) as store:
+            data = store.load(self.run_id)
+        return RunSnapshot(data, self.calibration)
+
+    def source_name(self) -> str:
+        return self.run_id
+
+    def title(self) -> str:
+        """The luminaire: ``[luminaire]`` manufacturer and catalogue number, else ``[run]
+        luminaire``, else the simulated luminaire, else the run."""
+        return self.snapshot().title()
+
+    def subtitle(self) -> str:
+        return f"run {self.run_id}"
+
+    def row(self) -> RunRow:
+        """The stored run row (:class:`goniorig.records.RunRow`)."""
+        return self.snapshot().run
+
+    def points(self) -> list[PointRecord]:
+        return self.snapshot().points
+
+    def events(self) -> list[JSON]:
+        return self.snapshot().data.events
+
+    def flux(self) -> RunFlux:
+        """The total flux (lm) with its uncertainty budget and warnings (:func:`goniorig.analysis.run_flux`)."""
+        return self.snapshot().flux()
+
+    def flux_or_none(self) -> RunFlux | None:
+        """The flux, or None where the run cannot give one yet."""
+        return self.snapshot().flux_or_none()
+
+    def colour(self) -> RunColour | None:
+        """Colour over angle (:class:`goniorig.colour.RunColour`), or None when no colour was measured."""
+        return self.snapshot().colour()
+
+    def complete_flux(self) -> RunFlux:
+        """The flux of a run that has every planned point, or DataError with why it has no total."""
+        return self.snapshot().complete_flux()
+
+    def distribution(self) -> Distribution:
+        """The measured grid as a distribution (with the run's mean input power, when measured)."""
+        return self.snapshot().distribution()
+
+    def grid_distribution(self) -> Distribution | None:
+        return self.snapshot().grid_distribution()
+
+    def fit_data(self) -> FitData:
+        return self.snapshot().fit_data()
+
+    def quadrature(self) -> JSON:
+        return self.snapshot().quadrature()
+
+    def _chain_store(self, save: bool) -> _Chains | None:
+        return _Chains(self.db, self.run_id) if save else None
+
+    def summary(self) -> JSON:
+        """The ``rig integrate RUN`` summary: the distribution's figures with the run's flux uncertainty."""
+        return self.snapshot().summary()
+
+    def fit(
+        self,
+        model: str = "auto",
+        *,
+        tilt: bool = False,
+        offset: bool = False,
+        gain: bool = False,
+        fixed_noise: bool = False,
+        seed: int = 0,
+        max_steps: int = 20_000,
+        save: bool = False,
+        progress: Progress | None = None,
+    ) -> FitOutcome:
+        """Fit Warn-spot, Lambertian and isotropic models with emcee (see ``rig fit``), on one
+        snapshot of the run; ``save`` keeps (and extends) the chains with the stored run."""
+        check_model(model)
+        chains = self._chain_store(save)
+        return _fit(self.snapshot(), model, tilt, offset, gain, fixed_noise, seed, max_steps, chains, progress)
+
+    def plot(
+        self, kind: str, out: str | Path | None = None, *, height_m: float = 3.0, units: str = "", seed: int = 0
+    ) -> Path | Figure:
+        """Draw one diagram of one snapshot of the run (see :meth:`_Measured.plot`)."""
+        return self.snapshot().plot(kind, out, height_m=height_m, units=units, seed=seed)
+
     def result(self) -> RunResult:
         """The ``rig scan --json`` object: the run's summary, flux fields and rig time."""
-        run, points, _ = self._load()  # one read of the store for the flux, its fields and the colour
-        rf = self.flux_or_none(run, points)
+        snap = self.snapshot()  # one read of the store for the flux, its fields and the colour
+        run, points = snap.run, snap.points
         row = {
             **run.summary(),
-            **self.flux_fields(rf, run, points),
+            **snap.flux_fields(),
             "rig_time_s": run.rig_time_s,
             "points_at_rest": _points_at_rest(points),
         }
@@ -684,8 +774,9 @@ class Run(_Measured):
 
     def info(self) -> RunInfo:
         """The ``rig show --json`` object: status, counts, flux, stabilisation record and events."""
-        run, points, events = self._load()
-        rf = self.flux_or_none(run, points)
+        snap = self.snapshot()
+        run, points, events = snap.run, snap.points, snap.data.events
+        rf = snap.flux_or_none()
         return RunInfo.from_mapping(
             {
                 **run.summary(),
@@ -695,7 +786,7 @@ class Run(_Measured):
                 "software": run.software,
                 "points_flagged": sum(1 for p in points if p.flags),
                 "points_at_rest": _points_at_rest(points),
-                **self.flux_fields(rf, run, points),
+                **snap.flux_fields(),
                 "budget_lm": rf.budget_lm if rf else None,
                 "stabilisation": [asdict(g) for g in run.gate],
                 "event_counts": dict(Counter(e["kind"] for e in events)),
@@ -712,9 +803,11 @@ class Run(_Measured):
         symmetry: str | None = None,
         system: str = "C",
         system_step_deg: float = 2.5,
+        snapshot: RunSnapshot | None = None,
     ) -> Export:
         """Write an IES (LM-63-2019 or 2002), LDT, CSV or JSON export; returns what was written.
-        ``system`` "B" or "A": an IES file of Type B or A photometry (rig.exports.export_run)."""
+        ``system`` "B" or "A": an IES file of Type B or A photometry (rig.exports.export_run).
+        ``snapshot``: the run as already read (else it is read now)."""
         from goniorig.config import parse_grid
         from goniorig.exports import MAX_EXPORT_VALUES, export_run
 
@@ -730,20 +823,19 @@ class Run(_Measured):
                     f"--grid {grid[0]:g}x{grid[1]:g} gives {n:,} intensities; an export holds at most "
                     f"{MAX_EXPORT_VALUES:,} (e.g. 1x1)"
                 )
-        with open_store(self.db, create=False) as store:
-            return Export.from_mapping(
-                export_run(
-                    store,
-                    self.run_id,
-                    fmt,
-                    out,
-                    grid=grid,
-                    symmetry=symmetry,
-                    system=system,
-                    system_step_deg=system_step_deg,
-                    calibration=self.calibration,
-                )
+        snap = snapshot or self.snapshot()
+        return Export.from_mapping(
+            export_run(
+                snap.data,
+                fmt,
+                out,
+                grid=grid,
+                symmetry=symmetry,
+                system=system,
+                system_step_deg=system_step_deg,
+                flux=snap.flux,
             )
+        )
 
     def report(
         self,
@@ -754,6 +846,7 @@ class Run(_Measured):
         max_steps: int = 20_000,
         pdf: bool = False,
         paper: str = "a4",
+        snapshot: RunSnapshot | None = None,
     ) -> Path:
         """Write the self-contained HTML report into ``out_dir``; returns its path. ``pdf``: also
         ``report-RUN.pdf`` beside it, paginated for ``paper`` ("a4" or "letter", rig.report_pdf)."""
@@ -763,16 +856,17 @@ class Run(_Measured):
         if paper not in ("a4", "letter"):
             raise UsageError(f"--paper: '{paper}' is not a paper size; use a4 or letter")
         check_destination(out_dir, folder=True)  # before the fits, not after them
-        with open_store(self.db, create=False) as store:
-            path = report.build(
-                store,
-                self.run_id,
-                out_dir,
-                seed=seed,
-                height_m=height_m,
-                max_steps=max_steps,
-                calibration=self.calibration,
-            )
+        snap = snapshot or self.snapshot()  # the one read of the store; its flux computed once
+        if not snap.points:
+            raise DataError(f"run {self.run_id} has no measured points")
+        rf = snap.flux()
+        if not rf.complete:
+            raise DataError(f"{rf.null_reason}; a report is made of a complete run")
+        if rf.distribution is None:
+            raise DataError(f"run {self.run_id}: not every grid point is good; the report needs the whole grid")
+        # what `rig fit` reports, on the same (calibrated) readings
+        fitted = _fit(snap, "auto", False, False, False, False, seed, max_steps, None)
+        path = report.build(snap.data, rf, fitted, snap.colour(), out_dir, height_m=height_m)
         if pdf:
             from goniorig.report_print import print_pdf
 
@@ -785,12 +879,13 @@ class Run(_Measured):
 
         d = Path(out_dir)
         d.mkdir(parents=True, exist_ok=True)
+        snap = self.snapshot()
         files = []
         for fmt in ("ies", "ldt"):
             name = d / f"{files_mod.file_stem(self.run_id)}.{fmt}"
-            self.export(fmt, name, grid=None)
+            self.export(fmt, name, grid=None, snapshot=snap)
             files.append(str(name))
-        files.append(str(self.report(d)))
+        files.append(str(self.report(d, snapshot=snap)))
         return files
 
 

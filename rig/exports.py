@@ -11,6 +11,7 @@ import csv
 import io
 import json
 import math
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -22,7 +23,7 @@ from goniorig.errors import DataError, UsageError
 from goniorig.files import check_destination, write_atomic
 from goniorig.formats import WRITERS
 from goniorig.photometry import intensity_at
-from goniorig.store import RunRow, Store
+from goniorig.records import RunData, RunRow
 
 #: the photometric formats (:data:`rig.formats.WRITERS`), then the raw point tables
 FORMATS = (*WRITERS, "csv", "json")
@@ -188,19 +189,19 @@ def check_system_step(step_deg: float) -> None:
 
 
 def export_run(
-    store: Store,
-    run_id: str,
+    data: RunData,
     fmt: str,
     out: str | Path,
     grid: tuple[float, float] | None = (15.0, 5.0),
     symmetry: str | None = None,
     system: str = "C",
     system_step_deg: float = 2.5,
-    calibration: dict | None = None,
+    flux: Callable[[], RunFlux] | None = None,
 ) -> dict:
-    """Write one export of a run; returns what was written (and the symmetrisation residual).
-    ``calibration``: a ``[photometer.calibration]`` table to compute the run with instead of its own
-    (the stored run is not changed, :func:`rig.analysis.with_calibration`).
+    """Write one export of a run read once (``data``, already calibrated where asked); returns what
+    was written (and the symmetrisation residual). ``flux``: the run's flux where the caller has it
+    (:meth:`goniorig.api.RunSnapshot.flux`), asked for only once the request has been checked; else
+    it is computed here (:func:`goniorig.analysis.run_flux`).
 
     ``system`` "B" or "A" writes an IES file of photometric type 2 or 3 (floodlights: rig.systems),
     resampled from the run's C-γ distribution onto H and V (or A and α) from −90° to 90° in steps of
@@ -217,15 +218,10 @@ def export_run(
     if out.suffix.lower() != SUFFIXES[fmt]:
         raise UsageError(f"{out}: a {fmt} export needs the extension {SUFFIXES[fmt]}")
     check_destination(out)
-    run = store.run(run_id)
-    if calibration is not None:
-        from goniorig.analysis import with_calibration
-
-        run = with_calibration(run, calibration)
-    points = store.points(run_id)
+    run, points = data.run, data.points
     if not points:
-        raise DataError(f"run {run_id} has no measured points")
-    rf = run_flux(run, points)
+        raise DataError(f"run {data.run_id} has no measured points")
+    rf = flux() if flux is not None else run_flux(run, points)
     info: dict = {"file": str(out), "format": fmt, "flux_lm": rf.flux_lm}
     if not rf.complete:
         if fmt not in ("csv", "json"):

@@ -10,18 +10,22 @@ import html
 import math
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from goniorig import diagrams
 from goniorig import report_tables as tables
-from goniorig.analysis import run_flux
-from goniorig.errors import DataError
 from goniorig.exports import luminaire_name
 from goniorig.files import file_stem, write_atomic
 from goniorig.fit import PRIORS_TEXT
 from goniorig.opening import opening_from_config
 from goniorig.photometry import beam_angles, summary
 from goniorig.report_design import design_sections
-from goniorig.store import Store
+
+if TYPE_CHECKING:  # types only: the report receives these, it does not make them
+    from goniorig.analysis import RunFlux
+    from goniorig.api import FitOutcome
+    from goniorig.colour import RunColour
+from goniorig.records import RunData
 
 _CSS = """
 body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 62em; color: #222; line-height: 1.4 }
@@ -65,47 +69,31 @@ def _img(path: Path, caption: str) -> str:
 
 
 def build(
-    store: Store,
-    run_id: str,
+    data: RunData,
+    rf: RunFlux,
+    fitted: FitOutcome,
+    colour: RunColour | None,
     out_dir: str | Path,
-    seed: int = 0,
     height_m: float = 3.0,
-    max_steps: int = 20_000,
-    calibration: dict | None = None,
 ) -> Path:
     """Write ``report-RUN.html`` into ``out_dir`` (created if needed) and return its path.
-    ``calibration``: a ``[photometer.calibration]`` table to compute the run with instead of its own
-    (the stored run is not changed, :func:`rig.analysis.with_calibration`)."""
-    run = store.run(run_id)
-    if calibration is not None:
-        from goniorig.analysis import with_calibration
 
-        run = with_calibration(run, calibration)
-    points = store.points(run_id)
-    if not points:
-        raise DataError(f"run {run_id} has no measured points")
-    rf = run_flux(run, points)
-    if not rf.complete:
-        raise DataError(f"{rf.null_reason}; a report is made of a complete run")
-    if rf.distribution is None:
-        raise DataError(f"run {run_id}: not every grid point is good; the report needs the whole grid")
+    Everything is handed over: the run as read once (``data``, calibrated where asked), its flux
+    ``rf`` (complete, on its grid), the fit ``rig fit`` reports on the same readings and the colour
+    over angle (None without a chroma meter). Nothing here reads the store or computes the flux."""
+    run, points, run_id = data.run, data.points, data.run_id
     dist = rf.distribution
+    assert dist is not None  # the caller refuses a run that is not whole on its grid
     if rf.power_w:
         from dataclasses import replace
 
         dist = replace(dist, input_watts=rf.power_w)
     s = summary(dist, opening_from_config(run.config.get("luminaire", {})))
-    from goniorig.api import Run
-    from goniorig.colour import run_colour
-
-    # what `rig fit` reports, on the same calibrated readings
-    fitted = Run(run_id, str(store.path), calibration=calibration).fit(seed=seed, max_steps=max_steps)
-    preferred, best, data = fitted.chosen, fitted.result, fitted.data
+    preferred, best, fit_data = fitted.chosen, fitted.result, fitted.data
     table = fitted.summary["comparison"]
     ad = {"adequate": fitted.summary["adequate"], "reasons": fitted.summary["adequacy_reasons"]}
-    colour = run_colour(run, points)
     warnings = [*rf.warnings, *fitted.warnings, *(colour.warnings if colour else [])]
-    events = store.events(run_id)
+    events = data.events
     cfg = run.config
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -327,7 +315,7 @@ def build(
                 lambda p: diagrams.isolux(dist, p, height_m, title=name, subtitle=small),
                 f"Isolux on the floor, mounting height {height_m:g} m",
             ),
-            ("fit", lambda p: diagrams.fit_plot(best, data, p), "Measured intensities with the fitted model"),
+            ("fit", lambda p: diagrams.fit_plot(best, fit_data, p), "Measured intensities with the fitted model"),
             ("corner", lambda p: diagrams.corner_plot(best, p), "Posterior of the preferred model"),
         ]
         beams = beam_angles(dist, "IES").beam

@@ -23,23 +23,31 @@ import json
 import os
 import secrets
 import signal
-import socket
 import sqlite3
 import stat
 import threading
 import time
 from collections.abc import Iterator
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from pathlib import Path
 
 from goniorig.errors import DataError, RigError, UsageError
 from goniorig.files import umask as _umask
+from goniorig.records import (  # noqa: F401  (re-exported: the store keeps and returns these records)
+    LEASE_TIMEOUT_S,
+    GateRow,
+    Lease,
+    PointRecord,
+    RunData,
+    RunRow,
+    Sample,
+    _now,
+)
 
 SCHEMA_VERSION = 5
 STATUSES = ("running", "interrupted", "complete", "failed")
 BUSY_TIMEOUT_S = 5.0  # SQLite waits this long for another writer's lock before a write fails
 WRITE_RETRIES_S = (1.0, 2.0, 4.0, 8.0)  # then a failed write is tried again after each of these pauses
-LEASE_TIMEOUT_S = 300.0  # a lease on another host not renewed for this long is presumed dead
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -190,152 +198,8 @@ _TABLES = ("meta", "runs", "points", "samples", "events", "fits", "stability")
 LATEST = "latest"
 
 
-@dataclass
-class Sample:
-    lux: float | None
-    ok: bool
-    flags: tuple[str, ...]
-    t: float
-    extra: dict[str, float] | None = None  # the meter's further quantities (Reading.extra)
-
-
-@dataclass
-class PointRecord:
-    """One measured point: targets and read-back angles (deg), times (rig s), sample statistics."""
-
-    index: int
-    kind: str
-    target_c: float
-    target_gamma: float
-    c: float | None
-    gamma: float | None
-    t_start: float
-    t_end: float
-    lux_mean: float | None
-    lux_std: float | None
-    n_ok: int
-    samples: list[Sample] = field(default_factory=list)
-    range: str | None = None
-    flags: tuple[str, ...] = ()
-    power_w: float | None = None
-    drift: float | None = None
-    wall_end: str = ""
-    extra: dict[str, float] | None = None  # means of the good samples' further quantities
-    session: int | None = None  # the session (1 = the scan, 2 = its first resume …); None if stored before schema 5
-
-
-@dataclass
-class GateRow:
-    """One stored reading of the warm-up gate: averaged lux (and power) and the verdict after it."""
-
-    session: int
-    t: float
-    lux_mean: float
-    lux_se: float
-    n: int
-    power_w: float | None = None
-    power_se: float | None = None
-    change_pct: float | None = None
-    change_u_pct: float | None = None
-    spread_pct: float | None = None
-    verdict: str = "waiting"
-
-
-@dataclass
-class Lease:
-    """The claim of the one process that measures a run: pid, host, when it began, when last renewed.
-
-    A holder on this host is alive while its pid is (a zombie is not); one on another host while it
-    has renewed within :data:`LEASE_TIMEOUT_S` (wall seconds).
-    """
-
-    pid: int
-    host: str
-    started: str
-    renewed: float
-
-    @classmethod
-    def mine(cls) -> Lease:
-        return cls(os.getpid(), socket.gethostname(), _now(), time.time())
-
-    @classmethod
-    def from_json(cls, text: str | None) -> Lease | None:
-        if not text:
-            return None
-        try:
-            d = json.loads(text)
-            return cls(int(d["pid"]), str(d["host"]), str(d["started"]), float(d["renewed"]))
-        except (TypeError, ValueError, KeyError):
-            return None  # an unreadable lease protects nothing
-
-    def to_json(self) -> str:
-        return json.dumps(asdict(self))
-
-    def alive(self) -> bool:
-        if self.host != socket.gethostname():
-            return time.time() - self.renewed < LEASE_TIMEOUT_S
-        if self.pid == os.getpid():
-            return True
-        try:
-            os.kill(self.pid, 0)
-        except ProcessLookupError:
-            return False
-        except PermissionError:
-            return True
-        try:
-            with open(f"/proc/{self.pid}/stat") as f:
-                return f.read().rsplit(")", 1)[1].split()[0] != "Z"
-        except (OSError, IndexError):
-            return True
-
-    def describe(self) -> str:
-        return f"pid {self.pid} on {self.host} since {self.started}"
-
-
-@dataclass
-class RunRow:
-    run_id: str
-    created: str
-    updated: str
-    status: str
-    config: dict
-    config_hash: str
-    config_source: dict
-    plan: list[dict]
-    points_planned: int
-    points_done: int
-    luminaire: str
-    operator: str
-    software: str
-    rig_time_s: float
-    gate: list[GateRow] = field(default_factory=list)  # the stabilisation record
-    lease: Lease | None = None
-    problem: str | None = None  # what an integrity check found wrong (config or plan edited), else None
-
-    @property
-    def stale(self) -> bool:
-        """Marked running, but no live process measures it (killed, or its last write failed)."""
-        return self.status == "running" and (self.lease is None or not self.lease.alive())
-
-    def summary(self) -> dict:
-        """The run's listing; ``status`` is ``stale`` for a run marked running that nobody measures."""
-        return {
-            "run_id": self.run_id,
-            "status": "stale" if self.stale else self.status,
-            "created": self.created,
-            "points_planned": self.points_planned,
-            "points_done": self.points_done,
-            "luminaire": self.luminaire,
-            "problem": self.problem,
-        }
-
-
 def _json_or_none(d: dict | None) -> str | None:
     return json.dumps(d) if d else None
-
-
-def _now() -> str:
-    return _dt.datetime.now(_dt.UTC).isoformat(timespec="milliseconds")
 
 
 @contextlib.contextmanager
@@ -783,6 +647,11 @@ class Store:
                 )
 
         self._write(update)
+
+    def load(self, run_id: str) -> RunData:
+        """The whole run, read once: its row (checked as :meth:`run` checks it), its points and its
+        events. What the library computes a run's numbers, files and report from."""
+        return RunData(self.run(run_id), self.points(run_id), self.events(run_id))
 
     @_reads
     def run(self, run_id: str, check: bool = True) -> RunRow:

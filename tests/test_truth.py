@@ -539,8 +539,9 @@ def test_exports_carry_the_luminaire_identification_and_dimensions(tmp_path, sim
 
     _, db, run_id, _ = sim_run  # its config names the luminaire (conftest)
     with Store(db) as st:
-        export_run(st, run_id, "ies", tmp_path / "x.ies", grid=None)
-        export_run(st, run_id, "ldt", tmp_path / "x.ldt", grid=None)
+        data = st.load(run_id)
+    export_run(data, "ies", tmp_path / "x.ies", grid=None)
+    export_run(data, "ldt", tmp_path / "x.ldt", grid=None)
     ies = read_distribution(tmp_path / "x.ies")
     assert ies.keywords["MANUFAC"] == "ACME Lighting" and ies.keywords["LUMCAT"] == "DL-100"
     assert ies.keywords["_STABILISED"].startswith("yes")
