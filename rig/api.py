@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from goniorig import __all__ as _PACKAGE_NAMES
-from goniorig.errors import DataError, UsageError
+from goniorig.errors import DataError, ParameterError, UsageError
 from goniorig.records import RunData
 from goniorig.results import JSON, Conversion, DryRun, Export, RunInfo, RunResult, RunStatus
 from goniorig.store import Store, default_db
@@ -93,25 +93,34 @@ if TYPE_CHECKING:  # (the photometry is imported where it is used: a refusal nee
 __all__ = [*_PACKAGE_NAMES, "check_model", "check_plot", "is_file"]
 
 
-def open_store(db: str | Path | None = None, create: bool = True, pages: str = "all") -> Store:
-    """The run database ``db`` (default: $RIG_DB or ./rig-runs.sqlite); ``pages`` as :class:`Store`'s.
+@dataclass(frozen=True)
+class StoreOptions:
+    """How the run database is held, where a caller needs other than the store's own: a pause
+    inside each point's transaction (s), the pauses between a failed write's retries (s), and
+    SQLite's wait for another process's lock (s). The tests set them (through ``rig``'s
+    ``GONIORIG_DEBUG_*`` variables) to make faults happen in seconds; the library reads no
+    environment for them."""
 
-    GONIORIG_DEBUG_COMMIT_DELAY_S (tests only) sleeps inside each point's transaction;
-    GONIORIG_DEBUG_WRITE_RETRIES_S (tests only, e.g. "0.1,0.2") replaces the pauses between write retries;
-    GONIORIG_DEBUG_BUSY_TIMEOUT_S (tests only) replaces SQLite's wait for another process's lock.
-    """
+    commit_delay_s: float = 0.0
+    write_retries_s: tuple[float, ...] | None = None  # None: goniorig.store.WRITE_RETRIES_S
+    busy_timeout_s: float | None = None  # None: goniorig.store.BUSY_TIMEOUT_S
+
+
+def open_store(
+    db: str | Path | None = None, create: bool = True, pages: str = "all", options: StoreOptions | None = None
+) -> Store:
+    """The run database ``db`` (default: $RIG_DB or ./rig-runs.sqlite); ``pages`` as :class:`Store`'s;
+    ``options``: how it is held (:class:`StoreOptions`, default the store's own)."""
     from goniorig.store import BUSY_TIMEOUT_S, WRITE_RETRIES_S
 
-    delay = float(os.environ.get("GONIORIG_DEBUG_COMMIT_DELAY_S", "0"))
-    retries = os.environ.get("GONIORIG_DEBUG_WRITE_RETRIES_S")
-    pauses = tuple(float(x) for x in retries.split(",")) if retries else WRITE_RETRIES_S
+    o = options or StoreOptions()
     return Store(
         str(db) if db is not None else default_db(),
         create=create,
-        commit_delay_s=delay,
-        write_retries_s=pauses,
+        commit_delay_s=o.commit_delay_s,
+        write_retries_s=o.write_retries_s if o.write_retries_s is not None else WRITE_RETRIES_S,
         pages=pages,
-        busy_timeout_s=float(os.environ.get("GONIORIG_DEBUG_BUSY_TIMEOUT_S", BUSY_TIMEOUT_S)),
+        busy_timeout_s=o.busy_timeout_s if o.busy_timeout_s is not None else BUSY_TIMEOUT_S,
     )
 
 
@@ -134,7 +143,7 @@ def check_model(model: str) -> None:
     from goniorig.models import MODELS
 
     if model not in (*MODELS, "auto"):
-        raise UsageError(f"--model must be {', '.join(MODELS)} or auto, got '{model}'")
+        raise ParameterError("model", f" must be {', '.join(MODELS)} or auto, got '{model}'")
 
 
 def check_plot(kind: str, units: str, out: str | Path | None) -> None:
@@ -142,9 +151,9 @@ def check_plot(kind: str, units: str, out: str | Path | None) -> None:
     from goniorig import diagrams
 
     if kind not in diagrams.KINDS:
-        raise UsageError(f"--kind must be one of {', '.join(diagrams.KINDS)}, got '{kind}'")
+        raise ParameterError("kind", f" must be one of {', '.join(diagrams.KINDS)}, got '{kind}'")
     if units not in ("", "cd", "cd/klm"):
-        raise UsageError(f"--units must be cd or cd/klm, got '{units}'")
+        raise ParameterError("units", f" must be cd or cd/klm, got '{units}'")
     diagrams.check_out(out)  # None: the figure is returned
 
 
@@ -363,8 +372,8 @@ def _fit(
 class _Chains:
     """Saved chains of one run (``rig fit --save``): a saved chain is extended, not restarted."""
 
-    def __init__(self, db: str, run_id: str) -> None:
-        self.db, self.run_id = db, run_id
+    def __init__(self, db: str, run_id: str, options: StoreOptions | None = None) -> None:
+        self.db, self.run_id, self.options = db, run_id, options
         self.damaged: list[str] = []  # what could not be read back (the fit then starts afresh)
 
     def load(self, key: JSON, post: Posterior) -> tuple[Any, Any] | None:
@@ -373,7 +382,7 @@ class _Chains:
         from goniorig.fit import CHAIN_PARAMETRISATION, migrate_chain
         from goniorig.store import DamagedChain, load_chain
 
-        with open_store(self.db, create=False) as store:
+        with open_store(self.db, create=False, options=self.options) as store:
             try:
                 found = load_chain(store, self.run_id, key | {"parametrisation": CHAIN_PARAMETRISATION})
                 if found is None:
@@ -392,7 +401,7 @@ class _Chains:
         from goniorig.fit import CHAIN_PARAMETRISATION
         from goniorig.store import save_chain
 
-        with open_store(self.db, create=False) as store:
+        with open_store(self.db, create=False, options=self.options) as store:
             key = key | {"parametrisation": CHAIN_PARAMETRISATION}
             save_chain(store, self.run_id, key, result.chain.full, result.chain.full_log_prob)
 
@@ -453,7 +462,7 @@ class PhotometricFile(_Measured):
 
     def _chain_store(self, save: bool) -> None:
         if save:
-            raise UsageError("--save keeps a chain with a run; it does not apply to a file")
+            raise ParameterError("save", " keeps a chain with a run; it does not apply to a file")
         return None
 
 
@@ -571,7 +580,7 @@ class RunSnapshot(_Measured):
 
     def _chain_store(self, save: bool) -> _Chains | None:
         if save:
-            raise UsageError("--save keeps a chain with a stored run; a snapshot has no store")
+            raise ParameterError("save", " keeps a chain with a stored run; a snapshot has no store")
         return None
 
     def summary(self) -> JSON:
@@ -660,6 +669,8 @@ class Run(_Measured):
     calibration: JSON | None = None
     #: what laid out the last report's PDF: "chromium", or "matplotlib" where no Chromium is installed
     pdf_engine: str | None = None
+    #: how the store is held (:class:`StoreOptions`); None: the store's own
+    store_options: StoreOptions | None = None
 
     @property
     def label(self) -> str:  # type: ignore[override]
@@ -667,7 +678,7 @@ class Run(_Measured):
 
     def snapshot(self) -> RunSnapshot:
         """The run as stored now, read once (with this run's calibration, if any)."""
-        with open_store(self.db, create=False) as store:
+        with open_store(self.db, create=False, options=self.store_options) as store:
             data = store.load(self.run_id)
         return RunSnapshot(data, self.calibration)
 
@@ -722,7 +733,7 @@ class Run(_Measured):
         return self.snapshot().quadrature()
 
     def _chain_store(self, save: bool) -> _Chains | None:
-        return _Chains(self.db, self.run_id) if save else None
+        return _Chains(self.db, self.run_id, self.store_options) if save else None
 
     def summary(self) -> JSON:
         """The ``rig integrate RUN`` summary: the distribution's figures with the run's flux uncertainty."""
@@ -815,7 +826,7 @@ class Run(_Measured):
             try:
                 grid = parse_grid(grid)
             except ValueError as exc:
-                raise UsageError(f"--grid: {exc}") from None
+                raise ParameterError("grid", f": {exc}") from None
         if grid is not None:
             n = (round(360.0 / grid[0]) + 1) * (round(180.0 / grid[1]) + 1)
             if n > MAX_EXPORT_VALUES:
@@ -854,7 +865,7 @@ class Run(_Measured):
         from goniorig.files import check_destination
 
         if paper not in ("a4", "letter"):
-            raise UsageError(f"--paper: '{paper}' is not a paper size; use a4 or letter")
+            raise ParameterError("paper", f": '{paper}' is not a paper size; use a4 or letter")
         check_destination(out_dir, folder=True)  # before the fits, not after them
         snap = snapshot or self.snapshot()  # the one read of the store; its flux computed once
         if not snap.points:
@@ -899,7 +910,6 @@ def check_run_id(run_id: str) -> None:
 def resume_command(run_id: str, db: str | Path) -> str:
     """The command that resumes ``run_id`` of ``db``, to paste into a shell: ``--db`` given unless
     the database is the one ``rig`` opens without it here (./rig-runs.sqlite, no ``$RIG_DB``)."""
-    import os
     import shlex
 
     cmd = f"rig resume {shlex.quote(run_id)}"
@@ -908,26 +918,31 @@ def resume_command(run_id: str, db: str | Path) -> str:
     return cmd
 
 
-def open_run(run_id: str, db: str | Path | None = None, calibration: str | Path | JSON | None = None) -> Run:
+def open_run(
+    run_id: str,
+    db: str | Path | None = None,
+    calibration: str | Path | JSON | None = None,
+    store_options: StoreOptions | None = None,
+) -> Run:
     """A stored run (DataError if the database or the run does not exist). ``run_id``: the id, a
     prefix only one run's id starts with, or ``"latest"`` (:meth:`rig.store.Store.resolve`). ``calibration``: a
     calibration file (or its mapping) to compute the run's numbers with instead of the one it was
-    stored with; the stored rows are not touched."""
+    stored with; the stored rows are not touched. ``store_options``: how the store is held."""
     check_run_id(run_id)
     db = str(db) if db is not None else default_db()
-    with open_store(db, create=False) as store:
+    with open_store(db, create=False, options=store_options) as store:
         run_id = store.resolve(run_id)
         store.run(run_id)
     if calibration is not None and not isinstance(calibration, dict):
         from goniorig.config import load_calibration
 
         calibration = load_calibration(calibration)
-    return Run(run_id, db, calibration=calibration)
+    return Run(run_id, db, calibration=calibration, store_options=store_options)
 
 
-def runs(db: str | Path | None = None) -> list[RunStatus]:
+def runs(db: str | Path | None = None, store_options: StoreOptions | None = None) -> list[RunStatus]:
     """The summary of every run in the database (its pages checked where the listing reads them)."""
-    with open_store(db, create=False, pages="runs") as store:
+    with open_store(db, create=False, pages="runs", options=store_options) as store:
         return [RunStatus.from_mapping(r) for r in store.listing()]
 
 
@@ -1020,6 +1035,7 @@ def scan(
     cfg: RigConfig | None = None,
     display: Display | None = None,
     interrupts: Interrupts | None = None,
+    store_options: StoreOptions | None = None,
 ) -> Run:
     """Scan the luminaire (real devices, or the simulated rig with ``sim=True``) and return the run.
 
@@ -1034,13 +1050,18 @@ def scan(
         source = {"file": None, "overrides": {}, "sim": sim}
     plan_or_refuse(cfg, sim=sim)  # before the store is touched
     db = str(db) if db is not None else default_db()
-    with open_store(db) as store:
+    with open_store(db, options=store_options) as store:
         result = execute(store, None, cfg, sim, display=display, interrupts=interrupts, source=source)
-    return Run(result.run_id, db, result.outcome, result.injected, result.driver_retries)
+    return Run(result.run_id, db, result.outcome, result.injected, result.driver_retries, store_options=store_options)
 
 
 def resume(
-    run_id: str, *, config: str | Path | None = None, db: str | Path | None = None, display: Display | None = None
+    run_id: str,
+    *,
+    config: str | Path | None = None,
+    db: str | Path | None = None,
+    display: Display | None = None,
+    store_options: StoreOptions | None = None,
 ) -> Run:
     """Measure the points an interrupted or failed run is missing (its config must not have changed).
     ``run_id`` as for :func:`open_run`: the id, a unique prefix, or ``"latest"``."""
@@ -1048,8 +1069,8 @@ def resume(
 
     check_run_id(run_id)
     db = str(db) if db is not None else default_db()
-    with open_store(db, create=False) as store:
+    with open_store(db, create=False, options=store_options) as store:
         run_id = store.resolve(run_id)
         cfg, sim = resume_config(store, run_id, str(config) if config else None)
         result = execute(store, run_id, cfg, sim, display=display)
-    return Run(result.run_id, db, result.outcome, result.injected, result.driver_retries)
+    return Run(result.run_id, db, result.outcome, result.injected, result.driver_retries, store_options=store_options)

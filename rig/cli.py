@@ -19,7 +19,7 @@ from rich.console import Console
 
 from goniorig import __version__, api, manual, present
 from goniorig.drivers.base import DeviceError
-from goniorig.errors import RigError, UsageError
+from goniorig.errors import ParameterError, RigError, UsageError
 from goniorig.helptext import App
 
 app = App(
@@ -33,15 +33,48 @@ app = App(
 )
 
 
+#: the option that gives each parameter of the library (a ParameterError names the parameter)
+OPTIONS = {
+    "model": "--model",
+    "kind": "--kind",
+    "units": "--units",
+    "save": "--save",
+    "grid": "--grid",
+    "paper": "--paper",
+    "system": "--system",
+    "system_step_deg": "--system-step",
+    "to": "--to",
+}
+
+
+def _store_options() -> api.StoreOptions:
+    """How the command holds the run database. The tests shorten or slow it through the
+    environment, read here (the library takes them as arguments): GONIORIG_DEBUG_COMMIT_DELAY_S
+    pauses inside each point's transaction, GONIORIG_DEBUG_WRITE_RETRIES_S (e.g. "0.1,0.2")
+    replaces the pauses between a failed write's retries, GONIORIG_DEBUG_BUSY_TIMEOUT_S SQLite's wait
+    for another process's lock (all in seconds)."""
+    import os
+
+    retries = os.environ.get("GONIORIG_DEBUG_WRITE_RETRIES_S")
+    busy = os.environ.get("GONIORIG_DEBUG_BUSY_TIMEOUT_S")
+    return api.StoreOptions(
+        commit_delay_s=float(os.environ.get("GONIORIG_DEBUG_COMMIT_DELAY_S", "0")),
+        write_retries_s=tuple(float(x) for x in retries.split(",")) if retries else None,
+        busy_timeout_s=float(busy) if busy else None,
+    )
+
+
 def _reports_errors(fn):
-    """Turn the project's errors into one line on stderr and the documented exit code."""
+    """Turn the project's errors into one line on stderr and the documented exit code; a bad
+    parameter is named by its option."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         try:
             return fn(*args, **kwargs)
         except (RigError, DeviceError) as exc:
-            _err().print(f"rig: {exc}", markup=False)
+            text = exc.named(OPTIONS.get(exc.parameter, exc.parameter)) if isinstance(exc, ParameterError) else exc
+            _err().print(f"rig: {text}", markup=False)
             raise typer.Exit(exc.exit_code) from None
 
     return wrapper
@@ -171,7 +204,7 @@ SystemStepOpt = Annotated[
 
 def _source(source: str, db: str | None):
     """A photometric file, or a stored run."""
-    return api.read_file(source) if api.is_file(source) else api.open_run(source, db)
+    return api.read_file(source) if api.is_file(source) else api.open_run(source, db, store_options=_store_options())
 
 
 @app.command(short_help="Total flux, zones, beam angles of a file or a run.")
@@ -185,7 +218,7 @@ def integrate(
     """Total flux, zonal lumens, beam/field angles, CIE flux code and efficacy of a file or a run."""
     if calibration is not None and api.is_file(source):
         raise UsageError(f"--calibration {calibration}: applies to a run, not to the file {source}")
-    src = api.open_run(source, db, calibration) if calibration is not None else _source(source, db)
+    src = api.open_run(source, db, calibration, _store_options()) if calibration is not None else _source(source, db)
     result = src.summary()
     _print_warnings(result.get("warnings", []))
     if as_json:
@@ -346,7 +379,15 @@ def scan(
             stack.enter_context(_live_view(db, "latest", live_port))
         _scan_quietly(
             lambda display: api.scan(
-                config, sim=sim, luminaire=luminaire, grid=grid, seed=seed, mode=mode, db=db, display=display
+                config,
+                sim=sim,
+                luminaire=luminaire,
+                grid=grid,
+                seed=seed,
+                mode=mode,
+                db=db,
+                display=display,
+                store_options=_store_options(),
             ),
             db,
             None,
@@ -389,7 +430,7 @@ def _scan_quietly(start, db, run_id, as_json: bool, out: str | None) -> None:
             failed = exc.run_id or run_id
             if failed:
                 with contextlib.suppress(RigError):  # a store that cannot be read is named by the error itself
-                    _print_result(api.open_run(failed, db), as_json, out=None)
+                    _print_result(api.open_run(failed, db, store_options=_store_options()), as_json, out=None)
             raise
         _print_result(run, as_json, out)
     finally:
@@ -453,7 +494,14 @@ def resume(
     db: DbOpt = None,
 ):
     """Measure the points an interrupted or failed run is missing (its config must not have changed)."""
-    _scan_quietly(lambda display: api.resume(run_id, config=config, db=db, display=display), db, run_id, as_json, None)
+    options = _store_options()
+    _scan_quietly(
+        lambda display: api.resume(run_id, config=config, db=db, display=display, store_options=options),
+        db,
+        run_id,
+        as_json,
+        None,
+    )
 
 
 @app.command(short_help="List the runs in the database.")
@@ -465,7 +513,7 @@ def runs(
     """List the runs in the database."""
     import sys
 
-    rows = api.runs(db)
+    rows = api.runs(db, _store_options())
     if as_json:
         return typer.echo(json.dumps([r.as_dict() for r in rows]))
     if not sys.stdout.isatty():  # a pipe or a file: plain lines, ids whole, no table to cut them
@@ -483,7 +531,7 @@ def show(
     db: DbOpt = None,
 ):
     """Status, counts, duration, flux and the event log of one run."""
-    row = api.open_run(run_id, db).info()
+    row = api.open_run(run_id, db, store_options=_store_options()).info()
     if as_json:
         return _echo_json(row.as_dict())
     _out(*present.show(row))
@@ -575,7 +623,7 @@ def export(
         parse_grid(grid)  # a bad --grid is refused before the run is opened
     except ValueError as exc:
         raise UsageError(f"--grid: {exc}") from None
-    info = api.open_run(run_id, db, calibration).export(
+    info = api.open_run(run_id, db, calibration, _store_options()).export(
         fmt, out, grid=grid, symmetry=symmetry, system=system, system_step_deg=system_step
     )
     note = (
@@ -703,7 +751,7 @@ def report(
     """One self-contained HTML report of a run (images inlined; opens with no network), and with --pdf
     the same as a PDF a lab can send."""
     _folder_out(out, "rig report")
-    run = api.open_run(run_id, db, calibration)
+    run = api.open_run(run_id, db, calibration, _store_options())
     path = run.report(out, seed=seed, height_m=height, pdf=pdf, paper=paper)
     if pdf and run.pdf_engine == "matplotlib":
         _print_warnings(

@@ -19,7 +19,7 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
-from goniorig.errors import UsageError
+from goniorig.errors import ParameterError, UsageError
 
 #: ``--to`` → (file suffix, writer family, IES version)
 TARGETS = {"ies": (".ies", "ies", "2019"), "ies2002": (".ies", "ies", "2002"), "ldt": (".ldt", "ldt", None)}
@@ -38,12 +38,12 @@ def convert(source: str | Path, to: str, out: str | Path, system: str = "C", sys
     from goniorig.photometry import stated_flux
 
     if to not in TARGETS:
-        raise UsageError(f"--to: '{to}' is not a format; use one of {', '.join(TARGETS)}")
+        raise ParameterError("to", f": '{to}' is not a format; use one of {', '.join(TARGETS)}")
     if system not in ("C", "B", "A"):
-        raise UsageError(f"--system: '{system}' is not a photometric system; use C, B or A")
+        raise ParameterError("system", f": '{system}' is not a photometric system; use C, B or A")
     suffix, family, version = TARGETS[to]
     if system != "C" and family != "ies":
-        raise UsageError(f"--system {system}: only an IES file carries Type {system} photometry (--to ies or ies2002)")
+        raise ParameterError("system", f" {system}: only an IES file (ies or ies2002) carries Type {system} photometry")
     if system != "C":
         check_system_step(system_step_deg)
     src, dst = Path(source), Path(out)

@@ -19,6 +19,20 @@ class UsageError(RigError):
     exit_code = 2
 
 
+class ParameterError(UsageError):
+    """A bad argument to a library call, named as the library names it (``model``,
+    ``system_step_deg``); the ``rig`` command names it as its option instead (``--model``,
+    ``--system-step``: :meth:`named`). ``text`` is what is wrong, as it follows the name."""
+
+    def __init__(self, parameter: str, text: str):
+        self.parameter, self.text = parameter, text
+        super().__init__(f"{parameter}{text}")
+
+    def named(self, name: str) -> str:
+        """The message with the parameter called ``name``."""
+        return f"{name}{self.text}"
+
+
 class ParseError(RigError):
     """A photometric file that cannot be read: says ``FILE:LINE: what is wrong`` (exit 2)."""
 

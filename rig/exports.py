@@ -19,7 +19,7 @@ import numpy as np
 
 from goniorig.analysis import RunFlux, intensities, run_flux
 from goniorig.distribution import Distribution, Symmetry
-from goniorig.errors import DataError, UsageError
+from goniorig.errors import DataError, ParameterError, UsageError
 from goniorig.files import check_destination, write_atomic
 from goniorig.formats import WRITERS
 from goniorig.photometry import intensity_at
@@ -176,7 +176,7 @@ def check_system_step(step_deg: float) -> None:
     """A Type B/A grid step (deg) that divides 90° and keeps the H × V grid within
     :data:`MAX_EXPORT_VALUES` (its (180/step + 1)² values; at least 0.45°), checked before any work."""
     if not (math.isfinite(step_deg) and 0 < step_deg <= 45):
-        raise UsageError(f"--system-step: {step_deg:g}° must be a step in (0, 45]° that divides 90°")
+        raise ParameterError("system_step_deg", f": {step_deg:g}° must be a step in (0, 45]° that divides 90°")
     side = 180.0 / step_deg + 1  # angles on each of H and V (finite: the step is at most 45°)
     if side * side > MAX_EXPORT_VALUES:
         shown = f"{side * side:,.0f}" if side < 1e9 else "more than 10¹⁸"
@@ -185,7 +185,7 @@ def check_system_step(step_deg: float) -> None:
             f"{MAX_EXPORT_VALUES:,} (steps of 0.5° or more)"
         )
     if abs(90 / step_deg - round(90 / step_deg)) > 1e-9:
-        raise UsageError(f"--system-step: {step_deg:g}° must divide 90°")
+        raise ParameterError("system_step_deg", f": {step_deg:g}° must divide 90°")
 
 
 def export_run(
@@ -209,9 +209,9 @@ def export_run(
     if fmt not in FORMATS:
         raise UsageError(f"unsupported format '{fmt}'; use one of {', '.join(FORMATS)}")
     if system not in ("C", "B", "A"):
-        raise UsageError(f"--system: '{system}' is not a photometric system; use C, B or A")
+        raise ParameterError("system", f": '{system}' is not a photometric system; use C, B or A")
     if system != "C" and fmt not in ("ies", "ies2002"):
-        raise UsageError(f"--system {system}: only an IES file carries Type {system} photometry (--format ies)")
+        raise ParameterError("system", f" {system}: only an IES file (ies or ies2002) carries Type {system} photometry")
     if system != "C":
         check_system_step(system_step_deg)
     out = Path(out)

@@ -105,9 +105,9 @@ def test_a_file_through_the_api(tmp_path):
     assert f.summary()["flux_lm"] == pytest.approx(cli["flux_lm"]) and cli["flux_lm"] == pytest.approx(1200, rel=0.01)
     out = f.plot("cartesian", tmp_path / "c.svg")
     assert out.read_text().lstrip().startswith("<?xml")
-    with pytest.raises(UsageError, match="--save keeps a chain with a run"):
+    with pytest.raises(UsageError, match="^save keeps a chain with a run"):
         f.fit(save=True)
-    with pytest.raises(UsageError, match="--kind must be one of"):
+    with pytest.raises(UsageError, match="^kind must be one of"):
         f.plot("pie", tmp_path / "p.png")
 
 
@@ -116,8 +116,39 @@ def test_errors_name_the_thing(tmp_path, sim_run):
         goniorig.open_run("r-none", tmp_path / "none.sqlite")
     with pytest.raises(UsageError, match="no run 'r-none' in"):
         goniorig.open_run("r-none", sim_run[1])
-    with pytest.raises(UsageError, match="--model must be spot, lambert, iso or auto"):
+    with pytest.raises(UsageError, match="^model must be spot, lambert, iso or auto"):
         goniorig.read_file(ROOT / "examples" / "downlight.ies").fit("cone")
+
+
+def test_the_library_names_its_parameters_and_the_command_its_options(tmp_path):
+    """Issue 26: an error of the library names the parameter as the library calls it; the same
+    error at the ``rig`` command names the option that gives it."""
+    from goniorig.errors import ParameterError
+
+    src = ROOT / "examples" / "downlight.ies"
+    cases = [
+        (lambda: goniorig.read_file(src).fit("cone"), "model", ["fit", str(src), "--model", "cone"], "--model"),
+        (
+            lambda: goniorig.convert(src, "ldt", tmp_path / "x.ldt", system="B"),
+            "system",
+            ["convert", str(src), "--to", "ldt", "--system", "B", "--out", str(tmp_path / "x.ldt")],
+            "--system",
+        ),
+        (
+            lambda: goniorig.convert(src, "ies", tmp_path / "x.ies", system="B", system_step_deg=7.0),
+            "system_step_deg",
+            ["convert", str(src), "--system", "B", "--system-step", "7", "--out", str(tmp_path / "x.ies")],
+            "--system-step",
+        ),
+    ]
+    for call, parameter, argv, option in cases:
+        with pytest.raises(ParameterError) as exc:
+            call()
+        assert exc.value.parameter == parameter and str(exc.value).startswith(parameter)
+        assert "--" not in str(exc.value)
+        r = runner.invoke(app, argv)
+        assert r.exit_code == 2 and r.stderr.startswith(f"rig: {option}"), r.stderr
+        assert r.stderr.strip() == f"rig: {exc.value.named(option)}"
 
 
 def test_the_package_exports_the_api_lazily_and_is_typed():

@@ -107,7 +107,7 @@ def test_the_text_line_gives_both_fluxes(tmp_path):
         (["{src}", "--to", "pdf", "--out", "{tmp}/x.pdf"], "--to: 'pdf' is not a format"),
         (["{src}", "--out", "{tmp}/x.txt"], "give --to"),
         (["{src}", "--to", "ldt", "--out", "{tmp}/x.ies"], "needs the extension .ldt"),
-        (["{src}", "--to", "ldt", "--system", "B", "--out", "{tmp}/x.ldt"], "only an IES file carries Type B"),
+        (["{src}", "--to", "ldt", "--system", "B", "--out", "{tmp}/x.ldt"], "(ies or ies2002) carries Type B"),
         (["{tmp}/none.ies", "--out", "{tmp}/x.ldt"], "no such photometric file"),
         (["{src}", "--out", "{src}"], "is the source file"),
     ],
