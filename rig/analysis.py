@@ -51,6 +51,15 @@ from goniorig.plan import DARK, MEASURE, REFERENCE, SHADOW
 from goniorig.store import PointRecord, RunRow
 from goniorig.warmup import Extrapolation, extrapolate
 
+
+def encoder_u_deg(config: dict) -> float:
+    """The rig's angle frame is known to one encoder tick: 360° / (4096 · gear) / √12 (the coarser axis)."""
+    from goniorig.drivers.dxl_units import span_ticks
+
+    gears = [config.get("axes", {}).get(a, {}).get("gear_ratio", 1.0) for a in ("azimuth", "elevation")]
+    return max(1.0 / span_ticks(1.0, g) for g in gears) / math.sqrt(12)
+
+
 METER_CLASS_TOTAL = {"L": 0.03, "A": 0.05, "B": 0.10, "C": 0.20}
 DISTANCE_U_M = 0.001
 
@@ -857,8 +866,6 @@ def flux_budget(
     (``measured``, lm: noise, discretisation, drift, stabilisation, blur), then the photometer's
     calibration, spectral mismatch and linearity (or, without a calibration, its DIN 5032-7 class as
     a whole), its temperature where entered, the distance, the angular position and stray light."""
-    from goniorig import fit as fitmod
-
     comps = [
         Component(
             "noise",
@@ -972,7 +979,7 @@ def flux_budget(
         Component(
             "angular_position",
             "the arm's angle frame and read-back (one encoder tick / √12)",
-            fitmod._encoder_u_deg(run.config),
+            encoder_u_deg(run.config),
             "deg",
             c_angle,
             "B",

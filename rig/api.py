@@ -456,7 +456,7 @@ class PhotometricFile(_Measured):
 
     def summary(self) -> JSON:
         """Total flux, zonal lumens, beam/field angles, CIE flux code and efficacy (``rig integrate``)."""
-        from goniorig.photometry import summary
+        from goniorig.figures import summary
 
         return {"source": str(self.path), **summary(self._dist)}
 
@@ -585,8 +585,8 @@ class RunSnapshot(_Measured):
 
     def summary(self) -> JSON:
         """The ``rig integrate RUN`` summary: the distribution's figures with the run's flux uncertainty."""
+        from goniorig.figures import summary
         from goniorig.opening import opening_from_config
-        from goniorig.photometry import summary
 
         rf = self.flux()
         if not rf.complete:
@@ -966,7 +966,7 @@ def scan_config(
         _, raw = rc.load(config)
     overrides: JSON = {}
     if luminaire is not None:
-        from goniorig.simrig import parse_luminaire
+        from goniorig.luminaire_spec import parse_luminaire
 
         parse_luminaire(luminaire)  # refuse a bad spec before anything else
         overrides["sim.luminaire"] = luminaire
@@ -978,7 +978,7 @@ def scan_config(
         overrides["scan.mode"] = mode
     cfg = rc.from_dict(rc.merge(raw, overrides), str(config) if config else "--grid/--luminaire/--seed/--mode")
     if sim:
-        from goniorig.simrig import parse_luminaire
+        from goniorig.luminaire_spec import parse_luminaire
 
         parse_luminaire(cfg.sim.luminaire)
     return cfg, {"file": str(config) if config else None, "overrides": overrides, "sim": sim}

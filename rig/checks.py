@@ -222,7 +222,7 @@ def known_size_m(cfg, run) -> float | None:
     source = getattr(run, "config_source", None) or {}
     if not source.get("sim"):
         return None
-    from goniorig.simrig import parse_luminaire
+    from goniorig.luminaire_spec import parse_luminaire
 
     try:
         lum = parse_luminaire(cfg.sim.luminaire)

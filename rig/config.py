@@ -272,7 +272,7 @@ class CalibrationConfig(_Section):
         return self.smcf_u_rel if self.smcf_u_rel is not None else self.f1_prime / math.sqrt(3.0)
 
 
-class PhotometerConfig(_Section):
+class PhotometerSection(_Section):
     """``[photometer]``: what every photometer section has. The ``driver`` key picks the section's
     class from the device registry (:mod:`rig.devices`): one class per driver, each with its own keys."""
 
@@ -307,7 +307,7 @@ class PhotometerConfig(_Section):
         return data
 
 
-class T10AConfig(PhotometerConfig):
+class T10ASection(PhotometerSection):
     """Konica Minolta T-10A (``drivers.t10a``)."""
 
     driver: Literal["t10a"] = "t10a"
@@ -317,7 +317,7 @@ class T10AConfig(PhotometerConfig):
     legacy: ClassVar[dict[str, object]] = {"baud": None, "parity": None, "unit": None, "map": "s-light-01"}
 
 
-class ModbusLuxConfig(PhotometerConfig):
+class ModbusLuxSection(PhotometerSection):
     """An RS-485 Modbus lux transmitter (``drivers.modbus_lux``), RTU or TCP (port ``HOST:PORT``)."""
 
     driver: Literal["modbus-lux"] = "modbus-lux"
@@ -332,6 +332,17 @@ class ModbusLuxConfig(PhotometerConfig):
         from goniorig.drivers.modbus_lux import PRESETS
 
         return PRESETS[self.map].scale
+
+
+class CL200ASection(PhotometerSection):
+    """Konica Minolta CL-200A chroma meter (``goniorig.drivers.cl200a``): illuminance and colour per reading."""
+
+    driver: Literal["cl200a"] = "cl200a"
+    head: Annotated[int, Field(ge=0, le=29)] = 0
+    low_battery: Literal["flag", "error"] = "flag"
+    #: more readings where the colour is noisy: until the SE of mean u′ and v′ is ≤ colour_se (≤ max_samples)
+    colour_se: Annotated[float, Field(gt=0, le=0.01)] = 0.0001
+    max_samples: Annotated[int, Field(ge=1, le=100)] = 12
 
 
 class PowerConfig(_Section):
@@ -419,10 +430,10 @@ class ScanConfig(_Section):
     @field_validator("mode")
     @classmethod
     def _mode(cls, v: str) -> str:
-        from goniorig import strategies
+        from goniorig.registry import STRATEGIES, strategy_names
 
-        if v not in strategies.STRATEGIES:
-            raise ValueError(f"must be one of {', '.join(strategies.names())}, got '{v}'")
+        if v not in STRATEGIES:
+            raise ValueError(f"must be one of {', '.join(strategy_names())}, got '{v}'")
         return v
 
     @field_validator("grid")
@@ -529,7 +540,7 @@ class SimConfig(_Section):
     def _luminaire(cls, v: str) -> str:
         """A model SPEC is checked here (its values too); a ``file:`` SPEC when the scan reads the file."""
         if not v.strip().lower().startswith("file:"):
-            from goniorig.simrig import parse_luminaire
+            from goniorig.luminaire_spec import parse_luminaire
 
             try:
                 parse_luminaire(v)
@@ -579,7 +590,7 @@ class RigConfig(_Section):
     #: (a config with [bus] is the same config as one that writes the port in both axes)
     bus: BusConfig | None = Field(default=None, exclude=True)
     axes: AxesConfig = Field(default_factory=AxesConfig)
-    photometer: SerializeAsAny[PhotometerConfig] = Field(default_factory=T10AConfig)
+    photometer: SerializeAsAny[PhotometerSection] = Field(default_factory=T10ASection)
     power: PowerConfig | None = None
     relay: RelayConfig | None = None
     scan: ScanConfig = Field(default_factory=ScanConfig)
@@ -614,7 +625,7 @@ class RigConfig(_Section):
     def _photometer_section(cls, data):
         """The ``[photometer]`` section is validated by its driver's class (the device registry's)."""
         if isinstance(data, dict) and isinstance(data.get("photometer"), dict):
-            from goniorig.devices import PHOTOMETER, drivers_for, section_class
+            from goniorig.registry import PHOTOMETER, drivers_for, section_class
 
             raw = data["photometer"]
             driver = raw.get("driver", "t10a")
@@ -636,7 +647,7 @@ class RigConfig(_Section):
         the source at the meter's path)."""
         spec = self.sim.luminaire
         if not spec.strip().lower().startswith("file:"):
-            from goniorig.simrig import parse_luminaire
+            from goniorig.luminaire_spec import parse_luminaire
 
             off = math.hypot(*parse_luminaire(spec).offset_m)
             if off >= 0.5 * self.arm.distance_m:

@@ -31,11 +31,11 @@ def convert(source: str | Path, to: str, out: str | Path, system: str = "C", sys
     system and flux, the written file's flux read back, their relative change, and whether the
     values were resampled. UsageError (exit 2) for what cannot be asked, before anything is written."""
     from goniorig.exports import check_system_step
+    from goniorig.figures import stated_flux
     from goniorig.files import check_destination, write_atomic
     from goniorig.formats import read_distribution
     from goniorig.formats.ies import FILEGEN_INTERPOLATED, FILEGEN_MEASURED, ies_text, ies_text_ab, resampled_ab
     from goniorig.formats.ldt import ldt_text
-    from goniorig.photometry import stated_flux
 
     if to not in TARGETS:
         raise ParameterError("to", f": '{to}' is not a format; use one of {', '.join(TARGETS)}")

@@ -12,14 +12,10 @@ device that failed, not the one an error message happens to name.
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Annotated, Literal
 
-from pydantic import Field
-
-from goniorig.config import ModbusLuxConfig, PhotometerConfig, RigConfig, T10AConfig
+from goniorig.config import RigConfig
 from goniorig.drivers.base import (
     Clock,
     DeviceError,
@@ -32,87 +28,19 @@ from goniorig.drivers.base import (
 )
 from goniorig.errors import UsageError
 from goniorig.portlock import PortLock
-
-POSITIONER, PHOTOMETER, POWER, RELAY = "positioner", "photometer", "power", "relay"
-ROLES = (POSITIONER, PHOTOMETER, POWER, RELAY)
-
-
-@dataclass(frozen=True)
-class DeviceKind:
-    """One driver for one role: how to open it from its config section, and where its emulator is.
-
-    ``opener`` is a callable ``(section, ctx) -> device``, or "module:function" imported when first
-    used (so that a rig without Modbus devices never imports pymodbus). ``sim_port`` is the key of
-    the simulated rig's port map (``rig sim serve``) that serves this driver's protocol.
-    """
-
-    role: str
-    driver: str
-    opener: Callable | str
-    sim_port: str | None = None
-    section: type | None = None  # the config section's class (photometers: a PhotometerConfig subclass)
-
-    def open(self, section, ctx: OpenContext):
-        fn = self.opener
-        if isinstance(fn, str):
-            module, _, name = fn.partition(":")
-            fn = getattr(importlib.import_module(module), name)
-        return fn(section, ctx)
-
-
-_REGISTRY: dict[tuple[str, str], DeviceKind] = {}
-
-
-def register(kind: DeviceKind) -> DeviceKind:
-    """Add (or replace) a driver for a role; returns it."""
-    if kind.role not in ROLES:
-        raise ValueError(f"role must be one of {', '.join(ROLES)}")
-    _REGISTRY[(kind.role, kind.driver)] = kind
-    return kind
-
-
-def unregister(role: str, driver: str) -> None:
-    _REGISTRY.pop((role, driver), None)
-
-
-def kind_of(role: str, driver: str) -> DeviceKind:
-    try:
-        return _REGISTRY[(role, driver)]
-    except KeyError:
-        known = ", ".join(sorted(d for r, d in _REGISTRY if r == role))
-        raise UsageError(f"no {role} driver '{driver}' is registered; known: {known}") from None
-
-
-def drivers_for(role: str) -> list[str]:
-    """The drivers registered for ``role``, in the order they were registered."""
-    return [d for r, d in _REGISTRY if r == role]
-
-
-def section_class(role: str, driver: str) -> type | None:
-    kind = _REGISTRY.get((role, driver))
-    return kind.section if kind is not None else None
-
-
-class CL200AConfig(PhotometerConfig):
-    """Konica Minolta CL-200A chroma meter (``drivers.cl200a``): illuminance and colour per reading."""
-
-    driver: Literal["cl200a"] = "cl200a"
-    head: Annotated[int, Field(ge=0, le=29)] = 0
-    low_battery: Literal["flag", "error"] = "flag"
-    #: more readings where the colour is noisy: until the SE of mean u′ and v′ is ≤ colour_se (≤ max_samples)
-    colour_se: Annotated[float, Field(gt=0, le=0.01)] = 0.0001
-    max_samples: Annotated[int, Field(ge=1, le=100)] = 12
-
-
-register(DeviceKind(POSITIONER, "dynamixel", "goniorig.drivers.dynamixel:open_from_config", "dynamixel"))
-register(DeviceKind(PHOTOMETER, "t10a", "goniorig.drivers.t10a:open_from_config", "t10a", T10AConfig))
-register(
-    DeviceKind(PHOTOMETER, "modbus-lux", "goniorig.drivers.modbus_lux:open_from_config", "lux_rtu", ModbusLuxConfig)
+from goniorig.registry import (  # noqa: F401  (re-exported: the registry is extended through here too)
+    PHOTOMETER,
+    POSITIONER,
+    POWER,
+    RELAY,
+    ROLES,
+    DeviceKind,
+    drivers_for,
+    kind_of,
+    register,
+    section_class,
+    unregister,
 )
-register(DeviceKind(PHOTOMETER, "cl200a", "goniorig.drivers.cl200a:open_from_config", "cl200a", CL200AConfig))
-register(DeviceKind(POWER, "sdm120", "goniorig.drivers.sdm:open_from_config", "sdm_rtu"))
-register(DeviceKind(POWER, "sdm230", "goniorig.drivers.sdm:open_from_config", "sdm_rtu"))
-register(DeviceKind(RELAY, "modbus-relay", "goniorig.drivers.modbus_relay:open_from_config", "relay_rtu"))
 
 
 def section_of(cfg: RigConfig, role: str):

@@ -161,7 +161,7 @@ class FitData:
     @classmethod
     def from_run(cls, run, points) -> FitData:
         """Good measurement points of a stored run, drift-corrected, with the configured geometry."""
-        from goniorig.analysis import drift_corrected, drift_model, drift_u, good_points, stabilisation_u
+        from goniorig.analysis import drift_corrected, drift_model, drift_u, encoder_u_deg, good_points, stabilisation_u
 
         model = drift_model(run, points)
         rows = drift_corrected(run, points, model)
@@ -187,17 +187,9 @@ class FitData:
             c_deg=np.array([r[0] for r in rows]),
             gamma_deg=np.array([r[1] for r in rows]),
             ring_deg=rings,
-            angle_u_deg=_encoder_u_deg(run.config),
+            angle_u_deg=encoder_u_deg(run.config),
             reading_rel_u=float(np.median(rel_u)) if rel_u else 0.0,
         )
-
-
-def _encoder_u_deg(config: dict) -> float:
-    """The rig's angle frame is known to one encoder tick: 360° / (4096 · gear) / √12 (the coarser axis)."""
-    gears = [config.get("axes", {}).get(a, {}).get("gear_ratio", 1.0) for a in ("azimuth", "elevation")]
-    from goniorig.drivers.dxl_units import span_ticks
-
-    return max(1.0 / span_ticks(1.0, g) for g in gears) / math.sqrt(12)
 
 
 @dataclass(frozen=True)

@@ -34,10 +34,10 @@ def state(db: str | Path, ref: str = "latest") -> dict:
     progress, the estimated rig time left, the gate's last verdict, warnings and faults from the
     event log, and every good point so far as [C, γ, I (cd)]."""
     from goniorig.analysis import intensities
-    from goniorig.api import open_store
     from goniorig.plan import MEASURE
+    from goniorig.store import Store
 
-    with open_store(str(db), create=False) as st:
+    with Store(str(db), create=False) as st:  # a view that follows the store, as another process fills it
         run_id = st.resolve(ref)
         run = st.run(run_id, check=False)
         points = st.points(run_id)

@@ -15,10 +15,11 @@ from typing import TYPE_CHECKING
 from goniorig import diagrams
 from goniorig import report_tables as tables
 from goniorig.exports import luminaire_name
+from goniorig.figures import summary
 from goniorig.files import file_stem, write_atomic
 from goniorig.fit import PRIORS_TEXT
 from goniorig.opening import opening_from_config
-from goniorig.photometry import beam_angles, summary
+from goniorig.photometry import beam_angles
 from goniorig.report_design import design_sections
 
 if TYPE_CHECKING:  # types only: the report receives these, it does not make them

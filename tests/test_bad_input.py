@@ -14,9 +14,9 @@ from typer.testing import CliRunner
 from goniorig.cli import app
 from goniorig.distribution import Symmetry
 from goniorig.errors import ParseError, RigError
+from goniorig.figures import summary
 from goniorig.formats import ies_text, ldt_text, read_distribution
 from goniorig.formats._text import MAX_BYTES
-from goniorig.photometry import summary
 
 runner = CliRunner()
 GOOD_IES = ies_text(spot(4, Symmetry.BILATERAL, a=0.2), "2002")

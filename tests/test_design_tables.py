@@ -13,8 +13,9 @@ from goniorig.bug import bug_rating, ratings, zone_lumens
 from goniorig.cli import app
 from goniorig.cu import ZONAL_A, ZONAL_B, cavity, cu_table, direct_ratio, form_factor
 from goniorig.distribution import Distribution
+from goniorig.figures import summary
 from goniorig.opening import Opening, opening_from_config, opening_of
-from goniorig.photometry import flux, summary
+from goniorig.photometry import flux
 from goniorig.spacing import spacing_criterion
 from goniorig.ugr import REFLECTANCES, ROOMS_H, background_illuminance, glare_sum, layout, ugr_table
 

@@ -4,7 +4,7 @@ from typing import Literal
 
 import pytest
 
-from goniorig.config import PhotometerConfig, from_dict
+from goniorig.config import PhotometerSection, from_dict
 from goniorig.devices import PHOTOMETER, DeviceKind, Guarded, register, unregister
 from goniorig.drivers.base import DeviceError, OpenContext, Photometer, Positioner, PowerMeter, ProtocolError, Reading
 from goniorig.errors import UsageError
@@ -12,7 +12,7 @@ from goniorig.runner import execute
 from goniorig.store import Store
 
 
-class FakeLuxConfig(PhotometerConfig):
+class FakeLuxConfig(PhotometerSection):
     driver: Literal["fake-lux"] = "fake-lux"
     gain: float = 1.0
 

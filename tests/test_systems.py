@@ -15,9 +15,10 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from goniorig.distribution import Distribution, Symmetry
+from goniorig.figures import summary
 from goniorig.formats import read_distribution
 from goniorig.formats.ies import ies_text_ab
-from goniorig.photometry import flux, summary
+from goniorig.photometry import flux
 from goniorig.systems import flux_hv, from_c, resample_to_c, to_c
 
 

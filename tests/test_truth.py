@@ -21,7 +21,8 @@ from goniorig.cli import app
 from goniorig.config import RigConfig, dict_hash, from_dict
 from goniorig.distribution import Distribution, Symmetry
 from goniorig.engine import Display, Interrupts
-from goniorig.photometry import beam_angles, flux, summary
+from goniorig.figures import summary
+from goniorig.photometry import beam_angles, flux
 from goniorig.runner import execute
 from goniorig.simrig import sim_truth_flux
 from goniorig.stability import GateReading, judge, readings_needed

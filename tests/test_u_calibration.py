@@ -16,8 +16,8 @@ from calibration_cases import CLASSES, class_figures, evaluate, flood_exact, flo
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from goniorig.figures import stated_flux, summary
 from goniorig.formats import read_distribution
-from goniorig.photometry import stated_flux, summary
 from goniorig.systems import flux_hv_u
 
 

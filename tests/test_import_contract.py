@@ -1,0 +1,152 @@
+"""The import contract (issue 26): imports run one way, down, and form no cycle.
+
+Read from the source with ``ast`` (nothing is imported): every ``import`` of a goniorig module,
+at module level or inside a function (an import deferred into a function is still a dependency),
+except those under ``if TYPE_CHECKING:`` (types only). The repository's folders are mapped as
+pyproject maps them: ``rig/`` is ``goniorig``, ``drivers/`` ``goniorig.drivers``, ``sim/``
+``goniorig.sim``.
+
+The layers, bottom up: the drivers (they know nothing of the rest); the simulator (sim: it may use
+the drivers' codecs and the one shared geometry, :mod:`goniorig.geometry`); the controller, the
+photometry and the outputs; the library (:mod:`goniorig.api`); the command (:mod:`goniorig.cli`).
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+FOLDERS = {"rig": "goniorig", "drivers": "goniorig.drivers", "sim": "goniorig.sim"}
+#: modules below everything else that the simulator shares with the controller (pure functions)
+SHARED = {"goniorig.geometry"}
+#: the composition of the simulated rig: the controller's only modules that import the simulator
+SIM_COMPOSITION = {"goniorig.simrig", "goniorig.luminaire_spec"}
+#: the command line: nothing but the command imports these
+COMMAND = {"goniorig.cli", "goniorig.present", "goniorig.helptext"}
+#: outputs that receive their data: they import neither the library, the store nor the scan
+RECEIVERS = ("goniorig.report", "goniorig.exports", "goniorig.diagrams", "goniorig.formats", "goniorig.figures")
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for folder, package in FOLDERS.items():
+        for f in (ROOT / folder).rglob("*.py"):
+            parts = [p for p in f.relative_to(ROOT / folder).with_suffix("").parts if p != "__init__"]
+            out[".".join([package, *parts])] = f
+    return out
+
+
+MODULES = _modules()
+
+
+def _owner(name: str) -> str | None:
+    """The module an imported name belongs to (a name imported from a package: the package)."""
+    while name and name not in MODULES:
+        name = name.rpartition(".")[0]
+    return name or None
+
+
+def _imports(path: Path) -> set[str]:
+    found: set[str] = set()
+
+    def visit(node: ast.AST, types_only: bool) -> None:
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.If) and "TYPE_CHECKING" in ast.unparse(child.test):
+                visit(child, True)
+                continue
+            if isinstance(child, (ast.Import, ast.ImportFrom)) and not types_only:
+                if isinstance(child, ast.Import):
+                    names = [a.name for a in child.names]
+                else:
+                    names = [child.module or ""] + [f"{child.module}.{a.name}" for a in child.names]
+                found.update(o for o in map(_owner, names) if o)
+            visit(child, types_only)
+
+    visit(ast.parse(path.read_text()), False)
+    return found
+
+
+GRAPH = {m: _imports(f) - {m, "goniorig"} for m, f in MODULES.items()}
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    out: list[list[str]] = []
+
+    def strong(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in graph.get(v, ()):
+            if w not in index:
+                strong(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            strong(v)
+    return out
+
+
+def _in(module: str, package: str) -> bool:
+    return module == package or module.startswith(package + ".")
+
+
+def test_the_graph_is_read_from_every_module():
+    assert {"goniorig.api", "goniorig.drivers.t10a", "goniorig.sim.world", "goniorig.formats.ies"} <= set(MODULES)
+    assert "goniorig.store" in GRAPH["goniorig.api"] and "goniorig.drivers.base" in GRAPH["goniorig.drivers.t10a"]
+
+
+def test_no_module_imports_itself_back():
+    assert _cycles(GRAPH) == []
+
+
+def test_the_cycle_finder_finds_a_cycle():
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
+def test_the_drivers_know_nothing_of_the_rest():
+    for m, deps in GRAPH.items():
+        if _in(m, "goniorig.drivers"):
+            assert all(_in(d, "goniorig.drivers") for d in deps), (m, deps)
+
+
+def test_the_simulator_uses_only_the_drivers_and_the_shared_geometry():
+    for m, deps in GRAPH.items():
+        if _in(m, "goniorig.sim"):
+            assert all(_in(d, "goniorig.sim") or _in(d, "goniorig.drivers") or d in SHARED for d in deps), (m, deps)
+
+
+def test_only_the_simulated_rigs_composition_imports_the_simulator():
+    for m, deps in GRAPH.items():
+        if not (_in(m, "goniorig.sim") or _in(m, "goniorig.drivers")) and m not in SIM_COMPOSITION:
+            assert not any(_in(d, "goniorig.sim") for d in deps), (m, deps)
+
+
+def test_only_the_command_imports_the_command_and_only_it_and_the_package_the_library():
+    for m, deps in GRAPH.items():
+        if m not in COMMAND and m != "goniorig.__main__":
+            assert not deps & COMMAND, (m, deps & COMMAND)
+        if m not in COMMAND and m != "goniorig":
+            assert "goniorig.api" not in deps, m
+
+
+def test_the_outputs_receive_their_data():
+    below = {"goniorig.api", "goniorig.store", "goniorig.runner", "goniorig.engine"}
+    for m, deps in GRAPH.items():
+        if any(_in(m, r) for r in RECEIVERS):
+            assert not deps & below, (m, deps & below)
