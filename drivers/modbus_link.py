@@ -217,7 +217,7 @@ class ModbusLink:
 
         self._request(unit, what, lambda: self.client.write_coil(address, bool(value), device_id=unit), got)
 
-    def _request(self, unit: int, what: str, send, got):
+    def _request(self, unit: int, what: str, send, got):  # noqa: C901 (one Modbus exchange with its retry policy: each reply's failure (timeout, exception code, short frame) handled where the manual lists it)
         """One request with ``self.retries`` retries: ``send()`` returns pymodbus's response, ``got``
         turns a good one into (value, None) or (None, why it is not good)."""
         if not 0 <= unit <= 247:

@@ -242,7 +242,7 @@ class T10A:
         self._set_conditions(head, rng)
         self.clock.sleep(RANGE_CHANGE_WAIT_S)
 
-    def _read_in(self, head: int, asked: int, reread: bool = True) -> Reading:
+    def _read_in(self, head: int, asked: int, reread: bool = True) -> Reading:  # noqa: C901 (the T-10A's reply states, in the order of Konica's specification (ERR, battery, range, over-range, reread))
         """One reading of ``head`` with command 10 in range ``asked`` (0: auto); a fixed range other
         than the one in use is set first (:meth:`_change_range`). A reading whose range differs from
         the previous reading's is discarded (p. 27): read again one period on (``reread``, up to

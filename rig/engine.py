@@ -200,7 +200,7 @@ class Executor:
             self._safely(self.display.stop)
         return Outcome(status, len(done), len(self.plan.points), self.clock.now(), self.parked, self.park_error)
 
-    def _loop(self, todo, done: set[int]) -> str:
+    def _loop(self, todo, done: set[int]) -> str:  # noqa: C901 (the executor's loop: each interrupt and fault rule at the point where it applies, read top to bottom)
         """Measure the points; returns the status. Faults mark the run failed and raise ScanFailed."""
         try:
             self._prepare()

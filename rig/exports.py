@@ -188,7 +188,7 @@ def check_system_step(step_deg: float) -> None:
         raise ParameterError("system_step_deg", f": {step_deg:g}° must divide 90°")
 
 
-def export_run(
+def export_run(  # noqa: C901 (the checks of an export request, each a one-line refusal, before any file is written)
     data: RunData,
     fmt: str,
     out: str | Path,

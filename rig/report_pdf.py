@@ -133,7 +133,7 @@ def _is_number(s: str) -> bool:
     return True
 
 
-def write_pdf(html_text: str, out: str | Path, paper: str = "a4", footer: str = "") -> int:
+def write_pdf(html_text: str, out: str | Path, paper: str = "a4", footer: str = "") -> int:  # noqa: C901 (the plain PDF's layout: one branch per kind of block of the report)
     """Write the report ``html_text`` as a PDF on ``paper`` ("a4" or "letter"); returns the page count."""
     import matplotlib
 

@@ -243,7 +243,7 @@ class EmulatedServo:
             pos += it.size
         return 0
 
-    def _apply(self, it: Item, value: int, now: float) -> int:
+    def _apply(self, it: Item, value: int, now: float) -> int:  # noqa: C901 (the X-series control table's write rules, one per item, as the e-Manual lists them)
         a = it.addr
         if a == 7 and not 0 <= value <= 252:
             return DATA_RANGE
@@ -396,7 +396,7 @@ class DynamixelBusEmulator(Service):
             self._single(s, inst, p, now, target == BROADCAST_ID, scheduled)
             scheduled = None
 
-    def _single(self, s: EmulatedServo, inst: int, p: bytes, now: float, broadcast: bool, scheduled) -> None:
+    def _single(self, s: EmulatedServo, inst: int, p: bytes, now: float, broadcast: bool, scheduled) -> None:  # noqa: C901 (Protocol 2.0's single-servo instructions, one branch each, in the e-Manual's order)
         srl = s.table[68]
 
         def reply(err: int, data: bytes = b"", is_read: bool = False) -> None:
@@ -456,7 +456,7 @@ class DynamixelBusEmulator(Service):
         else:
             reply(s.error_byte(INSTRUCTION_ERROR))
 
-    def _group(self, inst: int, p: bytes, servos: list[EmulatedServo], now: float, scheduled) -> None:
+    def _group(self, inst: int, p: bytes, servos: list[EmulatedServo], now: float, scheduled) -> None:  # noqa: C901 (Protocol 2.0's sync and bulk instructions, one branch each, in the e-Manual's order)
         by_id = {s.id: s for s in servos}
         if inst == SYNC_READ and len(p) >= 5:
             addr, n = struct.unpack("<HH", p[:4])

@@ -105,7 +105,7 @@ def flood_file(path: Path, p: float, q: float, v0: float, step: float) -> Path:
     return path
 
 
-def cases(tmp: Path):
+def cases(tmp: Path):  # noqa: C901 (the benchmark's list of distributions, one family after another)
     """(family, name, grid step, a zero-argument maker of the distribution, exact flux (lm), peak (cd));
     Type B files are written into ``tmp`` when made."""
     for n in (1, 2, 5, 10, 20, 50, 100, 200, 500):

@@ -276,7 +276,7 @@ def _ldt_mutants() -> dict[str, tuple[str, int]]:
     }
 
 
-def corpus(folder: Path, db: Path, run_id: str) -> list[Case]:
+def corpus(folder: Path, db: Path, run_id: str) -> list[Case]:  # noqa: C901 (the hostile-input corpus, one family of bad inputs after another)
     """Every hostile input, its files written into ``folder``; ``db`` holds the complete run ``run_id``."""
     folder.mkdir(parents=True, exist_ok=True)
     cases: list[Case] = []

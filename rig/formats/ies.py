@@ -61,7 +61,7 @@ def filegen_for(interpolated: bool, simulated: bool = False) -> float:
     return FILEGEN_INTERPOLATED if interpolated else FILEGEN_MEASURED
 
 
-def read_ies(path: str | Path) -> Distribution:
+def read_ies(path: str | Path) -> Distribution:  # noqa: C901 (the LM-63 layout read line by line in the standard's order; each check names its line)
     """Read an IES file into a :class:`Distribution` (absolute candela: values × multiplier)."""
     path = str(path)
     lines = read_lines(path)

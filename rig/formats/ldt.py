@@ -58,7 +58,7 @@ def _tok(t: Token) -> Token:
     return Token(t.text.replace(",", "."), t.line) if _DECIMAL_COMMA.match(t.text) else t
 
 
-def read_ldt(path: str | Path) -> Distribution:
+def read_ldt(path: str | Path) -> Distribution:  # noqa: C901 (the EULUMDAT fields read in their fixed order; each check names its line)
     """Read an EULUMDAT file into a :class:`Distribution` (absolute candela)."""
     path = str(path)
     lines = read_lines(path)

@@ -96,7 +96,7 @@ class StepStrategy:
         for p in group:
             yield self.measure_point(ctx, p)
 
-    def measure_point(self, ctx: Context, p: Point) -> PointRecord:
+    def measure_point(self, ctx: Context, p: Point) -> PointRecord:  # noqa: C901 (the stop-and-go point: move, verify, settle, read each window, send on; one retry loop)
         cfg, clock = ctx.cfg, ctx.clock
         ph, sc = cfg.photometer, cfg.scan
         g = ctx.devices.gantry
