@@ -76,6 +76,12 @@ class KonicaLink:
             raise
         return self
 
+    def _line(self) -> serial.Serial:
+        """The open serial line (PortError once the meter has been closed)."""
+        if self.ser is None:
+            raise PortError(f"{self.model} port {self.port} is not open")
+        return self.ser
+
     def close(self) -> None:
         if self.ser is not None:
             self.ser.close()
@@ -83,7 +89,7 @@ class KonicaLink:
 
     def send(self, request: bytes) -> None:
         """Send a frame that gets no reply (a command to head 99)."""
-        self.ser.write(request)
+        self._line().write(request)
 
     def set_hold(self, hold: bool) -> None:
         """Hold or run every head (command 55 to head 99; no reply), then wait 500 ms."""
@@ -98,9 +104,10 @@ class KonicaLink:
         """
         last = "no reply"
         for attempt in range(self.retries + 1):
-            self.ser.reset_input_buffer()
+            line = self._line()
+            line.reset_input_buffer()
             self._buf.clear()
-            self.ser.write(request)
+            line.write(request)
             try:
                 f = self._read_frame(32 if expect_long else 14)
             except FrameError as exc:
@@ -136,9 +143,10 @@ class KonicaLink:
         reply is still taken, on the next STX)."""
         deadline = self.clock.wall() + self.timeout_s
         while self.clock.wall() < deadline:
-            chunk = self.ser.read(1)  # waits up to the port timeout (10 ms) for a first byte
+            line = self._line()
+            chunk = line.read(1)  # waits up to the port timeout (10 ms) for a first byte
             if chunk:
-                chunk += self.ser.read(max(self.ser.in_waiting, length - len(self._buf) - 1, 0))
+                chunk += line.read(max(line.in_waiting, length - len(self._buf) - 1, 0))
                 self._buf += chunk
                 f = take_frame(self._buf)
                 if f is not None:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
+from typing import Any
 
 from pymodbus.client import ModbusSerialClient, ModbusTcpClient
 from pymodbus.exceptions import ModbusException
@@ -140,6 +141,7 @@ class ModbusLink:
         self.on_retry = None  # called with a message for every retry
         self.transport = transport
         endpoint = None if transport is not None else parse_endpoint(port)
+        self.client: ModbusSerialClient | ModbusTcpClient
         if transport is not None:
             s = self.serial
             self.client = LineClient(
@@ -179,7 +181,7 @@ class ModbusLink:
 
     def line_settings(self) -> dict[str, object]:
         """The settings the serial port was actually opened with (a pty ignores them, so tests read these)."""
-        sock = self.client.socket
+        sock: Any = self.client.socket  # a serial line here (a TCP client's socket is left out above)
         if self.is_tcp or sock is None:
             return {}
         return {"baud": sock.baudrate, "parity": sock.parity, "bytesize": sock.bytesize, "stopbits": sock.stopbits}
@@ -248,8 +250,9 @@ class ModbusLink:
                 self.retry_count += 1
                 if self.on_retry:
                     self.on_retry(f"{who}: {what}: {last}; retry {attempt + 1}/{self.retries}")
-                if not self.is_tcp and self.client.socket is not None:
-                    self.client.socket.reset_input_buffer()
+                line: Any = self.client.socket
+                if not self.is_tcp and line is not None:
+                    line.reset_input_buffer()
         if last == "no reply":
             raise DeviceTimeout(f"{who}: {what}: no reply after {self.retries + 1} tries")
         raise ProtocolError(f"{who}: {what}: {last} after {self.retries + 1} tries")
