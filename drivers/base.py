@@ -206,5 +206,59 @@ class PowerMeter(Device, Protocol):
     def read_power(self) -> dict[str, float]: ...
 
 
+@runtime_checkable
+class MovingPositioner(Positioner, Protocol):
+    """A positioner that moves without blocking and says where it is as it goes: the step strategy
+    sends it on to the next point while the meter's last window is read; the fly strategy follows
+    its position stream. Axes are named ``"azimuth"`` (C) and ``"elevation"`` (γ), angles in degrees."""
+
+    def start_move(self, targets: dict[str, float]) -> None:
+        """Send the goals of the named axes (checked against the soft limits before any byte) and
+        return at once."""
+        ...
+
+    def sample(self) -> tuple[float, dict[str, float], bool]:
+        """(rig time s, {axis: angle deg}, whether any axis is moving), from one exchange."""
+        ...
+
+
+@runtime_checkable
+class SweepingPositioner(MovingPositioner, Protocol):
+    """A positioner that can hold one axis at a constant velocity for a sweep (the fly strategy).
+    Velocities in deg/s and accelerations in deg/s² of the axis itself (a gear already applied)."""
+
+    def velocity_range(self, axis: str) -> tuple[float, float]:
+        """(the slowest velocity it can sweep at, the fastest) of ``axis``."""
+        ...
+
+    def achievable_velocity(self, axis: str, deg_s: float) -> float:
+        """The velocity :meth:`set_velocity` would set for ``deg_s`` (its resolution applied)."""
+        ...
+
+    def acceleration(self, axis: str) -> float:
+        """How fast ``axis`` reaches a velocity it is set to (deg/s²)."""
+        ...
+
+    def set_velocity(self, axis: str, deg_s: float) -> float:
+        """Move ``axis`` at ``deg_s`` from its next goal on; returns the velocity set."""
+        ...
+
+    def restore_velocity(self, axis: str) -> None:
+        """``axis``'s configured velocity again."""
+        ...
+
+
+@runtime_checkable
+class FreeRunningPhotometer(Photometer, Protocol):
+    """A meter that measures back to back in windows of a fixed period and answers with the last
+    completed one (the T-10A): its readings are placed in their windows, which the strategies lock
+    onto. ``read_window()`` never returns a later window in place of the one asked (a reading it
+    must discard, such as one across a range change, comes back flagged ``range_changed``)."""
+
+    free_running: bool
+
+    def read_window(self) -> Reading: ...
+
+
 #: the name the first protocols used
 Gantry = Positioner

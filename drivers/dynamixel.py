@@ -596,6 +596,31 @@ class Gantry:
         now = self.bus.clock.now()
         self._pending.update({n: (g, now, self._last_ticks.get(n)) for n, g in goals.items()})
 
+    # a SweepingPositioner (drivers.base): the axis's velocity in deg/s, set as the servo's
+    # Profile Velocity in whole register units (0.229 rpm at the shaft, through the gear)
+    def velocity_range(self, axis: str) -> tuple[float, float]:
+        """(one unit of Profile Velocity, the configured velocity) of ``axis``, in deg/s."""
+        cfg = self.axes[axis].cfg
+        return RPM_PER_UNIT * 6.0 / cfg.gear_ratio, cfg.profile_velocity_rpm * 6.0 / cfg.gear_ratio
+
+    def achievable_velocity(self, axis: str, deg_s: float) -> float:
+        """The velocity (deg/s) :meth:`set_velocity` sets for ``deg_s``: the nearest whole unit."""
+        gear = self.axes[axis].cfg.gear_ratio
+        return self.axes[axis].achievable_velocity(deg_s / 6.0 * gear) * 6.0 / gear
+
+    def acceleration(self, axis: str) -> float:
+        """The configured Profile Acceleration of ``axis`` (deg/s²)."""
+        cfg = self.axes[axis].cfg
+        return cfg.profile_acceleration_rpm2 / 3600.0 * 360.0 / cfg.gear_ratio
+
+    def set_velocity(self, axis: str, deg_s: float) -> float:
+        """Profile Velocity of ``axis`` for ``deg_s``; returns the velocity set (deg/s)."""
+        gear = self.axes[axis].cfg.gear_ratio
+        return self.axes[axis].set_velocity(deg_s / 6.0 * gear) * 6.0 / gear
+
+    def restore_velocity(self, axis: str) -> None:
+        self.axes[axis].restore_velocity()
+
     def sample(self) -> tuple[float, dict[str, float], bool]:
         """(rig time, {axis: angle}, any axis moving) from one SYNC READ of Goal…Present Position;
         the time is the middle of the exchange on the bus's clock."""

@@ -41,7 +41,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from goniorig.drivers.dxl_units import RPM_PER_UNIT
+from goniorig.drivers.base import SweepingPositioner
 from goniorig.errors import ScanFailed
 from goniorig.plan import MEASURE, REFERENCE, ZERO_KINDS, Point
 from goniorig.store import PointRecord, Sample
@@ -348,14 +348,17 @@ class FlyStrategy:
         dc = cfg.scan.steps()[0]
         az = cfg.axes.azimuth
         v = dc / period
-        v_max = az.velocity_rpm * 6.0 / az.gear_ratio
-        v_min = RPM_PER_UNIT * 6.0 / az.gear_ratio  # one unit of Profile Velocity: the slowest profile
-        accel = az.acceleration_rpm2 / 3600.0 * 360.0 / az.gear_ratio  # deg/s²
+        g = ctx.devices.gantry
         gamma = ring[0].gamma
-        if windows is None or not v_min <= v <= v_max:
+        sweeps = isinstance(g, SweepingPositioner)
+        v_min, v_max = g.velocity_range("azimuth") if sweeps else (0.0, 0.0)  # deg/s: the slowest profile, the fastest
+        accel = g.acceleration("azimuth") if sweeps else 0.0  # deg/s²
+        if windows is None or not sweeps or not v_min <= v <= v_max:
             why = (
                 "the meter's windows are not locked"
                 if windows is None
+                else "the positioner cannot hold an axis at a set velocity"
+                if not sweeps
                 else f"{v:.3g}°/s is beyond the axis"
                 if v > v_max
                 else f"{v:.3g}°/s is below the servo's slowest profile ({v_min:.3g}°/s)"
@@ -386,11 +389,10 @@ class FlyStrategy:
         either end within the soft limits (deg): half a step, the acceleration's run-up and its margin,
         and the windows' drift against the nodes over half a turn (v_q·T ≠ ΔC)."""
         cfg = ctx.cfg
-        az, period, dc = cfg.axes.azimuth, cfg.photometer.sample_interval_s, cfg.scan.steps()[0]
-        axis = ctx.devices.gantry.axes["azimuth"]
-        rpm = dc / period / 6.0 * az.gear_ratio
-        v_q = getattr(axis, "achievable_velocity", lambda x: x)(rpm) * 6.0 / az.gear_ratio
-        accel = az.acceleration_rpm2 / 3600.0 * 360.0 / az.gear_ratio  # deg/s²
+        period, dc = cfg.photometer.sample_interval_s, cfg.scan.steps()[0]
+        g = ctx.devices.gantry
+        v_q = g.achievable_velocity("azimuth", dc / period)
+        accel = g.acceleration("azimuth")  # deg/s²
         drift = 0.5 * (360.0 / dc) * abs(v_q * period - dc)
         return v_q, dc / 2 + v_q * v_q / (2 * accel) + RUN_UP_MARGIN_DEG + drift
 
@@ -451,13 +453,12 @@ class FlyStrategy:
         cfg, clock, g = ctx.cfg, ctx.clock, ctx.devices.gantry
         period, dc, sign = windows.period, cfg.scan.steps()[0], lay.sign
         az = cfg.axes.azimuth
-        axis = g.axes["azimuth"]
         first, last = lay.swept[0][1], lay.swept[-1][1]
         n_windows = round(abs(last - first) / dc) + 1
         readings: dict[int, object] = {}
         stream: list[tuple[float, float, float]] = []
         try:
-            axis.set_velocity(v / 6.0 * az.gear_ratio)  # before the timed wait: it ends in the goal's write
+            g.set_velocity("azimuth", v)  # before the timed wait: it ends in the goal's write
             d_acc = v_q * v_q / (2 * accel)
             run_up = d_acc + RUN_UP_MARGIN_DEG
             mid = (n_windows - 1) // 2
@@ -507,7 +508,7 @@ class FlyStrategy:
                     break
                 clock.sleep(max(0.0, min(next_read - clock.now(), STREAM_S * period)))
         finally:
-            axis.restore_velocity()
+            g.restore_velocity("azimuth")
         line = cruise_line(stream, start, end, sign, v_q, run_up)
         if line is not None:
             self._learn_lag(line, arc0, t_sent + t_reach)

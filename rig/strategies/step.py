@@ -28,7 +28,7 @@ import math
 import statistics
 from collections.abc import Iterator
 
-from goniorig.drivers.base import SettleTimeout
+from goniorig.drivers.base import MovingPositioner, SettleTimeout
 from goniorig.errors import ScanFailed
 from goniorig.plan import ZERO_KINDS, Point
 from goniorig.store import PointRecord, Sample
@@ -141,6 +141,7 @@ class StepStrategy:
                 if windows is not None:
                     at_end = None
                     early = attempt == 0 and self._lost_sends < SEND_ON_LOSSES  # a retry reads at rest
+                    early = early and isinstance(g, MovingPositioner)  # one that can be sent on
                     if early and fixed and nxt is not None and k == ph.samples - 1:
                         at_end = functools.partial(_send_on, g, (p.c, p.gamma), nxt, tol, seen, sent)
                     r, _, t_end = windows.read_after(ctx, after, at_boundary, at_end)

@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 
+from goniorig.drivers.base import FreeRunningPhotometer
 from goniorig.errors import ScanFailed
 
 #: a reply this close to a boundary (as a fraction of T) cannot say which window it carries
@@ -35,16 +36,16 @@ CHANGES = 4
 
 
 def free_running(photometer) -> bool:
-    """Whether the meter measures back to back and reports the last completed window."""
-    return bool(getattr(photometer, "free_running", False))
+    """Whether the meter measures back to back and reports the last completed window (a
+    :class:`goniorig.drivers.base.FreeRunningPhotometer` that says so)."""
+    return isinstance(photometer, FreeRunningPhotometer) and bool(photometer.free_running)
 
 
 def read_reply(photometer):
     """One reply of a free-running meter, to be placed in its windows: the driver's ``read_window``
     where it has one (it never reads a later window in place of the one asked, e.g. after a range
     change: such a reading comes back flagged ``range_changed``), else ``read``."""
-    read = getattr(photometer, "read_window", None)
-    return read() if read is not None else photometer.read()
+    return photometer.read_window() if isinstance(photometer, FreeRunningPhotometer) else photometer.read()
 
 
 #: a reading the meter says to discard (the T-10A's range change): its window is not used
