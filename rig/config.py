@@ -11,6 +11,7 @@ import hashlib
 import json
 import math
 import re
+import statistics
 import tomllib
 from datetime import date
 from pathlib import Path
@@ -28,6 +29,7 @@ from pydantic import (
 )
 
 from goniorig.errors import UsageError
+from goniorig.records import Sample
 from goniorig.tomlpos import line_of
 
 _GRID = re.compile(r"^\s*(\d+(?:\.\d+)?)\s*[xX×]\s*(\d+(?:\.\d+)?)\s*$")
@@ -272,6 +274,17 @@ class CalibrationConfig(_Section):
         return self.smcf_u_rel if self.smcf_u_rel is not None else self.f1_prime / math.sqrt(3.0)
 
 
+def colour_se(samples: list[Sample]) -> float:
+    """The larger standard error (of the mean) of u′ and v′ over the good samples with a colour: 0
+    without colour, infinite with one or two (too few to judge the scatter by)."""
+    uv = [(s.extra["u_prime"], s.extra["v_prime"]) for s in samples if s.ok and s.extra and "u_prime" in s.extra]
+    if not uv:
+        return 0.0
+    if len(uv) < 3:
+        return math.inf
+    return max(statistics.stdev(c) for c in zip(*uv, strict=True)) / math.sqrt(len(uv))
+
+
 class PhotometerSection(_Section):
     """``[photometer]``: what every photometer section has. The ``driver`` key picks the section's
     class from the device registry (:mod:`rig.devices`): one class per driver, each with its own keys."""
@@ -291,6 +304,16 @@ class PhotometerSection(_Section):
         """The smallest step the meter reports at the lowest illuminance (lx): below it an offset
         such as stray light cannot be seen in the readings."""
         return 0.01
+
+    @property
+    def fixed_count(self) -> bool:
+        """Whether a point always takes ``samples`` readings (no more on the meter's request)."""
+        return True
+
+    def more_readings(self, samples: list[Sample]) -> bool:
+        """Whether a point's readings go on after ``samples`` (its ``samples`` are taken in any case):
+        never, unless a meter's section says otherwise (:class:`CL200ASection`)."""
+        return False
 
     #: keys that runs stored before sections were split carried for every driver, at these defaults
     legacy: ClassVar[dict[str, object]] = {}
@@ -343,6 +366,15 @@ class CL200ASection(PhotometerSection):
     #: more readings where the colour is noisy: until the SE of mean u′ and v′ is ≤ colour_se (≤ max_samples)
     colour_se: Annotated[float, Field(gt=0, le=0.01)] = 0.0001
     max_samples: Annotated[int, Field(ge=1, le=100)] = 12
+
+    @property
+    def fixed_count(self) -> bool:
+        return self.max_samples <= self.samples
+
+    def more_readings(self, samples: list[Sample]) -> bool:
+        """The colour's stopping rule: while the standard error of the mean u′ or v′ of the good
+        readings exceeds ``colour_se`` (at least three judge the scatter), up to ``max_samples``."""
+        return len(samples) < self.max_samples and colour_se(samples) > self.colour_se
 
 
 class PowerConfig(_Section):

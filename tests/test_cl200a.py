@@ -201,3 +201,22 @@ def test_the_report_and_the_cct_plot_carry_the_colour(colour_run, tmp_path):
     assert "id='colour'" in html and "id='uniformity'" in html and "Correlated colour temperature" in html
     r = runner.invoke(app, ["plot", "examples/downlight.ies", "--kind", "cct", "--out", str(tmp_path / "x.png")])
     assert r.exit_code == 2 and "no colour was measured" in r.stderr
+
+
+def test_the_colour_stopping_rule_is_the_chroma_meters():
+    """More readings while the colour is noisy (the CL-200A's section: the SE of the mean u′ or v′
+    above colour_se, judged from three readings on), up to max_samples; a T-10A never asks."""
+    from goniorig.config import CL200ASection, T10ASection
+    from goniorig.records import Sample
+
+    def readings(us):
+        return [Sample(100.0, True, (), float(i), {"u_prime": u, "v_prime": 0.47}) for i, u in enumerate(us)]
+
+    cl = CL200ASection(samples=3, colour_se=1e-4, max_samples=6)
+    assert not cl.fixed_count and T10ASection().fixed_count
+    assert cl.more_readings(readings([0.2, 0.2]))  # two cannot judge the scatter
+    assert not cl.more_readings(readings([0.2, 0.2, 0.2]))  # steady: the three suffice
+    noisy = readings([0.2, 0.21, 0.19, 0.205, 0.195])
+    assert cl.more_readings(noisy) and not cl.more_readings(noisy + readings([0.2]))  # up to six
+    assert not T10ASection().more_readings(noisy)
+    assert not cl.more_readings([Sample(100.0, True, (), 0.0)] * 3)  # no colour: nothing to judge

@@ -331,8 +331,8 @@ class Twice(StepStrategy):
 
     name = "twice"
 
-    def measure_point(self, ctx, p):
-        rec = super().measure_point(ctx, p)
+    def measure_point(self, ctx, p, nxt=None):
+        rec = super().measure_point(ctx, p, nxt)
         return rec.__class__(**{**rec.__dict__, "flags": (*rec.flags, "twice")})
 
 

@@ -15,10 +15,9 @@ the last window's reply cannot be placed once the arm has left, the point is mea
 samples: a reading taken off-position is never stored as good. The stored angles are the median
 of the read-backs during the readings (robust to a tick of encoder noise).
 
-A chroma meter's section may ask for more readings where its colour is noisy (low light): at least
-three judge the scatter, and while
-the standard error of the mean u′ or v′ exceeds ``colour_se``, readings go on, up to
-``max_samples``.
+The meter's config section may ask for more readings than ``samples``
+(:meth:`goniorig.config.PhotometerSection.more_readings`): a chroma meter's where its colour is
+noisy (low light).
 """
 
 from __future__ import annotations
@@ -94,9 +93,11 @@ class StepStrategy:
 
     def measure(self, ctx: Context, group: list[Point]) -> Iterator[PointRecord]:
         for p in group:
-            yield self.measure_point(ctx, p)
+            yield self.measure_point(ctx, p, self._next.get(p.index))
 
-    def measure_point(self, ctx: Context, p: Point) -> PointRecord:  # noqa: C901 (the stop-and-go point: move, verify, settle, read each window, send on; one retry loop)
+    def measure_point(self, ctx: Context, p: Point, nxt: Point | None = None) -> PointRecord:  # noqa: C901 (the stop-and-go point: move, verify, settle, read each window, send on; one retry loop)
+        """One point stop-and-go; ``nxt``: the point measured after it, to which the arm is sent on as
+        the last window ends (None: the arm waits here for the next move)."""
         cfg, clock = ctx.cfg, ctx.clock
         ph, sc = cfg.photometer, cfg.scan
         g = ctx.devices.gantry
@@ -135,9 +136,8 @@ class StepStrategy:
             sent: list[bool] = []  # [True] once the arm is sent on to the next point at the last window's end
             lost = False  # … and that window's reply could not be placed
             skipped = 0  # windows the meter said to discard (a range change), read again
-            nxt = self._next.get(p.index)
-            fixed = getattr(ph, "max_samples", 0) <= ph.samples  # the count is known: no adaptive samples
-            while k < ph.samples or (k < getattr(ph, "max_samples", 0) and colour_se(samples) > ph.colour_se):
+            fixed = ph.fixed_count  # the count is known: no readings added where the meter's section asks
+            while k < ph.samples or ph.more_readings(samples):
                 if windows is not None:
                     at_end = None
                     early = attempt == 0 and self._lost_sends < SEND_ON_LOSSES  # a retry reads at rest
@@ -222,17 +222,6 @@ def extra_means(extras: list[dict[str, float]]) -> dict[str, float] | None:
         out[k] = statistics.fmean(vals)
         out[f"n_{k}"] = len(vals)
     return out or None
-
-
-def colour_se(samples: list[Sample]) -> float:
-    """The larger standard error (of the mean) of u′ and v′ over the good samples with a colour: 0
-    without colour, infinite with one or two (too few to judge the scatter by)."""
-    uv = [(s.extra["u_prime"], s.extra["v_prime"]) for s in samples if s.ok and s.extra and "u_prime" in s.extra]
-    if not uv:
-        return 0.0
-    if len(uv) < 3:
-        return math.inf
-    return max(statistics.stdev(c) for c in zip(*uv, strict=True)) / math.sqrt(len(uv))
 
 
 def median_position(seen: list[tuple[float, float]]) -> tuple[float, float]:
