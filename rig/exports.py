@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from goniorig.analysis import RunFlux, intensities, run_flux
+from goniorig.analysis import RunFlux, drift_model, intensities, run_flux
 from goniorig.distribution import Distribution, Symmetry
 from goniorig.errors import DataError, ParameterError, UsageError
 from goniorig.files import check_destination, write_atomic
@@ -266,7 +266,8 @@ def export_run(  # noqa: C901 (the checks of an export request, each a one-line 
 
 
 def _raw(run: RunRow, points, rf: RunFlux, fmt: str) -> str:
-    dirs, i_cd, u_cd, good, _, _, _ = intensities(run, points)
+    model = drift_model(run, points)  # the one the intensities beside it are corrected by
+    dirs, i_cd, u_cd, good, _, _, _ = intensities(run, points, model)
     cd = {p.index: (float(i), float(u)) for p, i, u in zip(good, i_cd, u_cd, strict=True)}
     rows = []
     for p in points:
@@ -289,7 +290,9 @@ def _raw(run: RunRow, points, rf: RunFlux, fmt: str) -> str:
                 "range": p.range,
                 "flags": list(p.flags),
                 "power_w": p.power_w,
-                "drift": p.drift,
+                # the drift correction applied: the reading (less the dark level) was divided by this
+                "drift": float(model.at(0.5 * (p.t_start + p.t_end), p.session)),
+                "reference_ratio": p.drift,  # the executor's ratio of the last reference to the first
                 "intensity_cd": i,
                 "intensity_u_cd": u,
                 "samples": [{"lux": s.lux, "ok": s.ok, "flags": list(s.flags), "t_s": s.t} for s in p.samples],

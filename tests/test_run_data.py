@@ -69,3 +69,22 @@ def test_show_and_an_export_read_the_run_once_each(sim_run_copy, tmp_path, count
     r = runner.invoke(app, ["export", run_id, "--db", str(db), "-o", str(tmp_path / "r.ies")])
     assert r.exit_code == 0, r.output
     assert counted["points"] == 1 and counted["run_flux"] == 1
+
+
+def test_the_exports_drift_column_is_the_correction_applied_to_its_intensity(sim_run, tmp_path):
+    """Issue 26: a raw export's ``drift`` is the factor the point's reading (less the dark level) was
+    divided by, so I·drift / (E − dark) is the same geometry factor d²/cos θ for every good point at
+    the rig's centre; ``reference_ratio`` keeps the executor's ratio of the references."""
+    import json
+
+    from goniorig.analysis import drift_model
+
+    _, db, run_id, _ = sim_run
+    out = tmp_path / "raw.json"
+    assert runner.invoke(app, ["export", run_id, "--db", str(db), "-o", str(out)]).exit_code == 0
+    rows = [r for r in json.loads(out.read_text())["points"] if r["kind"] == "measure" and r["intensity_cd"]]
+    with Store(db) as st:
+        dark = drift_model(st.run(run_id), st.points(run_id)).dark
+    geometry = [r["intensity_cd"] * r["drift"] / (r["lux_mean"] - dark) for r in rows]
+    assert len(rows) > 50 and max(geometry) == pytest.approx(min(geometry), rel=1e-9)
+    assert any(r["drift"] != 1.0 for r in rows) and all("reference_ratio" in r for r in rows)
