@@ -22,6 +22,7 @@ next point needs otherwise).
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 from goniorig.errors import ScanFailed, UsageError
 from goniorig.plan import DARK, SHADOW
@@ -41,7 +42,7 @@ class LightControl:
         world=None,
         ask: Callable[[str], None] | None = None,
         park: tuple[float, float] = (0.0, 0.0),
-        relay: Callable[[], object] | None = None,
+        relay: Callable[[], Any] | None = None,
         light_by: str | None = None,
         baffle_by: str | None = None,
     ):
@@ -61,10 +62,12 @@ class LightControl:
         if (light, baffle) == (self.light, self.baffle):
             return
         steps = self.steps(light, baffle)
-        if steps:
+        if steps:  # only an operator's steps: then there is someone to ask
+            assert self.ask is not None
             self.ask(self.instruction(light, baffle, steps))
             self.prompts += 1
         if light != self.light and self.light_by == "relay":
+            assert self.relay is not None  # a relay's light has its device
             self.relay().set_light(light)
         if self.world is not None:
             if self.light_by != "relay":

@@ -217,6 +217,8 @@ class Devices:
         return [r for r in ROLES if section_of(self.cfg, r) is not None]
 
     def read_light(self) -> Reading:
+        if self.photometer is None:
+            raise PortError("the photometer is not open")
         return self.photometer.read()
 
     def describe(self) -> dict:

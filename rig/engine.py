@@ -40,9 +40,10 @@ import signal
 import termios
 import threading
 import traceback
-from collections.abc import Callable
-from contextlib import closing
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
+from typing import Any, TypeVar
 
 from goniorig import strategies
 from goniorig.config import RigConfig
@@ -120,7 +121,7 @@ class Executor:
         devices,
         interrupts: Interrupts | None = None,
         display: Display | None = None,
-        light_switch: Callable[[bool], None] | None = None,
+        light_switch: Callable[[str], None] | None = None,
         strategy: Strategy | None = None,
     ):
         self.cfg = cfg
@@ -138,7 +139,7 @@ class Executor:
         self.drift = 1.0
         self._power_count = 0
         self.session: int | None = None
-        self.parked = False
+        self.parked: bool | None = False  # None: stopped where it was on request (a second Ctrl-C)
         self.park_error: str | None = None
         self.store_broken = False  # after a StoreError, events go to the display only
 
@@ -362,7 +363,7 @@ class Executor:
                 self.event("reconnect", f"reconnected; re-measuring {where}")
                 lost = []
             try:
-                with closing(iter(self.strategy.measure(self.ctx, missing))) as records:
+                with _closed(iter(self.strategy.measure(self.ctx, missing))) as records:
                     for rec in records:
                         self._commit(rec if isinstance(rec, list) else [rec], done)
                         if self.interrupts.stop_requested and len(group) > 1:
@@ -409,9 +410,25 @@ class Executor:
         if self.dev.power is None:
             return None
         self._power_count += 1
-        if (self._power_count - 1) % self.cfg.power.every_points:
+        every = self.cfg.power.every_points if self.cfg.power is not None else 1
+        if (self._power_count - 1) % every:
             return None
         return self.dev.power.read_power()["power_w"]
+
+
+_It = TypeVar("_It", bound=Iterator[Any])
+
+
+@contextmanager
+def _closed(it: _It) -> Iterator[_It]:
+    """``it``, closed on the way out where it can be (a strategy's generator left early runs its
+    cleanup: a sweep's velocity restored); a plain iterator has nothing to close."""
+    try:
+        yield it
+    finally:
+        close = getattr(it, "close", None)
+        if close is not None:
+            close()
 
 
 def _describe(exc: BaseException) -> str:

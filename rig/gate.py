@@ -22,7 +22,7 @@ def stabilise(ctx: Context, store: Store, run_id: str, show: Callable[[str], Non
     ScanFailed on a timeout when ``on_timeout`` is "fail"."""
     st = ctx.cfg.scan.stabilisation
     c, g = ctx.cfg.scan.reference_deg
-    ctx.devices.gantry.move_to(c, g)
+    ctx.gantry.move_to(c, g)
     session = store.sessions(run_id)
     ph = ctx.cfg.photometer
     ctx.clock.sleep(ph.settle_s + ph.sample_interval_s)
@@ -91,14 +91,16 @@ def averaged(ctx: Context, n: int, with_power: bool) -> tuple[GateReading, float
     """The mean of n good meter readings (bad ones are retried, up to n more), and of power;
     with the readings' relative scatter."""
     ph = ctx.cfg.photometer
-    values, times, tries = [], [], 0
+    values: list[float] = []
+    times: list[float] = []
+    tries = 0
     while len(values) < n and tries < 2 * n:
         if ctx.stop_requested():
             raise Interrupted
         if tries:
             ctx.clock.sleep(ph.sample_interval_s)
         tries += 1
-        r = ctx.devices.photometer.read()
+        r = ctx.photometer.read()
         if r.ok:
             values.append(r.value)
             times.append(ctx.clock.now())

@@ -78,10 +78,10 @@ def build(cfg: RigConfig, sim: bool = False) -> Plan:
     darks = cfg.scan.dark_count(sim, cfg.relay is not None)
     dc, dg = cfg.scan.steps()
     dirs = grid_directions(dc, dg, cfg.scan.gamma_span(), cfg.scan.order)
-    ref = tuple(cfg.scan.reference_deg)
+    ref = (float(cfg.scan.reference_deg[0]), float(cfg.scan.reference_deg[1]))
     every = cfg.scan.reference_every
     rows: list[tuple[str, float, float]] = []
-    park = tuple(cfg.scan.park_deg)
+    park = (float(cfg.scan.park_deg[0]), float(cfg.scan.park_deg[1]))
     rows += [(DARK, *park)] * darks
     if every:
         rows.append((REFERENCE, *ref))

@@ -75,7 +75,7 @@ class PortLock:
             ) from None
 
     def release(self) -> None:
-        if self.fd is not None:
+        if self.fd is not None and self.path is not None:
             try:
                 os.unlink(self.path)  # while still held: a waiting acquirer then retries on a new file
             except OSError:

@@ -16,6 +16,7 @@ import os
 import socket
 import time
 from dataclasses import asdict, dataclass, field
+from typing import Any
 
 LEASE_TIMEOUT_S = 300.0  # a lease on another host not renewed for this long is presumed dead
 
@@ -55,7 +56,7 @@ class PointRecord:
     power_w: float | None = None
     drift: float | None = None
     wall_end: str = ""
-    extra: dict[str, float] | None = None  # means of the good samples' further quantities
+    extra: dict[str, Any] | None = None  # the good samples' further quantities' means; a fly point's path
     session: int | None = None  # the session (1 = the scan, 2 = its first resume …); None if stored before schema 5
 
 

@@ -7,8 +7,10 @@ drivers at them.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from contextlib import ExitStack
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -26,7 +28,7 @@ from goniorig.sim.world import AxisMechanics, Electrical, MeterOptics, World, Wo
 
 #: further emulators of the simulated rig, by port-map key: (world, seed, wire_time) → a started-on-enter
 #: service with a ``port``. A new simulated device registers here; its driver's DeviceKind names the key.
-EMULATORS: dict[str, object] = {
+EMULATORS: dict[str, Callable[..., Any]] = {
     "cl200a": lambda world, seed, wire_time, transport="pty": CL200AEmulator(
         world, seed=seed, wire_time=wire_time, transport=transport
     ),
@@ -49,7 +51,8 @@ class SimServices:
         if not isinstance(self.world.clock, VirtualClock):
             return {}
         out = {"dynamixel": self.dynamixel.port_handler(baud, latency_s), "t10a": self.t10a.line(latency_s)}
-        out |= self.modbus.lines(latency_s)
+        if isinstance(self.modbus, VirtualModbusSim):  # on the virtual clock it always is
+            out |= self.modbus.lines(latency_s)
         return out | {k: e.line(latency_s) for k, e in self.more.items() if hasattr(e, "line")}
 
     def port_map(self) -> dict[str, str]:
@@ -92,12 +95,12 @@ def start_sim(
         T10AEmulator(world, faults=t10a_faults, wire_time=wire_time, free_running=free_running, transport=transport)
     )
     modbus = stack.enter_context(modbus_sim(world, transport, faults=modbus_faults, wire_time=wire_time))
-    more = {
+    extra = {
         key: stack.enter_context(make(world, seed, wire_time, transport))
         for key, make in EMULATORS.items()
         if more is None or key in more
     }
-    return SimServices(world=world, dynamixel=dxl, t10a=t10a, modbus=modbus, more=more)
+    return SimServices(world=world, dynamixel=dxl, t10a=t10a, modbus=modbus, more=extra)
 
 
 def sim_truth_flux(cfg, t: float | None) -> float:
@@ -157,9 +160,10 @@ def sim_devices(cfg, stack: ExitStack, start: float, session: int = 0):
     Of the further emulators (:data:`EMULATORS`) only those of the configured drivers are started.
     ``session``: how many sessions the run had before (0 for a new run), for :func:`session_seed`.
     """
-    needed = tuple(
+    ports = (
         kind_of(role, driver_of(section)).sim_port for role in ROLES if (section := section_of(cfg, role)) is not None
     )
+    needed = tuple(p for p in ports if p is not None)
     services = start_sim(
         parse_luminaire(cfg.sim.luminaire),
         stack,

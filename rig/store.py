@@ -27,7 +27,7 @@ import sqlite3
 import stat
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import asdict
 from pathlib import Path
 
@@ -292,7 +292,7 @@ class Store:
         self.commit_delay_s = commit_delay_s
         self.write_retries_s = write_retries_s
         self.busy_timeout_s = busy_timeout_s
-        self.on_write_retry = None  # called with each retry's one-line message
+        self.on_write_retry: Callable[[str], None] | None = None  # called with each retry's one-line message
         self.write_log: list[str] = []
         self._leases: dict[str, Lease] = {}
         self._check_file(create)

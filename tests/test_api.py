@@ -96,7 +96,8 @@ def test_the_api_is_clean_under_mypy_strict():
         env={**__import__("os").environ, "MYPY": str(mypy)},
     )
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-1000:]
-    assert "Success: no issues found in 4 source files" in r.stdout
+    assert "Success: no issues found in 4 source files" in r.stdout  # the API, --strict
+    assert r.stdout.count("Success: no issues found") == 2  # then the drivers and the scan layer
 
 
 def test_a_file_through_the_api(tmp_path):

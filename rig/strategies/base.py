@@ -7,9 +7,21 @@ from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 from goniorig.config import RigConfig
-from goniorig.drivers.base import Clock
+from goniorig.drivers.base import Clock, Photometer, Positioner, PowerMeter
 from goniorig.plan import Point
 from goniorig.store import PointRecord
+
+
+class RigDevices(Protocol):
+    """The open devices a strategy and the gate use: :class:`goniorig.devices.Devices`, or the
+    tests' in-memory rigs. What more a device can do is asked of it by its capability protocols
+    (:class:`goniorig.drivers.base.MovingPositioner`, ``SweepingPositioner``,
+    ``FreeRunningPhotometer``)."""
+
+    gantry: Positioner | None
+    photometer: Photometer | None
+    power: PowerMeter | None
+    clock: Clock
 
 
 @dataclass
@@ -25,11 +37,25 @@ class Context:
     """
 
     cfg: RigConfig
-    devices: object
+    devices: RigDevices
     clock: Clock
     event: Callable[..., None]
     stop_requested: Callable[[], bool]
     light_switch: Callable[[str], None] | None = None
+
+    @property
+    def gantry(self) -> Positioner:
+        """The positioner (an open rig always has one)."""
+        g = self.devices.gantry
+        assert g is not None, "the rig's positioner is not open"
+        return g
+
+    @property
+    def photometer(self) -> Photometer:
+        """The photometer (an open rig always has one)."""
+        m = self.devices.photometer
+        assert m is not None, "the rig's photometer is not open"
+        return m
 
 
 @runtime_checkable
@@ -49,4 +75,4 @@ class Strategy(Protocol):
 
     def groups(self, todo: list[Point]) -> Iterable[list[Point]]: ...
 
-    def measure(self, ctx: Context, group: list[Point]) -> Iterator[PointRecord]: ...
+    def measure(self, ctx: Context, group: list[Point]) -> Iterator[PointRecord | list[PointRecord]]: ...

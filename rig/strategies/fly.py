@@ -41,7 +41,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from goniorig.drivers.base import SweepingPositioner
+from goniorig.drivers.base import MovingPositioner, SweepingPositioner
 from goniorig.errors import ScanFailed
 from goniorig.plan import MEASURE, REFERENCE, ZERO_KINDS, Point
 from goniorig.store import PointRecord, Sample
@@ -183,7 +183,7 @@ class FlyStrategy:
     def __init__(self) -> None:
         self.windows: MeterWindows | None = None
         self.step = StepStrategy(extra_windows=1)  # the fallback, sharing the windows once locked
-        self._meter = None  # the photometer object the windows were locked on
+        self._meter: object = None  # the photometer object the windows were locked on
         self.lag = 0.0  # s from a goal's write to the arm's start, learned from each sweep's stream
         self._order: dict[int, list[Point]] = {}
 
@@ -195,7 +195,10 @@ class FlyStrategy:
         trips are spread evenly over the rings, the last after the last ring, each at the end of
         its ring (in the ring's group, committed with it)."""
         rings: dict[float, list[Point]] = {}
-        alone, refs, darks, last = [], [], [], []
+        alone: list[Point] = []
+        refs: list[Point] = []
+        darks: list[Point] = []
+        last: list[Point] = []
         for p in todo:
             if on_ring(p):
                 rings.setdefault(p.gamma, []).append(p)
@@ -246,8 +249,11 @@ class FlyStrategy:
 
     def _windows_of(self, ctx: Context) -> MeterWindows | None:
         """The meter's windows, locked (at rest, where the arm is) if not yet or if the meter was
-        reconnected since; None while the phase cannot be found (then points are stop-and-go)."""
-        meter = getattr(ctx.devices.photometer, "device", ctx.devices.photometer)
+        reconnected since; None while the phase cannot be found, or with a positioner that cannot be
+        sent on while a window is read (then points are stop-and-go)."""
+        if not isinstance(ctx.gantry, MovingPositioner):
+            return None
+        meter = getattr(ctx.photometer, "device", ctx.photometer)
         if self.windows is None or meter is not self._meter:
             self.windows = MeterWindows(ctx.cfg.photometer.sample_interval_s)
             self.step.windows = self.windows
@@ -293,7 +299,7 @@ class FlyStrategy:
     def _rest_window(
         self, ctx: Context, p: Point, x: float, windows: MeterWindows, then, still_from: PointRecord | None = None
     ) -> PointRecord | None:
-        cfg, clock, g = ctx.cfg, ctx.clock, ctx.devices.gantry
+        cfg, clock, g = ctx.cfg, ctx.clock, _moving(ctx)
         period = windows.period
         tol = (cfg.axes.azimuth.tolerance_deg, cfg.axes.elevation.tolerance_deg)
         if ctx.light_switch is not None:
@@ -319,7 +325,7 @@ class FlyStrategy:
             g.start_move({"azimuth": then[0], "elevation": then[1]})
         clock.sleep(max(0.0, t1 + late - clock.now()))
         t_ask = clock.now()
-        r = read_reply(ctx.devices.photometer)
+        r = read_reply(ctx.photometer)
         k = windows.window_of(t_ask, clock.now())
         if k is None or windows.bounds(k)[0] < b - 1e-9 or (then is not None and windows.bounds(k)[0] > b + 1e-9):
             return None  # not the window at rest (a slow reply, or a later window while the arm moved)
@@ -332,8 +338,8 @@ class FlyStrategy:
             return None
         sample = Sample(r.value if r.ok else None, r.ok, tuple(r.flags), t1, r.extra if r.ok else None)
         rec = record(p, (rb[0] % 360.0, rb[1]), t0, t1, [sample], [r.range] if r.range else [], ["fly"])
-        positions = [[round(t, 4), round(q[0], 4), round(q[1], 4)] for t, q in ((t_rest, rb), (t_check, after))]
-        if still_from is not None:
+        positions: list = [[round(t, 4), round(q[0], 4), round(q[1], 4)] for t, q in ((t_rest, rb), (t_check, after))]
+        if still_from is not None and still_from.extra is not None:
             positions.insert(0, still_from.extra["fly_positions"][0])
         return replace(rec, extra={**(rec.extra or {}), "fly_arc_deg": 0.0, "fly_positions": positions})
 
@@ -348,11 +354,14 @@ class FlyStrategy:
         dc = cfg.scan.steps()[0]
         az = cfg.axes.azimuth
         v = dc / period
-        g = ctx.devices.gantry
+        g = ctx.gantry
         gamma = ring[0].gamma
         sweeps = isinstance(g, SweepingPositioner)
-        v_min, v_max = g.velocity_range("azimuth") if sweeps else (0.0, 0.0)  # deg/s: the slowest profile, the fastest
-        accel = g.acceleration("azimuth") if sweeps else 0.0  # deg/s²
+        v_min, v_max = (0.0, 0.0)  # deg/s: the slowest profile, the fastest
+        accel = 0.0  # deg/s²
+        if isinstance(g, SweepingPositioner):
+            v_min, v_max = g.velocity_range("azimuth")
+            accel = g.acceleration("azimuth")
         if windows is None or not sweeps or not v_min <= v <= v_max:
             why = (
                 "the meter's windows are not locked"
@@ -366,13 +375,14 @@ class FlyStrategy:
             ctx.event("retry", f"ring γ{gamma:g}: {why}; measured stop-and-go")
             return [self.step.measure_point(ctx, p) for p in ring + last]
         v_q, margin = self._sweep_speed(ctx)
-        lay = layout(ring, dc, tuple(az.limits_deg), margin, self._here_c(ctx, 0.0))
+        lay = layout(ring, dc, (az.limits_deg[0], az.limits_deg[1]), margin, self._here_c(ctx, 0.0))
         # at rest before the sweep: the points that do not fit in it at its start; after it, those at its
         # end, then the references due: each window read while the arm moves on to the next point
         out = self._rest_chain(ctx, lay.before, windows)
         after = lay.after + [(p, None) for p in last]  # a pole's C: wherever the arm is then
         # where the arm goes when the last window ends: the first point read after the sweep (a pole's
         # C: where the arm is), or the next ring's first point at rest
+        then: tuple[float | None, float] | None
         if after:
             then = (after[0][1], after[0][0].gamma)
         else:
@@ -390,7 +400,7 @@ class FlyStrategy:
         and the windows' drift against the nodes over half a turn (v_q·T ≠ ΔC)."""
         cfg = ctx.cfg
         period, dc = cfg.photometer.sample_interval_s, cfg.scan.steps()[0]
-        g = ctx.devices.gantry
+        g = _sweeper(ctx)
         v_q = g.achievable_velocity("azimuth", dc / period)
         accel = g.acceleration("azimuth")  # deg/s²
         drift = 0.5 * (360.0 / dc) * abs(v_q * period - dc)
@@ -408,6 +418,7 @@ class FlyStrategy:
             x = self._rest_c(ctx, p) if x is None else x
             nxt = points[j + 1] if j + 1 < len(points) else None
             stay = False
+            then: tuple[float, float] | None
             if nxt is not None:
                 then = (x if nxt[1] is None else nxt[1], nxt[0].gamma)
                 stay = then == (x, p.gamma) and not {p.kind, nxt[0].kind} & set(ZERO_KINDS)
@@ -428,13 +439,14 @@ class FlyStrategy:
         if len(ring) < 3:
             return None
         dc = ctx.cfg.scan.steps()[0]
-        lay = layout(ring, dc, tuple(ctx.cfg.axes.azimuth.limits_deg), self._sweep_speed(ctx)[1], here)
+        limits = ctx.cfg.axes.azimuth.limits_deg
+        lay = layout(ring, dc, (limits[0], limits[1]), self._sweep_speed(ctx)[1], here)
         return (lay.before[0][1], lay.before[0][0].gamma) if lay.before else None
 
     def _here_c(self, ctx: Context, default: float) -> float:
         """The arm's C now (``default`` if it cannot be read: this is only a preference)."""
         try:
-            return float(ctx.devices.gantry.positions()[0])
+            return float(ctx.gantry.positions()[0])
         except Exception:  # noqa: BLE001 - a device error shows again at the move that follows
             return default
 
@@ -450,7 +462,7 @@ class FlyStrategy:
         lies ahead in the sweep's direction (the arm runs on to it without a stop; a C behind, or
         None, waits for the move that reads the point).
         """
-        cfg, clock, g = ctx.cfg, ctx.clock, ctx.devices.gantry
+        cfg, clock, g = ctx.cfg, ctx.clock, _sweeper(ctx)
         period, dc, sign = windows.period, cfg.scan.steps()[0], lay.sign
         az = cfg.axes.azimuth
         first, last = lay.swept[0][1], lay.swept[-1][1]
@@ -489,7 +501,7 @@ class FlyStrategy:
                 stream.append((t, angles["azimuth"], angles["elevation"]))
                 if clock.now() >= next_read:
                     t_ask = clock.now()
-                    r = read_reply(ctx.devices.photometer)
+                    r = read_reply(ctx.photometer)
                     k = windows.window_of(t_ask, clock.now())
                     if k is not None and DISCARDED not in r.flags:  # a discarded window: its point at rest
                         readings.setdefault(k, r)
@@ -595,3 +607,17 @@ class FlyStrategy:
                 }
             )
         return out
+
+
+def _moving(ctx: Context) -> MovingPositioner:
+    """The positioner, sent on while a window is read (:meth:`FlyStrategy._windows_of` checked it can be)."""
+    g = ctx.gantry
+    assert isinstance(g, MovingPositioner)
+    return g
+
+
+def _sweeper(ctx: Context) -> SweepingPositioner:
+    """The positioner, sweeping a ring (:meth:`FlyStrategy._ring` checked it can)."""
+    g = ctx.gantry
+    assert isinstance(g, SweepingPositioner)
+    return g

@@ -65,7 +65,7 @@ class StepStrategy:
     def _locked(self, ctx: Context, p: Point) -> MeterWindows | None:
         """The meter's windows, locked here at rest if not yet (None: the meter is not free-running,
         or its phase could not be found)."""
-        if not free_running(ctx.devices.photometer):
+        if not free_running(ctx.photometer):
             return None
         if self.windows is None:
             self.windows = MeterWindows(ctx.cfg.photometer.sample_interval_s)
@@ -100,13 +100,13 @@ class StepStrategy:
         the last window ends (None: the arm waits here for the next move)."""
         cfg, clock = ctx.cfg, ctx.clock
         ph, sc = cfg.photometer, cfg.scan
-        g = ctx.devices.gantry
+        g = ctx.gantry
         tol = (cfg.axes.azimuth.tolerance_deg, cfg.axes.elevation.tolerance_deg)
         t_start = clock.now()
         flags: list[str] = []
         samples: list[Sample] = []
         ranges: list[str] = []
-        rb = (None, None)
+        rb: tuple[float, float] = (math.nan, math.nan)  # no read-back yet
         if ctx.light_switch is not None:
             ctx.light_switch(p.kind)  # the luminaire and the baffle as the point needs (rig.darkroom)
         for attempt in range(sc.point_retries + 1):
@@ -125,12 +125,13 @@ class StepStrategy:
                 continue
             windows = self._locked(ctx, p)
             if windows is None:
-                extra = max(self.extra_windows, 1 if free_running(ctx.devices.photometer) else 0)
+                extra = max(self.extra_windows, 1 if free_running(ctx.photometer) else 0)
                 clock.sleep(ph.settle_s + (1 + extra) * ph.sample_interval_s)
             else:
                 clock.sleep(ph.settle_s)
             after = clock.now()  # each reading's window begins at or after this
-            samples, ranges, seen = [], [], [rb]
+            samples, ranges = [], []
+            seen: list[tuple[float, float]] = [rb]
             k = 0
             at_boundary = False  # after the first reading: its window's end, where the next one begins
             sent: list[bool] = []  # [True] once the arm is sent on to the next point at the last window's end
@@ -155,7 +156,7 @@ class StepStrategy:
                 else:
                     if k:
                         clock.sleep(ph.sample_interval_s)
-                    r = ctx.devices.photometer.read()
+                    r = ctx.photometer.read()
                 k += 1
                 samples.append(Sample(r.value if r.ok else None, r.ok, tuple(r.flags), r.t, r.extra if r.ok else None))
                 if r.range is not None and r.range not in ranges:
@@ -166,11 +167,11 @@ class StepStrategy:
             if not lost and all(near(q, (p.c, p.gamma), *tol) for q in seen[1:]):
                 rb = median_position(seen)
                 break
-            after = seen[-1]
+            last_seen = seen[-1]
             why = (
                 "the reply to its last window could not be placed, and the arm had left"
                 if lost
-                else f"the arm moved while reading (C{after[0]:.2f} γ{after[1]:.2f})"
+                else f"the arm moved while reading (C{last_seen[0]:.2f} γ{last_seen[1]:.2f})"
             )
             ctx.event("retry", f"point {p.index}: {why}; measuring again")
         else:

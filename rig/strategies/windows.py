@@ -60,7 +60,7 @@ def prime(ctx, windows: MeterWindows, b: float) -> None:
     With it, only a range change within that window itself discards it."""
     ctx.clock.sleep(max(0.0, b + windows.read_delay - ctx.clock.now()))
     if ctx.clock.now() < b + windows.period - windows.read_delay:  # not yet into the window's own end
-        read_reply(ctx.devices.photometer)
+        read_reply(ctx.photometer)
 
 
 class MeterWindows:
@@ -78,13 +78,13 @@ class MeterWindows:
     def lock(self, ctx) -> float:
         """Find φ by polling the meter at rest (ScanFailed when its value hardly changes)."""
         period = self.period
-        spans = []
+        spans: list[tuple[float, float]] = []
         t_last = ctx.clock.now()  # when the last good poll was sent: the meter answered it after this
-        last = read_reply(ctx.devices.photometer)
+        last = read_reply(ctx.photometer)
         deadline = ctx.clock.now() + 32 * period
         while ctx.clock.now() < deadline and len(spans) < CHANGES:
             t_ask = ctx.clock.now()
-            r = read_reply(ctx.devices.photometer)
+            r = read_reply(ctx.photometer)
             t = ctx.clock.now()
             if not r.ok:
                 continue  # a failed poll: the next change is bracketed by the last good one (a wider span)
@@ -164,7 +164,7 @@ class MeterWindows:
         ctx.clock.sleep(max(0.0, b + self.period + after - ctx.clock.now()))
         for _ in range(1 if at_end is not None else 3):
             t_ask = ctx.clock.now()
-            r = read_reply(ctx.devices.photometer)
+            r = read_reply(ctx.photometer)
             k = self.window_of(t_ask, ctx.clock.now())
             if k is not None and self.bounds(k)[0] >= b - 1e-9 and (at_end is None or self.bounds(k)[0] < b + 1e-9):
                 return (r, *self.bounds(k))
