@@ -13,6 +13,9 @@ already turned its torque off (shutdown), and the gantry stops the other axis wh
 SDK 4.1.0 bugs worked around (read in its source): ``txPacket`` never byte-stuffs (``addStuffing``'s
 result is thrown away), and ``removeStuffing`` is lossy for some patterns. :class:`StuffingPacketHandler`
 fixes both in place, so every SDK call (including the group classes) sends stuffed packets.
+
+Size (over 600 lines): the bus (the SDK and the mends of its bugs), the axis and the gantry are one
+protocol's three levels, each using the retries of the one below.
 """
 
 from __future__ import annotations

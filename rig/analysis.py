@@ -30,6 +30,9 @@ the distance, the angular position and the zero level (dark and stray light, :cl
 they make the run's GUM budget (:func:`flux_budget`, :mod:`rig.budget`): ``flux_u_total_lm`` is
 its combined standard uncertainty, U = k u_c the expanded one. The run's warnings
 (:mod:`rig.checks`) say what the rig could not know.
+
+Size (over 600 lines): the corrections of one run's flux (drift, zero level, blur) and its budget
+share the drift model. To be split (drift, zero level, budget) with the house's folders (issue 26).
 """
 
 from __future__ import annotations

@@ -13,6 +13,10 @@ plain data (dataclasses and dicts with units in their keys); the CLI only prints
 
 Errors are the project's own (:mod:`goniorig.errors`, :class:`goniorig.drivers.base.DeviceError`), each with a
 one-line message; none is a user's traceback.
+
+Size (over 600 lines): the library's whole surface (files, runs, fits, scans) in one place a user
+reads; the result types are goniorig.results. To be split by subject with the house's folders (issue
+26).
 """
 
 from __future__ import annotations

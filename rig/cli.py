@@ -3,6 +3,9 @@ goes to stdout, messages to stderr.
 
 Exit codes: 0 done, 1 failed (device or data fault), 2 bad usage, config or input file,
 130 interrupted.
+
+Size (over 600 lines): one function per command, each with its options, and each short: parse, call
+the library, print.
 """
 
 from __future__ import annotations

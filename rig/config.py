@@ -3,6 +3,9 @@
 Every key is optional (the defaults are the default simulated rig), unknown keys are errors, and a
 bad value is reported as ``KEY.PATH: what is wrong`` naming the allowed values. ``rig config
 example`` prints a commented template with every key; ``rig config check FILE`` validates one.
+
+Size (over 600 lines): the schema of every section of rig.toml with its validators: a section's
+class is the one place its keys are defined.
 """
 
 from __future__ import annotations

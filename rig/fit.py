@@ -34,6 +34,9 @@ from the Laplace approximation there (:func:`laplace_covariance`), run in chunks
 longer than 50 × the largest autocorrelation time τ and τ, estimated at steps a tenth apart, changed
 by less than 5 % (:data:`TAU_SETTLED`), or the step budget runs out (then ``converged`` is false).
 Burn-in 2τ, thin τ/2. Model comparison by PSIS-LOO and WAIC from the pointwise log-likelihood.
+
+Size (over 600 lines): the data, posterior, sampler, model comparison and adequacy checks of the
+emcee fits. To be split (posterior, sampling, comparison) with the house's folders (issue 26).
 """
 
 from __future__ import annotations

@@ -21,6 +21,9 @@ cubic, straight lines between the samples, the trapezoid over C; a reading the d
 is left out), as a rectangular bound; and, where the beam is narrower than the grid, the flux the
 interpolant puts in the peak's cell (:func:`_unresolved_u`). benchmarks/u_calibration.py measures
 it against 57 distributions of known flux on grids of 1° to 22.5°.
+
+Size (over 600 lines): the flux quadrature and its uncertainty terms share the γ and C interpolants
+and their halvings; split, each would recompute them.
 """
 
 from __future__ import annotations

@@ -12,6 +12,10 @@ damaged one refused with a one-line message naming the file (exit 2) and left un
 Every read checks what it reads: ``PRAGMA quick_check`` on open, the tables and the schema version,
 JSON columns that parse, numbers where numbers belong, and a run's config and plan against the
 hashes stored when it was created (:meth:`Store.run`; a mismatch names the keys that differ).
+
+Size (over 600 lines): the schema and its migrations, the lease, the integrity checks, the reads and
+the writes share one connection and its transactions; the records are goniorig.records. To become a
+package (schema, lease, integrity, store) with the house's folders (issue 26).
 """
 
 from __future__ import annotations

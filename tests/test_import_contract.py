@@ -150,3 +150,12 @@ def test_the_outputs_receive_their_data():
     for m, deps in GRAPH.items():
         if any(_in(m, r) for r in RECEIVERS):
             assert not deps & below, (m, deps & below)
+
+
+def test_a_module_over_600_lines_says_why_in_its_docstring():
+    """Issue 26: no module over 600 lines without a reason ("Size (over 600 lines): …")."""
+    for m, f in MODULES.items():
+        text = f.read_text()
+        if text.count("\n") > 600:
+            doc = ast.get_docstring(ast.parse(text)) or ""
+            assert "Size (over 600 lines):" in doc, m

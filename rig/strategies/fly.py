@@ -31,6 +31,9 @@ UNVERIFIED against Konica's document). So:
 
 Poles, references and dark points are read at rest, one window each, like every other reading of a
 fly scan (the stop-and-go strategy's ``photometer.samples`` readings apply to step scans).
+
+Size (over 600 lines): the fly strategy's steps (lock, lay out, sweep, place the windows) share one
+ring's state; split by step they would hand it around.
 """
 
 from __future__ import annotations
