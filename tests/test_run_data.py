@@ -53,7 +53,7 @@ def test_the_store_loads_a_run_whole(sim_run):
 @pytest.mark.slow
 def test_one_report_reads_the_run_once_and_computes_its_flux_once(sim_run_copy, tmp_path, counted):
     db, run_id = sim_run_copy
-    r = runner.invoke(app, ["report", run_id, "--db", str(db), "--out", str(tmp_path / "rep")])
+    r = runner.invoke(app, ["report", run_id[:-1], "--db", str(db), "--out", str(tmp_path / "rep")])  # a prefix
     assert r.exit_code == 0, r.output
     assert counted["load"] == 1 and counted["points"] == 1 and counted["events"] == 1
     assert counted["run_flux"] == 1
