@@ -22,7 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from goniorig.drivers.base import Clock, ConfigError, HardwareFault, Reading
-from goniorig.drivers.modbus_link import ModbusLink, registers_to_uint
+from goniorig.drivers.modbus_link import ModbusLink, SerialSettings, open_link, registers_to_uint
 
 
 @dataclass(frozen=True)
@@ -157,7 +157,6 @@ class ModbusLux:
 
 def open_from_config(section, ctx) -> ModbusLux:
     """A lux transmitter from a rig's ``[photometer]`` section (driver "modbus-lux"), its link opened."""
-    from goniorig.drivers.modbus_link import SerialSettings, open_link
 
     regmap = PRESETS[section.map]
     link = open_link(section, ctx, SerialSettings(regmap.baud, regmap.parity))

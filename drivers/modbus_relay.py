@@ -15,7 +15,7 @@ to be off left on by a relay that did not act.
 from __future__ import annotations
 
 from goniorig.drivers.base import ProtocolError
-from goniorig.drivers.modbus_link import ModbusLink, SerialSettings
+from goniorig.drivers.modbus_link import ModbusLink, SerialSettings, open_link
 
 DEFAULT_LINE = SerialSettings(9600, "N")
 
@@ -54,7 +54,6 @@ class ModbusRelay:
 
 def open_from_config(section, ctx) -> ModbusRelay:
     """A relay from a rig's ``[relay]`` section, its link opened."""
-    from goniorig.drivers.modbus_link import open_link
 
     link = open_link(section, ctx, DEFAULT_LINE)
     return ModbusRelay(link, section.unit, section.coil, section.closed_is_on)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import struct
 
 from goniorig.drivers.base import ConfigError
-from goniorig.drivers.modbus_link import ModbusLink, SerialSettings
+from goniorig.drivers.modbus_link import ModbusLink, SerialSettings, open_link
 
 MODELS = {"sdm120": SerialSettings(2400, "N"), "sdm230": SerialSettings(2400, "N")}
 
@@ -75,7 +75,6 @@ class SDM:
 
 def open_from_config(section, ctx) -> SDM:
     """An SDM meter from a rig's ``[power]`` section, its link opened."""
-    from goniorig.drivers.modbus_link import open_link
 
     base = MODELS[section.driver]
     link = open_link(section, ctx, SerialSettings(base.baud, base.parity))

@@ -47,7 +47,7 @@ if TYPE_CHECKING:  # a type checker sees the API's own types; at run time they l
 
 def __getattr__(name: str) -> Any:
     if name in __all__:
-        from goniorig import api
+        from goniorig import api  # deferred: would load colour, corner, …
 
         return getattr(api, name)
     raise AttributeError(f"module 'goniorig' has no attribute {name!r}")

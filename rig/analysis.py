@@ -47,6 +47,7 @@ from goniorig.blur import at_nodes, deblur, fly_rings
 from goniorig.budget import Budget, Component, rectangular
 from goniorig.config import RigConfig, from_dict
 from goniorig.distribution import Distribution, Symmetry
+from goniorig.drivers.dxl_units import span_ticks
 from goniorig.errors import DataError
 from goniorig.geometry import direction
 from goniorig.photometry import FluxResult, flux, flux_scattered, intensity_at, voronoi_areas
@@ -57,7 +58,6 @@ from goniorig.warmup import Extrapolation, extrapolate
 
 def encoder_u_deg(config: dict) -> float:
     """The rig's angle frame is known to one encoder tick: 360° / (4096 · gear) / √12 (the coarser axis)."""
-    from goniorig.drivers.dxl_units import span_ticks
 
     gears = [config.get("axes", {}).get(a, {}).get("gear_ratio", 1.0) for a in ("azimuth", "elevation")]
     return max(1.0 / span_ticks(1.0, g) for g in gears) / math.sqrt(12)
@@ -422,7 +422,7 @@ def smoothed_levels(
     used without ``se``, can interpolate a dozen noisy levels (a fly scan's single-window references,
     0.5 % apart, were followed reading for reading).
     """
-    from scipy.interpolate import make_smoothing_spline
+    from scipy.interpolate import make_smoothing_spline  # deferred: would load scipy
 
     out = np.array(v, dtype=float)
     groups = [np.arange(t.size)] if sessions is None else [np.flatnonzero(sessions == s) for s in np.unique(sessions)]
@@ -480,8 +480,8 @@ def _discrepancy_spline(
     so its passing reading is a selected one, off by up to a couple of its standard errors; at the end
     of the nodes it has the most leverage on a slope (a gate reading 2 se high among four
     references tilted the line by 0.17 % over the session), and the level cancels in r(t)."""
-    from scipy.interpolate import make_smoothing_spline
-    from scipy.stats import chi2, f
+    from scipy.interpolate import make_smoothing_spline  # deferred: would load scipy
+    from scipy.stats import chi2, f  # deferred: would load scipy
 
     def limit(nu: int) -> float:
         return float(chi2.ppf(0.95, nu) if not dof else nu * f.ppf(0.95, nu, dof))
@@ -760,7 +760,7 @@ def stabilisation_u(m: DriftModel, window_s: float) -> float:
 
 def run_flux(run: RunRow, points: list[PointRecord]) -> RunFlux:
     """Total flux of a run (lm) with its uncertainty budget and its warnings."""
-    from goniorig import checks
+    from goniorig import checks  # deferred: would load colour, scipy
 
     cfg = run_config(run)
     if not points:
@@ -1107,7 +1107,7 @@ def _incomplete(run: RunRow, cfg: RigConfig, points, model: DriftModel, measured
     """A run with no total flux (null, with the reason: incomplete, or read over range), only the flux
     of the γ bands whose every planned point is stored and good, labelled as that zone's and nothing
     more; an ``incomplete_run`` and an ``over_range`` warning say which applies."""
-    from goniorig import checks
+    from goniorig import checks  # deferred: would load colour, scipy
 
     dirs, i_cd, u_cd, good, dark, drift_rel, epoch = measured
     measured_points = [p for p in points if p.kind == MEASURE]

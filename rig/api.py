@@ -23,13 +23,16 @@ from __future__ import annotations
 
 import math
 import os
+import shlex
 from collections import Counter
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from goniorig import __all__ as _PACKAGE_NAMES
+from goniorig import files as files_mod
 from goniorig.errors import DataError, ParameterError, UsageError
+from goniorig.files import check_destination
 from goniorig.records import RunData
 from goniorig.results import JSON, Conversion, DryRun, Export, RunInfo, RunResult, RunStatus
 from goniorig.store import Store, default_db
@@ -71,7 +74,7 @@ def uncertainty_fields(rf: RunFlux | None) -> JSON:
 def _points_at_rest(points: list[PointRecord]) -> int:
     """``points_at_rest`` of ``scan --json`` and ``show --json``: measurement points read with the arm
     still (every one in a step scan; in a fly scan those that fell back, :func:`rig.checks.points_at_rest`)."""
-    from goniorig.checks import points_at_rest
+    from goniorig.checks import points_at_rest  # deferred: would load colour, numpy, …
 
     return points_at_rest(points)
 
@@ -115,7 +118,7 @@ def open_store(
 ) -> Store:
     """The run database ``db`` (default: $RIG_DB or ./rig-runs.sqlite); ``pages`` as :class:`Store`'s;
     ``options``: how it is held (:class:`StoreOptions`, default the store's own)."""
-    from goniorig.store import BUSY_TIMEOUT_S, WRITE_RETRIES_S
+    from goniorig.store import BUSY_TIMEOUT_S, WRITE_RETRIES_S  # deferred: would load numpy
 
     o = options or StoreOptions()
     return Store(
@@ -130,7 +133,7 @@ def open_store(
 
 def is_file(source: str | Path) -> bool:
     """Whether ``source`` names a photometric file (by its suffix, or because it exists) rather than a run id."""
-    from goniorig.formats import READERS
+    from goniorig.formats import READERS  # deferred: would load numpy, scipy
 
     path = Path(source)
     try:
@@ -144,7 +147,7 @@ def is_file(source: str | Path) -> bool:
 
 def check_model(model: str) -> None:
     """UsageError unless ``model`` is a fit model's name or "auto"."""
-    from goniorig.models import MODELS
+    from goniorig.models import MODELS  # deferred: would load numpy
 
     if model not in (*MODELS, "auto"):
         raise ParameterError("model", f" must be {', '.join(MODELS)} or auto, got '{model}'")
@@ -152,7 +155,7 @@ def check_model(model: str) -> None:
 
 def check_plot(kind: str, units: str, out: str | Path | None) -> None:
     """UsageError unless the diagram kind, its units and its output file can be drawn."""
-    from goniorig import diagrams
+    from goniorig import diagrams  # deferred: would load colour, corner, …
 
     if kind not in diagrams.KINDS:
         raise ParameterError("kind", f" must be one of {', '.join(diagrams.KINDS)}, got '{kind}'")
@@ -246,7 +249,7 @@ class _Measured:
     ) -> Path | Figure:
         """Draw one diagram (``kind`` one of :data:`rig.diagrams.KINDS`) into F.png, F.svg or F.pdf and
         return its path; with no ``out``, return the matplotlib Figure (a notebook shows it)."""
-        from goniorig import diagrams
+        from goniorig import diagrams  # deferred: would load colour, corner, …
 
         check_plot(kind, units, out)
         title, small = self.title(), self.subtitle()
@@ -290,7 +293,7 @@ def _fit(
     progress: Progress | None = None,
 ) -> FitOutcome:
     """The search (or the named model) fitted to ``src``; ``chains`` keeps them with a stored run."""
-    from goniorig.checks import warning
+    from goniorig.checks import warning  # deferred: would load colour, numpy, …
     from goniorig.fit import (
         PRIORS_TEXT,
         Posterior,
@@ -301,7 +304,7 @@ def _fit(
         fit,
         result_dict,
         screen,
-    )
+    )  # deferred: would load colour, corner, …
 
     data, quad = src.fit_data(), src.quadrature()
     specs = candidate_specs(
@@ -383,8 +386,8 @@ class _Chains:
     def load(self, key: JSON, post: Posterior) -> tuple[Any, Any] | None:
         """The saved (chain, log_prob) of this fit, or None. A chain saved before the gain was sampled
         in ln g (its key has no ``parametrisation``) is carried over exactly (:func:`rig.fit.migrate_chain`)."""
-        from goniorig.fit import CHAIN_PARAMETRISATION, migrate_chain
-        from goniorig.store import DamagedChain, load_chain
+        from goniorig.fit import CHAIN_PARAMETRISATION, migrate_chain  # deferred: would load colour, corner, …
+        from goniorig.store import DamagedChain, load_chain  # deferred: would load numpy
 
         with open_store(self.db, create=False, options=self.options) as store:
             try:
@@ -402,8 +405,8 @@ class _Chains:
                 return None
 
     def save(self, key: JSON, result: FitResult) -> None:
-        from goniorig.fit import CHAIN_PARAMETRISATION
-        from goniorig.store import save_chain
+        from goniorig.fit import CHAIN_PARAMETRISATION  # deferred: would load colour, corner, …
+        from goniorig.store import save_chain  # deferred: would load numpy
 
         with open_store(self.db, create=False, options=self.options) as store:
             key = key | {"parametrisation": CHAIN_PARAMETRISATION}
@@ -417,7 +420,7 @@ class PhotometricFile(_Measured):
     """An IES LM-63 or EULUMDAT file, read once."""
 
     def __init__(self, path: str | Path) -> None:
-        from goniorig.formats import read_distribution
+        from goniorig.formats import read_distribution  # deferred: would load numpy, scipy
 
         self.path = Path(path)
         self.label = str(self.path)
@@ -445,12 +448,12 @@ class PhotometricFile(_Measured):
         return f"{self.path.name}" + (f" · {maker}" if maker else "")
 
     def fit_data(self) -> FitData:
-        from goniorig.fit import FitData
+        from goniorig.fit import FitData  # deferred: would load colour, corner, …
 
         return FitData.from_distribution(self._dist, str(self.path))
 
     def quadrature(self) -> JSON:
-        from goniorig.photometry import coverage_gap, flux
+        from goniorig.photometry import coverage_gap, flux  # deferred: would load numpy, scipy
 
         gap = coverage_gap(self._dist)
         if gap is not None:
@@ -460,7 +463,7 @@ class PhotometricFile(_Measured):
 
     def summary(self) -> JSON:
         """Total flux, zonal lumens, beam/field angles, CIE flux code and efficacy (``rig integrate``)."""
-        from goniorig.figures import summary
+        from goniorig.figures import summary  # deferred: would load colour, numpy, …
 
         return {"source": str(self.path), **summary(self._dist)}
 
@@ -475,7 +478,7 @@ def convert(
 ) -> Conversion:
     """``rig convert``: ``source`` written as ``to`` (ies, ies2002, ldt) in ``system`` at ``out``,
     with the flux before and after (:func:`goniorig.conversion.convert`)."""
-    from goniorig.conversion import convert as _convert
+    from goniorig.conversion import convert as _convert  # deferred: would load colour, corner, …
 
     return Conversion.from_mapping(_convert(source, to, out, system, system_step_deg))
 
@@ -497,7 +500,7 @@ class RunSnapshot(_Measured):
     def __init__(self, data: RunData, calibration: JSON | None = None) -> None:
         run = data.run
         if calibration is not None:
-            from goniorig.analysis import with_calibration
+            from goniorig.analysis import with_calibration  # deferred: would load colour, corner, …
 
             run = with_calibration(run, calibration)
         self.data = RunData(run, data.points, data.events)
@@ -519,7 +522,7 @@ class RunSnapshot(_Measured):
     def title(self) -> str:
         """The luminaire: ``[luminaire]`` manufacturer and catalogue number, else ``[run]
         luminaire``, else the simulated luminaire, else the run."""
-        from goniorig.exports import luminaire_name
+        from goniorig.exports import luminaire_name  # deferred: would load colour, corner, …
 
         return luminaire_name(self.run)
 
@@ -530,7 +533,7 @@ class RunSnapshot(_Measured):
         """The total flux (lm) with its uncertainty budget and warnings (:func:`goniorig.analysis.run_flux`),
         computed on first use (a run that cannot give one raises the same DataError each time)."""
         if self._flux is None:
-            from goniorig.analysis import run_flux
+            from goniorig.analysis import run_flux  # deferred: would load colour, corner, …
 
             try:
                 self._flux = run_flux(self.run, self.points)
@@ -550,7 +553,7 @@ class RunSnapshot(_Measured):
     def colour(self) -> RunColour | None:
         """Colour over angle (:class:`goniorig.colour.RunColour`), or None when no colour was measured."""
         if not self._colour:
-            from goniorig.colour import run_colour
+            from goniorig.colour import run_colour  # deferred: would load colour, corner, …
 
             self._colour.append(run_colour(self.run, self.points))
         return self._colour[0]
@@ -573,7 +576,7 @@ class RunSnapshot(_Measured):
         return self.flux().distribution
 
     def fit_data(self) -> FitData:
-        from goniorig.fit import FitData
+        from goniorig.fit import FitData  # deferred: would load colour, corner, …
 
         return FitData.from_run(self.run, self.points)
 
@@ -589,8 +592,8 @@ class RunSnapshot(_Measured):
 
     def summary(self) -> JSON:
         """The ``rig integrate RUN`` summary: the distribution's figures with the run's flux uncertainty."""
-        from goniorig.figures import summary
-        from goniorig.opening import opening_from_config
+        from goniorig.figures import summary  # deferred: would load colour, numpy, …
+        from goniorig.opening import opening_from_config  # deferred: would load numpy, scipy
 
         rf = self.flux()
         if not rf.complete:
@@ -642,8 +645,8 @@ class RunSnapshot(_Measured):
             "notes": rf.notes if rf else [],
         }
         if run.config_source.get("sim") and rf is not None and rf.epoch_s is not None:
-            from goniorig.analysis import run_config
-            from goniorig.simrig import sim_truth_flux
+            from goniorig.analysis import run_config  # deferred: would load colour, corner, …
+            from goniorig.simrig import sim_truth_flux  # deferred: would load colour, dynamixel_sdk, …
 
             # an extrapolated run claims the stabilised luminaire's flux: the truth long after switch-on
             row["sim_truth_flux_lm"] = sim_truth_flux(run_config(run), None if rf.extrapolated else rf.epoch_s)
@@ -823,8 +826,8 @@ class Run(_Measured):
         """Write an IES (LM-63-2019 or 2002), LDT, CSV or JSON export; returns what was written.
         ``system`` "B" or "A": an IES file of Type B or A photometry (rig.exports.export_run).
         ``snapshot``: the run as already read (else it is read now)."""
-        from goniorig.config import parse_grid
-        from goniorig.exports import MAX_EXPORT_VALUES, export_run
+        from goniorig.config import parse_grid  # deferred: would load colour, dynamixel_sdk, …
+        from goniorig.exports import MAX_EXPORT_VALUES, export_run  # deferred: would load colour, corner, …
 
         if isinstance(grid, str):
             try:
@@ -865,8 +868,7 @@ class Run(_Measured):
     ) -> Path:
         """Write the self-contained HTML report into ``out_dir``; returns its path. ``pdf``: also
         ``report-RUN.pdf`` beside it, paginated for ``paper`` ("a4" or "letter", rig.report_pdf)."""
-        from goniorig import report
-        from goniorig.files import check_destination
+        from goniorig import report  # deferred: would load colour, corner, …
 
         if paper not in ("a4", "letter"):
             raise ParameterError("paper", f": '{paper}' is not a paper size; use a4 or letter")
@@ -883,14 +885,13 @@ class Run(_Measured):
         fitted = _fit(snap, "auto", False, False, False, False, seed, max_steps, None)
         path = report.build(snap.data, rf, fitted, snap.colour(), out_dir, height_m=height_m)
         if pdf:
-            from goniorig.report_print import print_pdf
+            from goniorig.report_print import print_pdf  # deferred: would load matplotlib
 
             self.pdf_engine = print_pdf(path, path.with_suffix(".pdf"), paper, f"goniorig report {self.run_id}")
         return path
 
     def write_files(self, out_dir: str | Path) -> list[str]:
         """The run's IES and LDT files (measured grid) and its HTML report, into ``out_dir``."""
-        from goniorig import files as files_mod
 
         d = Path(out_dir)
         d.mkdir(parents=True, exist_ok=True)
@@ -914,7 +915,6 @@ def check_run_id(run_id: str) -> None:
 def resume_command(run_id: str, db: str | Path) -> str:
     """The command that resumes ``run_id`` of ``db``, to paste into a shell: ``--db`` given unless
     the database is the one ``rig`` opens without it here (./rig-runs.sqlite, no ``$RIG_DB``)."""
-    import shlex
 
     cmd = f"rig resume {shlex.quote(run_id)}"
     if "RIG_DB" in os.environ or os.path.abspath(db) != os.path.abspath("rig-runs.sqlite"):
@@ -938,7 +938,7 @@ def open_run(
         run_id = store.resolve(run_id)
         store.run(run_id)
     if calibration is not None and not isinstance(calibration, dict):
-        from goniorig.config import load_calibration
+        from goniorig.config import load_calibration  # deferred: would load colour, dynamixel_sdk, …
 
         calibration = load_calibration(calibration)
     return Run(run_id, db, calibration=calibration, store_options=store_options)
@@ -963,14 +963,14 @@ def scan_config(
     mode: str | None = None,
 ) -> tuple[RigConfig, JSON]:
     """(RigConfig, its source record): the config file (or the defaults) with the given overrides."""
-    from goniorig import config as rc
+    from goniorig import config as rc  # deferred: would load colour, dynamixel_sdk, …
 
     raw: JSON = {}
     if config:
         _, raw = rc.load(config)
     overrides: JSON = {}
     if luminaire is not None:
-        from goniorig.luminaire_spec import parse_luminaire
+        from goniorig.luminaire_spec import parse_luminaire  # deferred: would load colour, numpy, …
 
         parse_luminaire(luminaire)  # refuse a bad spec before anything else
         overrides["sim.luminaire"] = luminaire
@@ -982,7 +982,7 @@ def scan_config(
         overrides["scan.mode"] = mode
     cfg = rc.from_dict(rc.merge(raw, overrides), str(config) if config else "--grid/--luminaire/--seed/--mode")
     if sim:
-        from goniorig.luminaire_spec import parse_luminaire
+        from goniorig.luminaire_spec import parse_luminaire  # deferred: would load colour, numpy, …
 
         parse_luminaire(cfg.sim.luminaire)
     return cfg, {"file": str(config) if config else None, "overrides": overrides, "sim": sim}
@@ -991,7 +991,7 @@ def scan_config(
 def dry_run(cfg: RigConfig, sim: bool = False) -> DryRun:
     """The plan's size, travel and duration estimate, and its soft-limit violations (nothing moves);
     ``sim``: the plan of a simulated run (``scan.dark_points`` "auto" reads its dark points there)."""
-    from goniorig.plan import build, fly_estimate, summarize
+    from goniorig.plan import build, fly_estimate, summarize  # deferred: would load colour, dynamixel_sdk, …
 
     plan = build(cfg, sim)
     s, fly = summarize(plan, cfg), fly_estimate(plan, cfg)
@@ -1046,7 +1046,7 @@ def scan(
     ``cfg`` (a :class:`rig.config.RigConfig`) replaces ``config`` and the overrides. A fault raises
     :class:`rig.engine.ScanFailed` (its ``run_id`` names the stored, resumable run).
     """
-    from goniorig.runner import execute, plan_or_refuse
+    from goniorig.runner import execute, plan_or_refuse  # deferred: would load colour, corner, …
 
     if cfg is None:
         cfg, source = scan_config(config, luminaire=luminaire, grid=grid, seed=seed, sim=sim, mode=mode)
@@ -1069,7 +1069,7 @@ def resume(
 ) -> Run:
     """Measure the points an interrupted or failed run is missing (its config must not have changed).
     ``run_id`` as for :func:`open_run`: the id, a unique prefix, or ``"latest"``."""
-    from goniorig.runner import execute, resume_config
+    from goniorig.runner import execute, resume_config  # deferred: would load colour, corner, …
 
     check_run_id(run_id)
     db = str(db) if db is not None else default_db()

@@ -74,7 +74,7 @@ def convention_of(dist: Distribution) -> str:
 def zone_lumens(dist: Distribution, zone_lm, street_c: float | None = None) -> dict[str, float]:
     """The ten BUG zone fluxes (lm). ``zone_lm(lo, hi)``: flux between cones γ = lo and hi (deg);
     ``street_c``: the C (deg) at the centre of the street side (default: by :func:`convention_of`)."""
-    from goniorig.photometry import intensity_at
+    from goniorig.photometry import intensity_at  # deferred: would load scipy
 
     if street_c is None:
         street_c = STREET_CENTRE_C[convention_of(dist)]

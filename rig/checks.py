@@ -222,7 +222,7 @@ def known_size_m(cfg, run) -> float | None:
     source = getattr(run, "config_source", None) or {}
     if not source.get("sim"):
         return None
-    from goniorig.luminaire_spec import parse_luminaire
+    from goniorig.luminaire_spec import parse_luminaire  # deferred: would load colour, scipy
 
     try:
         lum = parse_luminaire(cfg.sim.luminaire)
@@ -267,7 +267,7 @@ def near_field_warning(cfg, size_m: float = 0.0) -> dict | None:
     ratio = cfg.arm.min_distance_ratio
     if big <= 0 or d >= ratio * big:
         return None
-    from goniorig.nearfield import FAR_FIELD_BEAM_DEG, axis_bias, beam_angle_deg
+    from goniorig.nearfield import FAR_FIELD_BEAM_DEG, axis_bias, beam_angle_deg  # deferred: would load scipy
 
     d_over_r = d / (0.5 * big)
     beam = beam_angle_deg(d_over_r)
@@ -317,7 +317,7 @@ def halving_warning(dist) -> dict | None:
     native = dist.extra.get("native") if isinstance(dist.extra, dict) else None
     if not native:
         return None
-    from goniorig.systems import HALVING_RESOLVES_REL, halving_unresolved
+    from goniorig.systems import HALVING_RESOLVES_REL, halving_unresolved  # deferred: would load scipy
 
     bad = halving_unresolved(native["system"], native["horizontal"], native["vertical"], native["cd"])
     if not bad:

@@ -13,16 +13,25 @@ from __future__ import annotations
 import contextlib
 import functools
 import json
+import logging
 import math
+import os
+import signal
+import sys
+import threading
+import time
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Annotated
 
 import typer
 from rich.console import Console
 
 from goniorig import __version__, api, manual, present
+from goniorig import units as unit_conversion
 from goniorig.drivers.base import DeviceError
 from goniorig.errors import ParameterError, RigError, UsageError
+from goniorig.files import check_destination
 from goniorig.helptext import App
 
 app = App(
@@ -56,7 +65,6 @@ def _store_options() -> api.StoreOptions:
     pauses inside each point's transaction, GONIORIG_DEBUG_WRITE_RETRIES_S (e.g. "0.1,0.2")
     replaces the pauses between a failed write's retries, GONIORIG_DEBUG_BUSY_TIMEOUT_S SQLite's wait
     for another process's lock (all in seconds)."""
-    import os
 
     retries = os.environ.get("GONIORIG_DEBUG_WRITE_RETRIES_S")
     busy = os.environ.get("GONIORIG_DEBUG_BUSY_TIMEOUT_S")
@@ -138,7 +146,6 @@ class _FitProgress:
 
 def _fit_progress() -> _FitProgress | None:
     """Progress for ``rig fit`` when stderr is a terminal (never in a pipe or a log)."""
-    import sys
 
     return _FitProgress() if sys.stderr.isatty() else None
 
@@ -156,7 +163,6 @@ def _main(
     ] = False,
 ):
     """goniorig: photometric rig controller, photometry and file formats."""
-    import logging
 
     # pymodbus logs every failed exchange (with frame dumps) through Python's last-resort handler;
     # our drivers report those failures themselves, as one line.
@@ -172,11 +178,10 @@ def units(
     digits: Annotated[int, typer.Option(min=1, max=17, help="Significant figures printed.")] = 4,
 ):
     """Convert a photometric quantity between units, e.g. `rig units 1 footlambert nit` → 3.426."""
-    from goniorig.units import convert
 
     if not math.isfinite(value):
         raise UsageError(f"VALUE must be a finite number, got {value}")
-    typer.echo(f"{convert(value, src, dst):.{digits}g}")
+    typer.echo(f"{unit_conversion.convert(value, src, dst):.{digits}g}")
 
 
 DbOpt = Annotated[
@@ -358,7 +363,7 @@ def scan(
     db: DbOpt = None,
 ):
     """Scan the luminaire: move, settle, read and store every planned point, then report the flux."""
-    from goniorig.runner import plan_or_refuse
+    from goniorig.runner import plan_or_refuse  # deferred: would load colour, corner, …
 
     if not sim:
         for flag, value in (("--luminaire", luminaire), ("--seed", seed)):
@@ -374,8 +379,6 @@ def scan(
         return _print_dry_run(cfg, as_json, sim)
     plan_or_refuse(cfg, sim=sim)
     if out:
-        from goniorig.files import check_destination
-
         check_destination(out, folder=True)  # before the first move, not after the scan
     with contextlib.ExitStack() as stack:
         if live:
@@ -402,8 +405,8 @@ def scan(
 @contextlib.contextmanager
 def _live_view(db: str | None, ref: str, port: int, flag: str = "--live-port"):
     """The live view's server (:mod:`rig.live`) while the block runs; its address on stderr."""
-    from goniorig.live import LiveServer
-    from goniorig.store import default_db
+    from goniorig.live import LiveServer  # deferred: would load colour, corner, …
+    from goniorig.store import default_db  # deferred: would load numpy
 
     try:
         server = LiveServer(db or default_db(), ref, port=port)
@@ -420,10 +423,9 @@ def _scan_quietly(start, db, run_id, as_json: bool, out: str | None) -> None:
     The executor handles Ctrl-C while it runs; before and after it (opening devices, printing the
     result) a press that comes late, e.g. the second of a double press, must not cut the output.
     """
-    import signal
 
-    from goniorig.display import display_for_stderr
-    from goniorig.engine import STOP_SIGNALS, ScanFailed
+    from goniorig.display import display_for_stderr  # deferred: would load numpy
+    from goniorig.engine import STOP_SIGNALS, ScanFailed  # deferred: would load colour, corner, …
 
     quiet = {s: signal.signal(s, lambda *_: None) for s in STOP_SIGNALS}
     try:
@@ -475,7 +477,6 @@ def live(
     """Serve a live view of a run on 127.0.0.1: the goniometric diagram and an isocandela map drawn so
     far, the progress and the rig time left, the warm-up gate, the warnings. It reads the store, so it
     follows a scan run by another process; Ctrl-C stops it."""
-    import time
 
     api.check_run_id(run_id)
     with _live_view(db, run_id, port, "--port"):
@@ -514,7 +515,6 @@ def runs(
     db: DbOpt = None,
 ):
     """List the runs in the database."""
-    import sys
 
     rows = api.runs(db, _store_options())
     if as_json:
@@ -613,7 +613,7 @@ def export(
     db: DbOpt = None,
 ):
     """Export a run: IES or LDT (absolute photometry, the rig's metadata), or CSV/JSON of every raw point."""
-    from goniorig.config import parse_grid
+    from goniorig.config import parse_grid  # deferred: would load colour, dynamixel_sdk, …
 
     if fmt is None:
         fmt = _format_from(out)
@@ -648,7 +648,6 @@ _FORMAT_BY_SUFFIX = {".ies": "ies", ".ldt": "ldt", ".csv": "csv", ".json": "json
 
 def _format_from(out: str) -> str:
     """The export format an --out's extension names (UsageError when it names none)."""
-    from pathlib import Path
 
     fmt = _FORMAT_BY_SUFFIX.get(Path(out).suffix.lower())
     if fmt is None:
@@ -660,7 +659,6 @@ def _format_from(out: str) -> str:
 
 def _folder_out(out: str, command: str) -> None:
     """UsageError when the --out of a command that writes into a folder names a file instead."""
-    from pathlib import Path
 
     p = Path(out)
     if p.suffix.lower() in _FILE_SUFFIXES and not p.is_dir():
@@ -687,9 +685,8 @@ def convert(
     as_json: JsonOpt = False,
 ):
     """Convert a photometric file: IES LM-63-2019 / 2002 and EULUMDAT, Type C, B or A; flux before and after."""
-    from pathlib import Path
 
-    from goniorig.conversion import TARGETS
+    from goniorig.conversion import TARGETS  # deferred: would load colour, corner, …
 
     if not api.is_file(source) or not Path(source).is_file():
         raise UsageError(f"{source}: no such photometric file (rig convert takes an .ies or .ldt file)")
@@ -781,8 +778,8 @@ def config_check(
 ):
     """Validate a config file; print its hash and the plan it gives; warn of what a run would warn
     of from the config alone (the near field, against [luminaire]'s dimensions)."""
-    from goniorig import checks
-    from goniorig import config as rc
+    from goniorig import checks  # deferred: would load colour, numpy, …
+    from goniorig import config as rc  # deferred: would load colour, dynamixel_sdk, …
 
     cfg, _ = rc.load(file)
     row = api.dry_run(cfg)
@@ -813,8 +810,8 @@ def doctor(
     """Open every device the config names (servo bus, photometer, power meter, relay) as a scan would,
     ask each one harmless question (the axes' angles, one reading, the relay's state), and say what
     answered. Nothing moves and nothing is switched. Exit 0 when all answer, 1 when one does not."""
-    from goniorig import config as rc
-    from goniorig.doctor import check_devices
+    from goniorig import config as rc  # deferred: would load colour, dynamixel_sdk, …
+    from goniorig.doctor import check_devices  # deferred: would load colour, dynamixel_sdk, …
 
     cfg = rc.load(config)[0] if config else rc.RigConfig()
     rows = check_devices(cfg, sim=sim)
@@ -834,7 +831,7 @@ def doctor(
 @config_app.command("example")
 def config_example():
     """Print a commented template with every key and its default."""
-    from goniorig.config import EXAMPLE
+    from goniorig.config import EXAMPLE  # deferred: would load colour, dynamixel_sdk, …
 
     typer.echo(EXAMPLE, nl=False)
 
@@ -863,12 +860,9 @@ def sim_serve(
     With --config the simulated world follows the rig described there (distance, axes, meter noise,
     luminaire); the clock runs at --speedup (1 by default, for drivers that use wall time).
     """
-    import signal
-    import sys
-    import threading
 
-    from goniorig import config as rc
-    from goniorig.simrig import serve
+    from goniorig import config as rc  # deferred: would load colour, dynamixel_sdk, …
+    from goniorig.simrig import serve  # deferred: would load colour, dynamixel_sdk, …
 
     cfg, raw = rc.load(config) if config else (rc.RigConfig(), {})
     if luminaire is not None:  # a bad SPEC (or one outside the arm's sphere) is refused before anything starts
@@ -891,7 +885,6 @@ def sim_serve(
 def main() -> None:
     """Console-script entry point. A usage error (unknown option, missing value, bad choice) is one
     line on stderr, ``rig: …``, and exit 2; every other exit code is the command's."""
-    import sys
 
     try:
         code = app(standalone_mode=False, prog_name="rig")

@@ -63,7 +63,7 @@ def uv_prime_to_xy(u, v):
 
 def cct_duv(u_prime: float, v_prime: float) -> tuple[float, float]:
     """(T_cp in K, Δuv) of a CIE 1976 chromaticity (Ohno 2013, colour-science; CIE 1960 v = 2v′/3)."""
-    import colour
+    import colour  # deferred: would load colour
 
     t, d = colour.uv_to_CCT(np.array([u_prime, v_prime / 1.5]), method="Ohno 2013")
     return float(t), float(d)
@@ -105,7 +105,7 @@ class RunColour:
 
 def run_colour(run: RunRow, points: list[PointRecord]) -> RunColour | None:
     """Colour over angle of a run; None when no point carries a chromaticity."""
-    from goniorig.checks import warning
+    from goniorig.checks import warning  # deferred: would load colour, scipy
 
     if not any(p.extra and "u_prime" in p.extra for p in points):
         return None

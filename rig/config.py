@@ -13,7 +13,9 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 import re
+import stat
 import statistics
 import tomllib
 from datetime import date
@@ -31,8 +33,10 @@ from pydantic import (
     model_validator,
 )
 
+from goniorig.drivers.dxl_units import acceleration_units, reach_deg, velocity_units
 from goniorig.errors import UsageError
 from goniorig.records import Sample
+from goniorig.registry import PHOTOMETER, STRATEGIES, drivers_for, section_class, strategy_names
 from goniorig.tomlpos import line_of
 
 _GRID = re.compile(r"^\s*(\d+(?:\.\d+)?)\s*[xX×]\s*(\d+(?:\.\d+)?)\s*$")
@@ -92,7 +96,7 @@ class ArmConfig(_Section):
 
 def _sdk_baud(v: int) -> int:
     """A Dynamixel bus baud rate the SDK can set (ValueError, reported against the key, otherwise)."""
-    from goniorig.drivers.dynamixel import SDK_BAUDS
+    from goniorig.drivers.dynamixel import SDK_BAUDS  # deferred: would load dynamixel_sdk, serial
 
     if v not in SDK_BAUDS:
         raise ValueError(f"baud must be one of {', '.join(map(str, SDK_BAUDS))}")
@@ -130,7 +134,6 @@ class AxisSection(_Section):
         """A profile value the servo's register holds (ProfileError is a ValueError, reported against
         the key). A stored run's config is read as it was (older runs could hold 0 = "as fast as it
         can"); the driver refuses such a value before it moves anything on a resume."""
-        from goniorig.drivers.dxl_units import acceleration_units, velocity_units
 
         if not (info.context or {}).get("stored"):
             (velocity_units if info.field_name == "velocity_rpm" else acceleration_units)(v)
@@ -217,7 +220,6 @@ class BusConfig(_Section):
 
 def _servo_reach(ax: AxisSection) -> tuple[float, float]:
     """The axis angles (deg) the servo's tick range covers."""
-    from goniorig.drivers.dxl_units import reach_deg
 
     return reach_deg(ax.mode, ax.zero_offset_deg, ax.direction, ax.gear_ratio)
 
@@ -355,7 +357,7 @@ class ModbusLuxSection(PhotometerSection):
 
     def resolution_lx(self) -> float:
         """One count of the register map's scale (drivers.modbus_lux.PRESETS): 1 lx for the S-Light-01."""
-        from goniorig.drivers.modbus_lux import PRESETS
+        from goniorig.drivers.modbus_lux import PRESETS  # deferred: would load pymodbus
 
         return PRESETS[self.map].scale
 
@@ -465,7 +467,6 @@ class ScanConfig(_Section):
     @field_validator("mode")
     @classmethod
     def _mode(cls, v: str) -> str:
-        from goniorig.registry import STRATEGIES, strategy_names
 
         if v not in STRATEGIES:
             raise ValueError(f"must be one of {', '.join(strategy_names())}, got '{v}'")
@@ -575,7 +576,7 @@ class SimConfig(_Section):
     def _luminaire(cls, v: str) -> str:
         """A model SPEC is checked here (its values too); a ``file:`` SPEC when the scan reads the file."""
         if not v.strip().lower().startswith("file:"):
-            from goniorig.luminaire_spec import parse_luminaire
+            from goniorig.luminaire_spec import parse_luminaire  # deferred: would load colour, numpy, …
 
             try:
                 parse_luminaire(v)
@@ -660,8 +661,6 @@ class RigConfig(_Section):
     def _photometer_section(cls, data):
         """The ``[photometer]`` section is validated by its driver's class (the device registry's)."""
         if isinstance(data, dict) and isinstance(data.get("photometer"), dict):
-            from goniorig.registry import PHOTOMETER, drivers_for, section_class
-
             raw = data["photometer"]
             driver = raw.get("driver", "t10a")
             klass = section_class(PHOTOMETER, driver) if isinstance(driver, str) else None
@@ -682,7 +681,7 @@ class RigConfig(_Section):
         the source at the meter's path)."""
         spec = self.sim.luminaire
         if not spec.strip().lower().startswith("file:"):
-            from goniorig.luminaire_spec import parse_luminaire
+            from goniorig.luminaire_spec import parse_luminaire  # deferred: would load colour, numpy, …
 
             off = math.hypot(*parse_luminaire(spec).offset_m)
             if off >= 0.5 * self.arm.distance_m:
@@ -884,8 +883,6 @@ def _check_key_depth(text: str, p: Path) -> None:
 def _read_config(p: Path) -> str:
     """A config file's text: a regular file of at most 16 MiB (at most that much is read, so a device
     or FIFO cannot hang it), UTF-8 with or without a byte-order mark."""
-    import os
-    import stat
 
     try:
         st = os.stat(p)

@@ -20,6 +20,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from goniorig.errors import ParameterError, UsageError
+from goniorig.files import check_destination, write_atomic
 
 #: ``--to`` → (file suffix, writer family, IES version)
 TARGETS = {"ies": (".ies", "ies", "2019"), "ies2002": (".ies", "ies", "2002"), "ldt": (".ldt", "ldt", None)}
@@ -30,12 +31,17 @@ def convert(source: str | Path, to: str, out: str | Path, system: str = "C", sys
     photometric ``system`` (C; B or A for IES only) at ``out``; returns what was done: the source's
     system and flux, the written file's flux read back, their relative change, and whether the
     values were resampled. UsageError (exit 2) for what cannot be asked, before anything is written."""
-    from goniorig.exports import check_system_step
-    from goniorig.figures import stated_flux
-    from goniorig.files import check_destination, write_atomic
-    from goniorig.formats import read_distribution
-    from goniorig.formats.ies import FILEGEN_INTERPOLATED, FILEGEN_MEASURED, ies_text, ies_text_ab, resampled_ab
-    from goniorig.formats.ldt import ldt_text
+    from goniorig.exports import check_system_step  # deferred: would load colour, corner, …
+    from goniorig.figures import stated_flux  # deferred: would load colour, numpy, …
+    from goniorig.formats import read_distribution  # deferred: would load numpy, scipy
+    from goniorig.formats.ies import (  # deferred: would load numpy, scipy
+        FILEGEN_INTERPOLATED,
+        FILEGEN_MEASURED,
+        ies_text,
+        ies_text_ab,
+        resampled_ab,
+    )
+    from goniorig.formats.ldt import ldt_text  # deferred: would load numpy, scipy
 
     if to not in TARGETS:
         raise ParameterError("to", f": '{to}' is not a format; use one of {', '.join(TARGETS)}")
@@ -62,7 +68,7 @@ def convert(source: str | Path, to: str, out: str | Path, system: str = "C", sys
         # a Type B/A source was read onto a C-γ grid by its interpolant: say so in the file
         text = ies_text(_without_native(dist), version, FILEGEN_INTERPOLATED if resampled else None)
     else:
-        import numpy as np
+        import numpy as np  # deferred: would load numpy
 
         if not resampled and native is not None:
             grid = tuple(np.asarray(native[k], dtype=float) for k in ("horizontal", "vertical", "cd"))

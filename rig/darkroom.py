@@ -21,6 +21,7 @@ next point needs otherwise).
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable
 from typing import Any
 
@@ -156,7 +157,6 @@ class NoOperator(ScanFailed):
 def terminal_ask(text: str, show: Callable[[str], None] | None = None, answers=None) -> None:
     """Show ``text`` (through ``show``, else on stderr) and wait for a line on stdin (or ``answers``);
     :class:`NoOperator` at the end of input."""
-    import sys
 
     if show is None:
         print(f"operator: {text}", file=sys.stderr, flush=True)

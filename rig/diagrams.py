@@ -31,6 +31,7 @@ import numpy as np  # noqa: E402
 
 from goniorig.distribution import Distribution  # noqa: E402
 from goniorig.errors import DataError, UsageError  # noqa: E402
+from goniorig.files import check_destination, write_atomic
 from goniorig.photometry import beam_angles, flux, intensity_at, plane_pair_profile  # noqa: E402
 
 KINDS = ("polar", "cartesian", "isocandela", "isolux", "cone", "fit", "corner", "cct")
@@ -57,7 +58,6 @@ SUFFIXES = (".png", ".svg", ".pdf")
 
 def check_out(path: str | Path | None) -> Path | None:
     """The diagram's file, checked before any drawing (None: no file, the figure is returned)."""
-    from goniorig.files import check_destination
 
     if path is None:
         return None
@@ -71,7 +71,6 @@ def _save(fig, out: Path | None) -> None:
     """Save atomically (:func:`rig.files.write_atomic`), and close the figure in any case; with no
     ``out`` the figure is left open for the caller (a notebook shows it), in the result's
     ``"figure"``."""
-    from goniorig.files import write_atomic
 
     if out is None:
         return
@@ -106,7 +105,7 @@ def _plane_profile(dist: Distribution, c_a: float, c_b: float) -> tuple[np.ndarr
 def _scale(dist: Distribution, units: str) -> tuple[float | None, float]:
     """(total flux, the factor to the drawn units); cd/klm needs a total flux, which a distribution
     that does not cover its hemisphere lacks (DataError, suggesting cd)."""
-    from goniorig.photometry import coverage_gap
+    from goniorig.photometry import coverage_gap  # deferred: would load scipy
 
     gap = coverage_gap(dist)
     if gap is not None:
@@ -275,7 +274,7 @@ def isolux(
     if not height_m > 0:
         raise UsageError(f"mounting height must be positive, got {height_m}")
     out = check_out(out)
-    from goniorig.photometry import illuminance_on_plane
+    from goniorig.photometry import illuminance_on_plane  # deferred: would load scipy
 
     half = 2.5 * height_m
     xs = np.linspace(-half, half, 241)
@@ -379,7 +378,7 @@ def _nice_levels(top: float) -> list[float]:
 def fit_plot(res, data, out: str | Path | None, title: str = "") -> dict:
     """Measured intensities against γ, the posterior median model and its 68 %/95 % bands (no tilt)."""
     out = check_out(out)
-    from goniorig.fit import Posterior
+    from goniorig.fit import Posterior  # deferred: would load colour, corner, …
 
     post = Posterior(res.spec, data)
     i_meas = data.lux / np.where(data.geom > 0, data.geom, np.inf)
@@ -413,9 +412,9 @@ def fit_plot(res, data, out: str | Path | None, title: str = "") -> dict:
 @_plain_text
 def corner_plot(res, out: str | Path | None, title: str = "") -> dict:
     out = check_out(out)
-    import corner
+    import corner  # deferred: would load corner
 
-    from goniorig.fit import Posterior, derived
+    from goniorig.fit import Posterior, derived  # deferred: would load colour, corner, …
 
     post = Posterior(res.spec, res.data)
     d = derived(post, res.chain.samples)

@@ -62,8 +62,14 @@ class RichDisplay(Display):
     """A rich progress bar: points done of total, ETA, current angles, last lux, faults so far."""
 
     def __init__(self):
-        from rich.console import Console
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+        from rich.console import Console  # deferred: would load rich
+        from rich.progress import (  # deferred: would load rich
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeRemainingColumn,
+        )
 
         self.console = Console(stderr=True)
         self.progress = Progress(

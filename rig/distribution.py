@@ -100,7 +100,7 @@ class Distribution:
         """The γ interpolant (:class:`rig.interp.Piecewise`, "linear" mode, even at the poles) of every
         plane of :meth:`expanded`, built once: a distribution is immutable, and evaluating it at many
         directions (exports, designer tables) would otherwise build every plane's spline per call."""
-        from goniorig.interp import gamma_profile
+        from goniorig.interp import gamma_profile  # deferred: would load scipy
 
         _, cd = self.expanded()
         return [gamma_profile(self.gamma_deg, row) for row in cd]
@@ -110,7 +110,7 @@ class Distribution:
         """The periodic cubic spline over C (radians from the first plane) of the identity: its value
         at C is the weight of each plane of :meth:`expanded` in the interpolant there (a spline is
         linear in its data), built once; None with fewer than three planes."""
-        from scipy.interpolate import CubicSpline
+        from scipy.interpolate import CubicSpline  # deferred: would load scipy
 
         c, _ = self.expanded()
         if c.size < 3:

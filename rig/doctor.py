@@ -24,7 +24,7 @@ def check_devices(cfg, sim: bool = False) -> list[dict]:
     rows = []
     with ExitStack() as stack:
         if sim:
-            from goniorig.simrig import sim_devices, sim_transports
+            from goniorig.simrig import sim_devices, sim_transports  # deferred: would load colour, dynamixel_sdk, …
 
             services, ports = sim_devices(cfg, stack, start=0.0)
             clock, transports = services.world.clock, sim_transports(cfg, services)

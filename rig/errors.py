@@ -6,6 +6,8 @@ config or input file, 130 interrupted.
 
 from __future__ import annotations
 
+from goniorig.drivers.base import DeviceError
+
 
 class RigError(Exception):
     """Base of the errors the CLI reports as one line, without a traceback."""
@@ -64,7 +66,6 @@ class Interrupted(Exception):
 
 
 def _device_error():
-    from goniorig.drivers.base import DeviceError
 
     return DeviceError
 

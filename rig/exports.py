@@ -249,8 +249,8 @@ def export_run(  # noqa: C901 (the checks of an export request, each a one-line 
     dist = replace(dist, input_watts=rf.power_w, keywords=kw, extra=extra)
     info["resampled"] = resampled
     if system != "C":
-        from goniorig.formats.ies import FILEGEN_SIMULATION, ies_text_ab, resampled_ab
-        from goniorig.systems import flux_hv
+        from goniorig.formats.ies import FILEGEN_SIMULATION, ies_text_ab, resampled_ab  # deferred: would load scipy
+        from goniorig.systems import flux_hv  # deferred: would load scipy
 
         h, v, cd = resampled_ab(dist, system, system_step_deg)  # once: for the file and its flux
         version = "2019" if fmt == "ies" else "2002"

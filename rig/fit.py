@@ -47,10 +47,16 @@ from dataclasses import dataclass, field, replace
 
 import emcee
 import numpy as np
-from scipy.optimize import minimize
+from scipy.optimize import least_squares, minimize
+from scipy.stats import binom
 
+from goniorig.distribution import Distribution, Symmetry
 from goniorig.errors import DataError
+from goniorig.geometry import direction
+from goniorig.loo import psis_loo
 from goniorig.models import MODELS
+from goniorig.photometry import beam_angles
+from goniorig.store import DamagedChain
 
 LOG_PHI = (math.log(1e-3), math.log(1e7))
 TILT_MAX = math.radians(30.0)
@@ -125,7 +131,6 @@ class FitData:
         smallest k then m that bring it within the limit. The fit says so (``subsampled``); the
         quadrature it is checked against still uses every value.
         """
-        from goniorig.geometry import direction
 
         c_full, cd_full = dist.expanded()
         g_all = np.asarray(dist.gamma_deg, dtype=float)
@@ -164,7 +169,14 @@ class FitData:
     @classmethod
     def from_run(cls, run, points) -> FitData:
         """Good measurement points of a stored run, drift-corrected, with the configured geometry."""
-        from goniorig.analysis import drift_corrected, drift_model, drift_u, encoder_u_deg, good_points, stabilisation_u
+        from goniorig.analysis import (  # deferred: would load colour, corner, …
+            drift_corrected,
+            drift_model,
+            drift_u,
+            encoder_u_deg,
+            good_points,
+            stabilisation_u,
+        )
 
         model = drift_model(run, points)
         rows = drift_corrected(run, points, model)
@@ -176,7 +188,6 @@ class FitData:
         scale_u = math.hypot(drift_u(model), stabilisation_u(model, window))
         if not rows:
             raise DataError(f"run {run.run_id} has no good measurement points")
-        from goniorig.geometry import direction
 
         d = run.config["arm"]["distance_m"]
         u = direction([r[0] for r in rows], [r[1] for r in rows])
@@ -392,7 +403,6 @@ def least_squares_fit(post: Posterior, x0: np.ndarray | None = None) -> np.ndarr
 
     Also the first stage of finding the posterior mode, and the benchmark's scale reference.
     """
-    from scipy.optimize import least_squares
 
     x0 = _initial(post) if x0 is None else x0
     noise = [n for n in ("log_noise", "noise_mix", "log_sigma") if n in post.ix]
@@ -648,7 +658,6 @@ def migrate_chain(chain: np.ndarray, log_prob: np.ndarray, post: Posterior, from
     ln |dg/du| = u; the noise columns (ln f, ln σ₀) become (ln σ_ref, v) (:meth:`Posterior.noise_terms`),
     gaining ln ½. The draws, and the posterior they sample, are unchanged.
     """
-    from goniorig.store import DamagedChain
 
     names = post.names
     if from_version == CHAIN_PARAMETRISATION:
@@ -768,7 +777,6 @@ def waic(post: Posterior, samples: np.ndarray, max_samples: int = 2000) -> dict:
     WAIC: elpd, p_waic, its standard error, the pointwise elpd, and how many points have
     p_waic,i > 0.4 (where WAIC is unreliable). ``loo``: the PSIS-LOO estimate with Pareto k̂.
     """
-    from goniorig.loo import psis_loo
 
     x = samples[:: max(1, len(samples) // max_samples)]
     ll = post.pointwise_loglike(x)
@@ -1090,7 +1098,6 @@ OUTLIER_P, OUTLIER_TAIL = 2 * 0.0013498980316301, 1e-3
 def outliers_allowed(n: int) -> int:
     """The most residuals beyond 3σ that noise alone gives n of them, but for a chance of
     :data:`OUTLIER_TAIL`: the 1 − tail quantile of Binomial(n, P(|z| > 3))."""
-    from scipy.stats import binom
 
     return int(binom.ppf(1.0 - OUTLIER_TAIL, n, OUTLIER_P))
 
@@ -1216,9 +1223,6 @@ def _ring_structure(post: Posterior, samples: np.ndarray) -> list[dict]:
 
 
 def _beam_check(post: Posterior, r: FitResult, dist) -> dict:
-    from goniorig.distribution import Distribution, Symmetry
-    from goniorig.geometry import direction
-    from goniorig.photometry import beam_angles
 
     c_full, _ = dist.expanded()
     cc, gg = np.meshgrid(c_full, dist.gamma_deg, indexing="ij")

@@ -33,9 +33,9 @@ def state(db: str | Path, ref: str = "latest") -> dict:
     """The live state of run ``ref`` (an id, a unique prefix, or "latest") in ``db``: status,
     progress, the estimated rig time left, the gate's last verdict, warnings and faults from the
     event log, and every good point so far as [C, γ, I (cd)]."""
-    from goniorig.analysis import intensities
-    from goniorig.plan import MEASURE
-    from goniorig.store import Store
+    from goniorig.analysis import intensities  # deferred: would load colour, corner, …
+    from goniorig.plan import MEASURE  # deferred: would load colour, dynamixel_sdk, …
+    from goniorig.store import Store  # deferred: would load numpy
 
     with Store(str(db), create=False) as st:  # a view that follows the store, as another process fills it
         run_id = st.resolve(ref)

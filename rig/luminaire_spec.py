@@ -110,7 +110,7 @@ def _common(spec: str, args: dict[str, str]) -> dict:
 
 
 def _from_file(rest: str) -> Luminaire:
-    from goniorig.formats import read_distribution
+    from goniorig.formats import read_distribution  # deferred: would load scipy
 
     path, _, opts = rest.partition(",")
     args = _spec_args(f"file:{rest}", opts)
@@ -120,7 +120,7 @@ def _from_file(rest: str) -> Luminaire:
             f"a file takes {', '.join(sorted(_COMMON))}"
         )
     dist = read_distribution(path)
-    from goniorig.photometry import coverage_gap
+    from goniorig.photometry import coverage_gap  # deferred: would load scipy
 
     gap = coverage_gap(dist)
     if gap is not None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 from contextlib import contextmanager
 from dataclasses import replace
 
+from goniorig.drivers.base import Clock, DeviceError, OpenContext, PortError
 from goniorig.errors import UsageError
 
 AXIS_NAMES = {"az": "azimuth", "azimuth": "azimuth", "el": "elevation", "elevation": "elevation"}
@@ -17,13 +18,13 @@ AXIS_NAMES = {"az": "azimuth", "azimuth": "azimuth", "el": "elevation", "elevati
 
 def axes(config=None, port=None, baud=None, az_id=None, el_id=None):
     """(port, baud, azimuth AxisConfig, elevation AxisConfig) from the config (or the defaults) and overrides."""
-    from goniorig import config as rc
-    from goniorig.drivers.dynamixel import AxisConfig
-    from goniorig.drivers.dynamixel import _check_id as check_id
+    from goniorig import config as rc  # deferred: would load colour, dynamixel_sdk, …
+    from goniorig.drivers.dynamixel import AxisConfig  # deferred: would load dynamixel_sdk, serial
+    from goniorig.drivers.dynamixel import _check_id as check_id  # deferred: would load dynamixel_sdk, serial
 
     cfg = rc.load(config)[0] if config else rc.RigConfig()
     if port is None and config:
-        from goniorig.devices import POSITIONER, port_key
+        from goniorig.devices import POSITIONER, port_key  # deferred: would load colour, dynamixel_sdk, …
 
         where = f"{port_key(cfg, POSITIONER)} of {config}"
     else:
@@ -46,8 +47,7 @@ def axes(config=None, port=None, baud=None, az_id=None, el_id=None):
 def _bus(port: str, baud: int, where: str):
     """The Dynamixel bus on ``port``, closed on exit; a port that cannot be opened is named with
     where it came from (``--port``, or the config key)."""
-    from goniorig.drivers.base import PortError
-    from goniorig.drivers.dynamixel import DynamixelBus
+    from goniorig.drivers.dynamixel import DynamixelBus  # deferred: would load dynamixel_sdk, serial
 
     try:
         bus = DynamixelBus(port, baud=baud).__enter__()
@@ -62,7 +62,7 @@ def _bus(port: str, baud: int, where: str):
 @contextmanager
 def gantry(port: str, baud: int, az, el, where: str = "--port"):
     """The two-axis gantry on a Dynamixel bus, closed on exit."""
-    from goniorig.drivers.dynamixel import open_gantry
+    from goniorig.drivers.dynamixel import open_gantry  # deferred: would load dynamixel_sdk, serial
 
     with _bus(port, baud, where) as bus:
         yield open_gantry(bus, az, el)
@@ -70,8 +70,7 @@ def gantry(port: str, baud: int, az, el, where: str = "--port"):
 
 def ping(port: str, baud: int, where: str = "--port") -> list[dict]:
     """The servos that answer a broadcast ping: id, model number and name, firmware."""
-    from goniorig.drivers.base import DeviceError
-    from goniorig.drivers.dynamixel import model_name
+    from goniorig.drivers.dynamixel import model_name  # deferred: would load dynamixel_sdk, serial
 
     with _bus(port, baud, where) as bus:
         found = bus.scan()
@@ -100,8 +99,13 @@ def jog(axis: str, deg: float, config=None, port=None, baud=None, az_id=None, el
 
 def meter_config(photometer=None, power=None, port=None, baud=None, parity=None, unit=None, lux_map=None, head=0):
     """(role, RigConfig) of the one meter ``rig read`` asks for, checked before any byte is sent."""
-    from goniorig import config as rc
-    from goniorig.devices import PHOTOMETER, POWER, drivers_for, section_class
+    from goniorig import config as rc  # deferred: would load colour, dynamixel_sdk, …
+    from goniorig.devices import (  # deferred: would load colour, dynamixel_sdk, …
+        PHOTOMETER,
+        POWER,
+        drivers_for,
+        section_class,
+    )
 
     if (photometer is None) == (power is None):
         raise UsageError(
@@ -113,12 +117,12 @@ def meter_config(photometer=None, power=None, port=None, baud=None, parity=None,
         option = "--photometer" if photometer else "--power"
         raise UsageError(f"{option} must be {' or '.join(drivers_for(role))}, got '{driver}'")
     if driver == "t10a":
-        from goniorig.drivers.t10a import BAUD
+        from goniorig.drivers.t10a import BAUD  # deferred: would load serial
 
         if baud not in (None, BAUD):
             raise UsageError(f"the T-10A talks at {BAUD} baud only")
     if driver == "modbus-lux":
-        from goniorig.drivers.modbus_lux import PRESETS
+        from goniorig.drivers.modbus_lux import PRESETS  # deferred: would load pymodbus
 
         if lux_map not in PRESETS:
             raise UsageError(f"unknown lux register map '{lux_map}'; use one of {', '.join(PRESETS)}")
@@ -143,8 +147,7 @@ def meter(role: str, cfg):
     A photometer's dict: lux (None unless ok), ok, flags, range; a power meter's: voltage_v,
     current_a, power_w, power_factor, frequency_hz, energy_kwh.
     """
-    from goniorig.devices import PHOTOMETER, open_device
-    from goniorig.drivers.base import Clock, OpenContext
+    from goniorig.devices import PHOTOMETER, open_device  # deferred: would load colour, dynamixel_sdk, …
 
     dev = open_device(cfg, role, OpenContext(Clock(1.0)), where="--port")
     try:

@@ -436,7 +436,7 @@ def flux_scattered(directions, intensity_cd, hemisphere: bool = False) -> float:
 
 def voronoi_areas(points: np.ndarray) -> np.ndarray:
     """Solid angle (sr) of each unit vector's spherical Voronoi cell; DataError if degenerate."""
-    from scipy.spatial import SphericalVoronoi
+    from scipy.spatial import SphericalVoronoi  # deferred: would load scipy
 
     try:
         return SphericalVoronoi(points, radius=1.0).calculate_areas()

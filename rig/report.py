@@ -26,6 +26,8 @@ if TYPE_CHECKING:  # types only: the report receives these, it does not make the
     from goniorig.analysis import RunFlux
     from goniorig.api import FitOutcome
     from goniorig.colour import RunColour
+from dataclasses import replace
+
 from goniorig.records import RunData
 
 _CSS = """
@@ -86,8 +88,6 @@ def build(
     dist = rf.distribution
     assert dist is not None  # the caller refuses a run that is not whole on its grid
     if rf.power_w:
-        from dataclasses import replace
-
         dist = replace(dist, input_watts=rf.power_w)
     s = summary(dist, opening_from_config(run.config.get("luminaire", {})))
     preferred, best, fit_data = fitted.chosen, fitted.result, fitted.data
@@ -352,7 +352,7 @@ def build(
 
 def _colour_section(colour) -> str:
     """Colour over angle: the flux-weighted average, the angular uniformity against its limit, T_cp by γ."""
-    from goniorig.colour import DOMAINS
+    from goniorig.colour import DOMAINS  # deferred: would load colour, corner, …
 
     a = colour.average
     verdict = (
@@ -407,7 +407,7 @@ def _lm79_sections(run, cfg: dict, rf, events: list[dict]) -> list[str]:
     """The sections a test report carries (IES LM-79): the luminaire's identification, the test
     conditions (ambient temperature if entered, photometric distance and d/D, stabilisation), and
     the electrical data of the power meter's readings with the efficacy Φ / P."""
-    from goniorig.config import from_dict
+    from goniorig.config import from_dict  # deferred: would load colour, dynamixel_sdk, …
 
     c = from_dict(cfg, stored=True)
     lum = c.luminaire
@@ -461,6 +461,6 @@ def _lm79_sections(run, cfg: dict, rf, events: list[dict]) -> list[str]:
 
 def _luminaire(cfg: dict):
     """The run's ``[luminaire]`` section, read by today's schema."""
-    from goniorig.config import from_dict
+    from goniorig.config import from_dict  # deferred: would load colour, dynamixel_sdk, …
 
     return from_dict(cfg, stored=True).luminaire

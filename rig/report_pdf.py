@@ -16,6 +16,8 @@ from dataclasses import dataclass, field
 from html.parser import HTMLParser
 from pathlib import Path
 
+from goniorig.files import write_atomic
+
 #: paper sizes (inches)
 PAPERS = {"a4": (8.27, 11.69), "letter": (8.5, 11.0)}
 MARGIN_IN = 0.7
@@ -135,10 +137,10 @@ def _is_number(s: str) -> bool:
 
 def write_pdf(html_text: str, out: str | Path, paper: str = "a4", footer: str = "") -> int:  # noqa: C901 (the plain PDF's layout: one branch per kind of block of the report)
     """Write the report ``html_text`` as a PDF on ``paper`` ("a4" or "letter"); returns the page count."""
-    import matplotlib
+    import matplotlib  # deferred: would load matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.image as mpimg
+    import matplotlib.image as mpimg  # deferred: would load matplotlib
 
     if paper not in PAPERS:
         raise ValueError(f"paper must be one of {', '.join(PAPERS)}, got {paper!r}")
@@ -192,7 +194,6 @@ def write_pdf(html_text: str, out: str | Path, paper: str = "a4", footer: str = 
                 pages[-1].append(("text", "p", b.caption, y - 0.08))
                 y -= 0.3
     pages = [p for p in pages if p] or [[]]
-    from goniorig.files import write_atomic
 
     def write(f) -> None:
         _pages(f, pages, footer, w_in, h_in)
@@ -206,7 +207,7 @@ def write_pdf(html_text: str, out: str | Path, paper: str = "a4", footer: str = 
 def _pages(f, pages, footer: str, w_in: float, h_in: float) -> None:
     """Draw the laid-out pages into the PDF file object ``f`` (text drawn as it is: no mathtext)."""
     import matplotlib.pyplot as plt  # (deferred: matplotlib is heavy, and write_pdf set the Agg backend)
-    from matplotlib.backends.backend_pdf import PdfPages
+    from matplotlib.backends.backend_pdf import PdfPages  # deferred: would load matplotlib
 
     with PdfPages(f, metadata={"Title": footer or "goniorig report", "Creator": "goniorig"}) as pdf:
         for k, items in enumerate(pages, start=1):

@@ -17,6 +17,7 @@ import tempfile
 from pathlib import Path
 
 from goniorig.errors import DataError
+from goniorig.files import write_atomic
 
 #: the browsers tried, in order
 BROWSERS = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
@@ -45,12 +46,11 @@ def _page_css(paper: str, footer: str) -> str:
 def print_pdf(html_path: str | Path, pdf_path: str | Path, paper: str = "a4", footer: str = "") -> str:
     """Write the report at ``html_path`` as a PDF at ``pdf_path`` for ``paper`` ("a4", "letter");
     returns the engine that laid it out ("chromium", or "matplotlib" where none is installed)."""
-    from goniorig.files import write_atomic
 
     html_text = Path(html_path).read_text(encoding="utf-8")
     exe = chromium()
     if exe is None:
-        from goniorig.report_pdf import write_pdf
+        from goniorig.report_pdf import write_pdf  # deferred: would load matplotlib
 
         write_pdf(html_text, pdf_path, paper, footer)
         return "matplotlib"

@@ -5,6 +5,7 @@ For ``--sim`` the devices are the same drivers, pointed at the emulators :mod:`r
 
 from __future__ import annotations
 
+import contextlib
 from contextlib import ExitStack
 from dataclasses import dataclass
 
@@ -13,6 +14,7 @@ from goniorig.analysis import RunFlux, run_flux
 from goniorig.config import RigConfig, dict_hash, from_dict
 from goniorig.devices import Devices
 from goniorig.display import Display
+from goniorig.drivers.base import Clock
 from goniorig.engine import Engine, Interrupts, Outcome, ScanFailed
 from goniorig.errors import DataError, UsageError
 from goniorig.plan import Plan, build, summarize
@@ -35,7 +37,7 @@ def plan_or_refuse(cfg: RigConfig, sim: bool = True) -> Plan:
     (:mod:`rig.darkroom`): the simulator's switch, or the operator; a switch real hardware does not
     have is refused here.
     """
-    from goniorig.darkroom import control_for
+    from goniorig.darkroom import control_for  # deferred: would load colour, dynamixel_sdk, …
 
     control_for(cfg, sim)
     plan = build(cfg, sim)
@@ -78,13 +80,13 @@ def execute(
 
 
 def _execute(store, run_id, cfg, sim, plan, start, display, interrupts, source, ask) -> ScanResult:
-    from goniorig.darkroom import control_for
+    from goniorig.darkroom import control_for  # deferred: would load colour, dynamixel_sdk, …
 
     made = run_id is None
     with ExitStack() as stack:
         world = None
         if sim:
-            from goniorig.simrig import sim_devices, sim_transports
+            from goniorig.simrig import sim_devices, sim_transports  # deferred: would load colour, dynamixel_sdk, …
 
             before = store.sessions(run_id) if run_id is not None else 0
             services, ports = sim_devices(cfg, stack, start=start, session=before)
@@ -92,8 +94,6 @@ def _execute(store, run_id, cfg, sim, plan, start, display, interrupts, source, 
             clock = services.world.clock
             world = services.world
         else:
-            from goniorig.drivers.base import Clock
-
             clock, ports, transports = Clock(1.0, start=start), {}, {}
         early: list[str] = []  # retries while the devices open, before the run exists
         engine: Engine | None = None
@@ -134,14 +134,13 @@ def _execute(store, run_id, cfg, sim, plan, start, display, interrupts, source, 
         retries = _retry_count(devices)
         injected = None
         if sim:
-            from goniorig.simrig import injected as injected_counts
+            from goniorig.simrig import injected as injected_counts  # deferred: would load colour, dynamixel_sdk, …
 
             injected = injected_counts(services)
     return ScanResult(run_id, outcome, flux_or_none(store, run_id), retries, injected)
 
 
 def _mark_failed(store: Store, run_id: str, exc: Exception) -> None:
-    import contextlib
 
     with contextlib.suppress(Exception):
         store.event(run_id, "fault", f"{type(exc).__name__}: {exc}")
@@ -185,7 +184,7 @@ def resume_config(store: Store, run_id: str, config_path: str | None) -> tuple[R
     src = run.config_source
     path = config_path or src.get("file")
     if path:
-        from goniorig.config import load, merge
+        from goniorig.config import load, merge  # deferred: would load colour, dynamixel_sdk, …
 
         _, raw = load(path)
         cfg = from_dict(merge(raw, src.get("overrides", {})), path)

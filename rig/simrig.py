@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from goniorig.devices import ROLES, driver_of, kind_of, section_of, sim_ports
-from goniorig.drivers.base import Clock
+from goniorig.drivers.base import Clock, ManualClock
 from goniorig.luminaire_spec import parse_luminaire  # noqa: F401  (re-exported: the simulated rig's SPECs)
 from goniorig.sim.cl200a import CL200AEmulator
 from goniorig.sim.dynamixel import DynamixelBusEmulator
@@ -107,7 +107,6 @@ def sim_truth_flux(cfg, t: float | None) -> float:
     """The simulated luminaire's flux (lm) at rig time t, from the world's physics: its intensity
     integrated over the sphere, times its warm-up factor then (what a `--sim` run should measure);
     t None: the stabilised luminaire's, its warm-up over (what an extrapolated run claims)."""
-    from goniorig.drivers.base import ManualClock
 
     if t is None:
         return float(parse_luminaire(cfg.sim.luminaire).integrated_flux())

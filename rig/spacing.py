@@ -68,7 +68,7 @@ def spacing_criterion(
 ) -> tuple[dict[str, float | None], dict[str, str]]:
     """({"0-180": SC, "90-270": SC, "diagonal": SC}, notes): the notes give the reason for any None
     and, under ``"convention"``, the convention used (:data:`CONVENTIONS`)."""
-    from goniorig.photometry import intensity_at
+    from goniorig.photometry import intensity_at  # deferred: would load scipy
 
     below = float(intensity_at(dist, 0.0, 0.0))
     ratios = np.arange(_STEP, MAX_RATIO + _STEP / 2, _STEP)

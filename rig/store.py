@@ -23,12 +23,14 @@ from __future__ import annotations
 import contextlib
 import datetime as _dt
 import hashlib
+import io
 import json
 import os
 import secrets
 import signal
 import sqlite3
 import stat
+import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -36,6 +38,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 from goniorig.errors import DataError, RigError, UsageError
+from goniorig.files import remove_orphans
 from goniorig.files import umask as _umask
 from goniorig.records import (  # noqa: F401  (re-exported: the store keeps and returns these records)
     LEASE_TIMEOUT_S,
@@ -325,9 +328,6 @@ class Store:
         so a process killed while creating it leaves no empty or table-less file that every reader
         would refuse (a kill leaves at most the temporary file, removed by the next writer,
         :func:`rig.files.remove_orphans`). Another process that created it first wins."""
-        import tempfile
-
-        from goniorig.files import remove_orphans
 
         remove_orphans(self.path)
         fd, tmp = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.name}.{os.getpid()}.", suffix=".tmp")
@@ -1055,9 +1055,8 @@ def _leaf(config: dict, dotted: str):
 
 def save_chain(store: Store, run_id: str, spec: dict, chain, log_prob) -> None:
     """Keep an MCMC chain (steps × walkers × parameters) with the run, replacing one of the same spec."""
-    import io
 
-    import numpy as np
+    import numpy as np  # deferred: would load numpy
 
     buf = io.BytesIO()
     np.savez_compressed(buf, chain=chain, log_prob=log_prob)
@@ -1075,9 +1074,8 @@ def save_chain(store: Store, run_id: str, spec: dict, chain, log_prob) -> None:
 
 def load_chain(store: Store, run_id: str, spec: dict):
     """(chain, log_prob) saved for this run and spec, or None."""
-    import io
 
-    import numpy as np
+    import numpy as np  # deferred: would load numpy
 
     row = store.db.execute(
         "SELECT chain FROM fits WHERE run_id=? AND spec=? ORDER BY id DESC LIMIT 1",

@@ -100,7 +100,7 @@ def _integral(x: np.ndarray, y: np.ndarray, spline, periodic: bool = False) -> f
 def resample_to_c(system: str, horizontal, vertical, cd, c_deg, gamma_deg) -> np.ndarray:
     """I (cd) on the C-γ grid ``c_deg`` × ``gamma_deg`` of a B or A grid, by cubic interpolation in
     its own angles; 0 outside the angles the grid covers (a floodlight file's front hemisphere)."""
-    from scipy.interpolate import RegularGridInterpolator
+    from scipy.interpolate import RegularGridInterpolator  # deferred: would load scipy
 
     h, v = np.asarray(horizontal, dtype=float), np.asarray(vertical, dtype=float)
     cd = np.asarray(cd, dtype=float)
@@ -126,7 +126,7 @@ def _lat_integral(lat_r: np.ndarray, cd: np.ndarray, rule: str) -> np.ndarray:
     the samples of I, times cos, integrated exactly), "trapezoid" (of I·cos) or "log" (the cubic
     through log I where a line is positive, rig.interp's kink-aware "log" mode)."""
     if rule == "cubic":
-        from scipy.interpolate import CubicSpline
+        from scipy.interpolate import CubicSpline  # deferred: would load scipy
 
         return np.array([_integral(lat_r, cd[:, j] * np.cos(lat_r), CubicSpline) for j in range(cd.shape[1])])
     if rule == "trapezoid":
@@ -138,7 +138,7 @@ def _lat_integral(lat_r: np.ndarray, cd: np.ndarray, rule: str) -> np.ndarray:
         part = ia * (np.sin(b) - np.sin(a))[:, None] + slope * ((b - a) * np.sin(b) + np.cos(b) - np.cos(a))[:, None]
         return part.sum(axis=0)
     if rule == "log":
-        from goniorig.interp import Piecewise
+        from goniorig.interp import Piecewise  # deferred: would load scipy
 
         lat_d = np.degrees(lat_r)
         return np.array(
@@ -154,7 +154,7 @@ def _lon_integral(lon_r: np.ndarray, along: np.ndarray, rule: str) -> float:
         return float(along[0] * 2 * np.pi)
     if rule in ("linear", "trapezoid") or lon_r.size < 3:
         return float(np.trapezoid(along, lon_r))
-    from scipy.interpolate import CubicSpline
+    from scipy.interpolate import CubicSpline  # deferred: would load scipy
 
     full = np.isclose(lon_r[-1] - lon_r[0], 2 * np.pi)
     return _integral(lon_r, along, CubicSpline, periodic=bool(full))
@@ -280,7 +280,7 @@ def flux_hv_u(system: str, horizontal, vertical, cd, c_gamma=None):
     rounding of the file's values enters as :func:`rounding_u` (a file's values carry six
     significant digits or fewer).
     """
-    from goniorig.photometry import richardson_u
+    from goniorig.photometry import richardson_u  # deferred: would load scipy
 
     lat, lon, by_lat = _by_latitude(system, horizontal, vertical, cd)
 

@@ -183,7 +183,7 @@ def observer_variation(dist: Distribution, opening: Opening, zone_lm, flux_lm: f
 def glare_sum(dist: Distribution, opening: Opening, t, r, endwise: bool) -> float:
     """Σ I² / (A_p d² p²) over the luminaires at (t, r) that CIE 117's table holds (see the module
     docstring), H = 1 m above the eye (cd²/m⁴ · … per m²)."""
-    from goniorig.photometry import intensity_at
+    from goniorig.photometry import intensity_at  # deferred: would load scipy
 
     t, r = np.asarray(t, dtype=float), np.asarray(r, dtype=float)
     h = 1.0

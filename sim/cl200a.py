@@ -32,7 +32,7 @@ def uv_prime_to_xy(u: float, v: float) -> tuple[float, float]:
 
 def cct_duv(u: float, v: float) -> tuple[float, float]:
     """(T_cp in K, Δuv) of a CIE 1976 (u′, v′) chromaticity (Ohno 2013 on CIE 1960 uv = (u′, 2v′/3))."""
-    import colour
+    import colour  # deferred: would load colour
 
     t, d = colour.uv_to_CCT(np.array([u, v / 1.5]), method="Ohno 2013")
     return float(t), float(d)

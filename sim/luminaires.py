@@ -31,7 +31,7 @@ _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
 
 def cct_to_uv_prime(cct_k: float, duv: float = 0.0) -> tuple[float, float]:
     """CIE 1976 (u′, v′) of a correlated colour temperature and Δuv (Ohno 2013, CIE 1960 uv; v′ = 1.5 v)."""
-    import colour
+    import colour  # deferred: would load colour
 
     u, v = colour.CCT_to_uv(np.array([cct_k, duv]), method="Ohno 2013")
     return float(u), float(1.5 * v)

@@ -28,6 +28,7 @@ from collections.abc import Callable
 from dynamixel_sdk import PortHandler
 
 from goniorig.drivers.base import ManualClock
+from goniorig.sim.pty import PtyServer
 
 #: the default modelled latency of one exchange (s): a USB serial adapter's turnaround
 DEFAULT_LATENCY_S = 0.001
@@ -272,6 +273,5 @@ def make_server(on_bytes: Callable[[bytes], None], clock, name: str, transport: 
         return VirtualServer(on_bytes, clock, name=name)
     if transport != "pty":
         raise ValueError(f"transport must be 'pty' or 'virtual', got {transport!r}")
-    from goniorig.sim.pty import PtyServer
 
     return PtyServer(on_bytes, name=name, clock=clock)

@@ -11,6 +11,8 @@ import unicodedata
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from goniorig.errors import ParseError
 
 #: Files larger than this are refused before they are read (the largest real IES/LDT files are ~1 MB).
@@ -114,7 +116,6 @@ MIN_PEAK_CD = 1e-6
 def check_intensities(path: str, cd, line: int | None, how: str) -> None:
     """The intensities (cd) after scaling (``how`` says by what): finite, at most :data:`MAX_CD`,
     and a peak of at least :data:`MIN_PEAK_CD` unless all are zero; else a ParseError."""
-    import numpy as np
 
     peak = float(np.max(cd)) if np.size(cd) else 0.0
     if not np.all(np.isfinite(cd)) or peak > MAX_CD:

@@ -18,6 +18,7 @@ import numpy as np
 
 from goniorig.distribution import Distribution, Symmetry
 from goniorig.errors import DataError, ParseError
+from goniorig.files import write_atomic
 from goniorig.formats._text import (
     MAX_WATTS,
     MIN_WATTS,
@@ -324,7 +325,7 @@ def _to_type_c(system: str, h: np.ndarray, v: np.ndarray, cd: np.ndarray):
     """A Type B or A grid (cd[i][j] at horizontal i, vertical j) on the C-γ grid of
     ``AB_GRID_DEG`` (rig.systems.resample_to_c), and the native grid it came from (laterally
     symmetric data mirrored): (c_deg, gamma_deg, cd, native)."""
-    from goniorig.systems import resample_to_c
+    from goniorig.systems import resample_to_c  # deferred: would load scipy
 
     if h[0] == 0 and h.size > 1:  # laterally symmetric: I(−h, v) = I(h, v)
         h = np.concatenate([-h[:0:-1], h])
@@ -476,8 +477,8 @@ def resampled_ab(dist: Distribution, system: str, step_deg: float = 2.5) -> tupl
     """(horizontal, vertical, cd[i][j]) of a C-γ distribution on the standard grid of a Type B or
     A file: B with H and V each from −90° to 90° (the hemisphere about the photometric axis), A with
     A and α the same, in steps of ``step_deg``; by the distribution's own interpolant."""
-    from goniorig.photometry import intensity_at
-    from goniorig.systems import resample_from_c
+    from goniorig.photometry import intensity_at  # deferred: would load scipy
+    from goniorig.systems import resample_from_c  # deferred: would load scipy
 
     if not 0 < step_deg <= 45 or abs(90.0 / step_deg - round(90.0 / step_deg)) > 1e-9:
         raise ValueError(f"the Type {system} step must divide 90°, got {step_deg:g}°")
@@ -522,7 +523,6 @@ def ies_text_ab(
 
 def write_ies(dist: Distribution, path: str | Path, version: str = "2019", filegen: float | None = None) -> None:
     """Write :func:`ies_text` to ``path`` (ASCII)."""
-    from goniorig.files import write_atomic
 
     write_atomic(path, ies_text(dist, version, filegen).encode("ascii"))
 

@@ -19,6 +19,7 @@ import numpy as np
 
 from goniorig.distribution import Distribution, Symmetry
 from goniorig.errors import ParseError
+from goniorig.files import write_atomic
 from goniorig.formats._text import (
     MAX_WATTS,
     MIN_WATTS,
@@ -323,7 +324,6 @@ def ldt_text(dist: Distribution, flux_lm: float | None = None) -> str:
 
 def write_ldt(dist: Distribution, path: str | Path, flux_lm: float | None = None) -> None:
     """Write :func:`ldt_text` to ``path`` (ASCII)."""
-    from goniorig.files import write_atomic
 
     write_atomic(path, ldt_text(dist, flux_lm).encode("ascii"))
 
