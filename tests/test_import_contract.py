@@ -159,3 +159,22 @@ def test_a_module_over_600_lines_says_why_in_its_docstring():
         if text.count("\n") > 600:
             doc = ast.get_docstring(ast.parse(text)) or ""
             assert "Size (over 600 lines):" in doc, m
+
+
+def test_an_import_inside_a_function_says_what_it_defers():
+    """Issue 26: an import is deferred into a function only to keep a heavy library out of its
+    module's import, and says so: "# deferred: would load numpy, scipy" (or a reason in its own
+    words, "(deferred: …)", "(here: …)")."""
+    for m, f in MODULES.items():
+        lines = f.read_text().split("\n")
+
+        def visit(node: ast.AST, in_function: bool, types_only: bool, module: str = m, lines: list = lines) -> None:
+            for child in ast.iter_child_nodes(node):
+                tc = isinstance(child, ast.If) and "TYPE_CHECKING" in ast.unparse(child.test)
+                if in_function and not (types_only or tc) and isinstance(child, (ast.Import, ast.ImportFrom)):
+                    text = "\n".join(lines[child.lineno - 1 : child.end_lineno])
+                    assert "deferred" in text or "(here:" in text, (module, child.lineno, text)
+                inside = in_function or isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef))
+                visit(child, inside, types_only or tc)
+
+        visit(ast.parse("\n".join(lines)), False, False)

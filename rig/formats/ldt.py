@@ -36,6 +36,7 @@ from goniorig.formats._text import (
     read_lines,
     tokens,
 )
+from goniorig.photometry import flux
 
 _HEADER_NUMBERS = {
     13: "length/diameter of luminaire (mm)",
@@ -254,8 +255,6 @@ def ldt_text(dist: Distribution, flux_lm: float | None = None) -> str:
     ``flux_lm`` is the luminaire flux written for absolute photometry (lamp count −1), to which the
     cd/klm values refer; by default it is computed with :func:`rig.photometry.flux`.
     """
-    from goniorig.photometry import flux  # local: photometry imports nothing from formats
-
     fr = flux(dist)
     ref = round(dist.lamp_lumens if dist.lamp_lumens is not None else (flux_lm or fr.flux_lm), 3)
     sym = dist.symmetry
