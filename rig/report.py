@@ -41,6 +41,7 @@ figure { margin: 1em 0 } figcaption { color: #555; font-size: 0.9em } img { max-
 @media print {
   body { margin: 0; max-width: none; font-size: 10pt }
   .summary { break-after: page } .summary img { max-height: 120mm }
+  figure img { max-height: 105mm; width: auto }  /* two diagrams to an A4 or Letter page */
   h2, h3 { break-after: avoid } tr, figure, img, li { break-inside: avoid }
   thead { display: table-header-group }
 }

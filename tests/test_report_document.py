@@ -90,6 +90,10 @@ def test_the_pdf_is_a_document_typeset_by_chromium(sim_run, tmp_path):
     assert "Cone diagram" in html and "<thead>" in html
     n = len(text.split("\f")) - 1
     assert n >= 5 and f"page {n} of {n}" in text
+    # two diagrams to a page (print CSS): each of these pairs of captions shares a page
+    page_of = lambda caption: next(i for i, p in enumerate(text.split("\f")) if caption in p)  # noqa: E731
+    assert page_of("Intensity against γ in both plane pairs") == page_of("Isocandela contours")
+    assert page_of("Isolux on the floor") == page_of("Cone diagram: the illuminance")
     # every page rendered by poppler is a real page, not blank
     subprocess.run(["pdftoppm", "-png", "-r", "30", str(pdf), str(tmp_path / "pg")], check=True, timeout=120)
     import matplotlib.image as mpimg
