@@ -1040,22 +1040,25 @@ def scan(
     display: Display | None = None,
     interrupts: Interrupts | None = None,
     store_options: StoreOptions | None = None,
+    source: JSON | None = None,
 ) -> Run:
     """Scan the luminaire (real devices, or the simulated rig with ``sim=True``) and return the run.
 
-    ``cfg`` (a :class:`rig.config.RigConfig`) replaces ``config`` and the overrides. A fault raises
-    :class:`rig.engine.ScanFailed` (its ``run_id`` names the stored, resumable run).
+    ``cfg`` (a :class:`goniorig.config.RigConfig`) replaces ``config`` and the overrides, with
+    ``source`` the record of where it came from (:func:`scan_config` returns both; stored with the
+    run). A fault raises :class:`goniorig.engine.ScanFailed` (its ``run_id`` names the stored,
+    resumable run). The config is validated and the plan built once.
     """
     from goniorig.runner import execute, plan_or_refuse  # deferred: would load colour, corner, …
 
     if cfg is None:
         cfg, source = scan_config(config, luminaire=luminaire, grid=grid, seed=seed, sim=sim, mode=mode)
-    else:
+    elif source is None:
         source = {"file": None, "overrides": {}, "sim": sim}
-    plan_or_refuse(cfg, sim=sim)  # before the store is touched
+    plan = plan_or_refuse(cfg, sim=sim)  # before the store is touched
     db = str(db) if db is not None else default_db()
     with open_store(db, options=store_options) as store:
-        result = execute(store, None, cfg, sim, display=display, interrupts=interrupts, source=source)
+        result = execute(store, None, cfg, sim, display=display, interrupts=interrupts, source=source, plan=plan)
     return Run(result.run_id, db, result.outcome, result.injected, result.driver_retries, store_options=store_options)
 
 

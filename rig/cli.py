@@ -363,7 +363,6 @@ def scan(
     db: DbOpt = None,
 ):
     """Scan the luminaire: move, settle, read and store every planned point, then report the flux."""
-    from goniorig.runner import plan_or_refuse  # deferred: would load colour, corner, …
 
     if not sim:
         for flag, value in (("--luminaire", luminaire), ("--seed", seed)):
@@ -374,10 +373,9 @@ def scan(
     if out:
         _folder_out(out, "rig scan")
 
-    cfg, _ = api.scan_config(config, luminaire=luminaire, grid=grid, seed=seed, sim=sim, mode=mode)
+    cfg, source = api.scan_config(config, luminaire=luminaire, grid=grid, seed=seed, sim=sim, mode=mode)
     if dry_run:
         return _print_dry_run(cfg, as_json, sim)
-    plan_or_refuse(cfg, sim=sim)
     if out:
         check_destination(out, folder=True)  # before the first move, not after the scan
     with contextlib.ExitStack() as stack:
@@ -385,15 +383,7 @@ def scan(
             stack.enter_context(_live_view(db, "latest", live_port))
         _scan_quietly(
             lambda display: api.scan(
-                config,
-                sim=sim,
-                luminaire=luminaire,
-                grid=grid,
-                seed=seed,
-                mode=mode,
-                db=db,
-                display=display,
-                store_options=_store_options(),
+                sim=sim, cfg=cfg, source=source, db=db, display=display, store_options=_store_options()
             ),
             db,
             None,

@@ -57,16 +57,18 @@ def execute(
     interrupts: Interrupts | None = None,
     source: dict | None = None,
     ask=None,
+    plan: Plan | None = None,
 ) -> ScanResult:
     """Run (or resume) ``run_id`` to the end of its plan, or until it is stopped.
 
     With ``run_id`` None a new run is made from ``cfg`` and ``source`` — only once every device has
     opened, so an absent or wrong device leaves nothing in the store. ``ask``: how the operator is
     asked to switch the luminaire or place the baffle (:mod:`rig.darkroom`; default: a prompt on
-    the terminal, answered with Enter).
+    the terminal, answered with Enter). ``plan``: a new run's plan where the caller has built it
+    (:func:`plan_or_refuse`), so that it is built once.
     """
     if run_id is None:
-        plan, start = plan_or_refuse(cfg, sim=sim), 0.0
+        plan, start = (plan if plan is not None else plan_or_refuse(cfg, sim=sim)), 0.0
     else:
         run = store.run(run_id)
         plan = Plan.from_json(run.plan, cfg.scan.steps(), cfg.scan.coverage)

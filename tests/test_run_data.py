@@ -88,3 +88,26 @@ def test_the_exports_drift_column_is_the_correction_applied_to_its_intensity(sim
     geometry = [r["intensity_cd"] * r["drift"] / (r["lux_mean"] - dark) for r in rows]
     assert len(rows) > 50 and max(geometry) == pytest.approx(min(geometry), rel=1e-9)
     assert any(r["drift"] != 1.0 for r in rows) and all("reference_ratio" in r for r in rows)
+
+
+def test_a_scan_validates_its_config_once_and_plans_once(tmp_path, monkeypatch):
+    """``rig scan``: the config is validated once (its source record kept with the run) and the
+    plan built once, by the library, before the store is touched."""
+    from goniorig import config, runner as runner_mod
+
+    calls: collections.Counter = collections.Counter()
+    for owner, name in ((config, "from_dict"), (runner_mod, "plan_or_refuse")):
+        original = getattr(owner, name)
+
+        def counted(*args, _original=original, _name=name, **kwargs):
+            calls[_name] += 1
+            return _original(*args, **kwargs)
+
+        monkeypatch.setattr(owner, name, counted)
+    db = tmp_path / "runs.sqlite"
+    r = runner.invoke(app, ["scan", "--sim", "--grid", "90x45", "--db", str(db), "--json"])
+    assert r.exit_code == 0, r.output
+    assert calls["from_dict"] == 1 and calls["plan_or_refuse"] == 1, calls
+    with Store(db) as st:
+        (run,) = st.runs()
+    assert run.config_source == {"file": None, "overrides": {"scan.grid": "90x45"}, "sim": True}
