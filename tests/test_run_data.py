@@ -93,7 +93,8 @@ def test_the_exports_drift_column_is_the_correction_applied_to_its_intensity(sim
 def test_a_scan_validates_its_config_once_and_plans_once(tmp_path, monkeypatch):
     """``rig scan``: the config is validated once (its source record kept with the run) and the
     plan built once, by the library, before the store is touched."""
-    from goniorig import config, runner as runner_mod
+    from goniorig import config
+    from goniorig import runner as runner_mod
 
     calls: collections.Counter = collections.Counter()
     for owner, name in ((config, "from_dict"), (runner_mod, "plan_or_refuse")):
