@@ -506,7 +506,8 @@ class RunSnapshot(_Measured):
         self.data = RunData(run, data.points, data.events)
         self.run_id = self.label = data.run_id
         self._flux: RunFlux | DataError | None = None
-        self._colour: list[RunColour | None] = []
+        self._colour: RunColour | None = None
+        self._colour_done = False  # colour() computed (its answer may be None)
 
     @property
     def run(self) -> RunRow:
@@ -552,11 +553,11 @@ class RunSnapshot(_Measured):
 
     def colour(self) -> RunColour | None:
         """Colour over angle (:class:`goniorig.colour.RunColour`), or None when no colour was measured."""
-        if not self._colour:
+        if not self._colour_done:
             from goniorig.colour import run_colour  # deferred: would load colour, corner, …
 
-            self._colour.append(run_colour(self.run, self.points))
-        return self._colour[0]
+            self._colour, self._colour_done = run_colour(self.run, self.points), True
+        return self._colour
 
     def complete_flux(self) -> RunFlux:
         """The flux of a run that has every planned point, or DataError with why it has no total."""

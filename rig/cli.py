@@ -363,7 +363,6 @@ def scan(
     db: DbOpt = None,
 ):
     """Scan the luminaire: move, settle, read and store every planned point, then report the flux."""
-
     if not sim:
         for flag, value in (("--luminaire", luminaire), ("--seed", seed)):
             if value is not None:

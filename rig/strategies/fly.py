@@ -359,12 +359,10 @@ class FlyStrategy:
         v = dc / period
         g = ctx.gantry
         gamma = ring[0].gamma
-        sweeps = isinstance(g, SweepingPositioner)
-        v_min, v_max = (0.0, 0.0)  # deg/s: the slowest profile, the fastest
-        accel = 0.0  # deg/s²
-        if isinstance(g, SweepingPositioner):
-            v_min, v_max = g.velocity_range("azimuth")
-            accel = g.acceleration("azimuth")
+        sweeper = g if isinstance(g, SweepingPositioner) else None
+        sweeps = sweeper is not None
+        v_min, v_max = sweeper.velocity_range("azimuth") if sweeper else (0.0, 0.0)  # deg/s: slowest, fastest
+        accel = sweeper.acceleration("azimuth") if sweeper else 0.0  # deg/s²
         if windows is None or not sweeps or not v_min <= v <= v_max:
             why = (
                 "the meter's windows are not locked"
