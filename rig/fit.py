@@ -358,6 +358,57 @@ class Posterior:
             else np.sum(r2, axis=1) / var[:, 0] + n * np.log(var[:, 0])
         ) - 0.5 * n * math.log(2 * math.pi)
 
+    def _axial_cos(self, x: np.ndarray) -> np.ndarray:
+        """cos γ in the luminaire frame, (rows, points), or (1, points) for an untilted axis (the
+        same for every row: −u_z, computed once per set of directions)."""
+        u = self.data.u
+        if "tilt_x" in self.ix:
+            return self.cos_gamma(x)
+        if getattr(self, "_cos_for", None) is not u:
+            self._cos_for, self._cos0 = u, -u[None, :, 2]
+        return self._cos0
+
+    def log_density(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(log prior, log likelihood) of each row of finite parameters, in one pass that shares
+        (Φ, s, I₀), the noise terms and the gain between them: the sampler's density, the same
+        numbers as :meth:`log_prior` and :meth:`loglike` (to rounding; a test holds them to it). The
+        likelihood of a row outside the prior's support is not meaningful (its prior is −∞)."""
+        ix, d = self.ix, self.data
+        phi, s, i0 = self.phi_s_i0(x)
+        lphi = np.log(phi)
+        ok = (lphi >= LOG_PHI[0]) & (lphi <= LOG_PHI[1])
+        for name, (lo, hi) in self.model.bounds.items():
+            v = x[:, ix[name]]
+            ok &= (v >= lo) & (v <= hi)
+        if "tilt_x" in ix:
+            ok &= np.hypot(x[:, ix["tilt_x"]], x[:, ix["tilt_y"]]) <= TILT_MAX
+        mu = i0[:, None] * self.model.relative(self._axial_cos(x), s)
+        lp: np.ndarray | float = 0.0
+        if "log_gain" in ix:
+            u = x[:, ix["log_gain"]]
+            ok &= (u >= LOG_GAIN[0]) & (u <= LOG_GAIN[1])
+            g = np.exp(u)
+            lp = -0.5 * ((g - 1.0) / self.gain_sigma) ** 2 + u
+            mu = g[:, None] * mu
+        mu = mu * d.geom[None, :]
+        if "offset" in ix:
+            b = x[:, ix["offset"]]
+            ok &= (b >= self.offset_range[0]) & (b <= self.offset_range[1])
+            mu = mu + b[:, None]
+        r2 = (d.lux[None, :] - mu) ** 2
+        n = mu.shape[1]
+        if self.spec.noise:
+            lf, ls0 = self.noise_terms(x)
+            ok &= (lf >= LOG_F[0]) & (lf <= LOG_F[1]) & (ls0 >= self.log_sigma0[0]) & (ls0 <= self.log_sigma0[1])
+            var = (np.exp(lf)[:, None] * mu) ** 2 + np.exp(2 * ls0)[:, None]
+            ll = -0.5 * np.sum(r2 / var + np.log(var), axis=1)
+        else:
+            lsg = x[:, ix["log_sigma"]]
+            ok &= (lsg >= self.log_sigma0[0]) & (lsg <= math.log(d.e_max))
+            var1 = np.exp(2 * lsg)
+            ll = -0.5 * (np.sum(r2, axis=1) / var1 + n * np.log(var1))
+        return np.where(ok, lp, -np.inf), ll - 0.5 * n * math.log(2 * math.pi)
+
     def __call__(self, x: np.ndarray) -> np.ndarray:
         x = np.atleast_2d(x)
         finite = np.all(np.isfinite(x), axis=1)  # an optimiser's step can be NaN: no density there
@@ -366,13 +417,10 @@ class Posterior:
             if finite.any():
                 out[finite] = self(x[finite])
             return out
-        lp = self.log_prior(x)
-        out = np.full(x.shape[0], -np.inf)
-        good = np.isfinite(lp)
-        if np.any(good):
-            ll = self.loglike(x[good])
-            out[good] = lp[good] + np.where(np.isfinite(ll), ll, -np.inf)
-        return out
+        with np.errstate(all="ignore"):  # a row outside the support may overflow; its prior is −∞
+            lp, ll = self.log_density(x)
+        good = np.isfinite(lp) & np.isfinite(ll)
+        return np.where(good, lp + np.where(good, ll, 0.0), -np.inf)
 
 
 # -------------------------------------------------------------------------------------------- fitting

@@ -77,17 +77,66 @@ def k_threshold(n_draws: int) -> float:
     return min(1.0 - 1.0 / math.log10(n_draws), 0.7)
 
 
+def _gpd_fit_rows(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_gpd_fit` of each row of ``x`` (rows, n): sorted positive exceedances, one set per row."""
+    n = x.shape[1]
+    prior_bs, prior_k = 3.0, 10.0
+    m = 30 + int(math.sqrt(n))
+    b = 1.0 - np.sqrt(m / (np.arange(1, m + 1) - 0.5))
+    b = b[None, :] / (prior_bs * x[:, int(n / 4 + 0.5) - 1])[:, None] + (1.0 / x[:, -1])[:, None]
+    k = np.log1p(-b[:, :, None] * x[:, None, :]).mean(axis=2)
+    len_scale = n * (np.log(-(b / k)) - k - 1.0)
+    w = 1.0 / np.exp(len_scale[:, None, :] - len_scale[:, :, None]).sum(axis=2)
+    w = np.where(w >= 10 * np.finfo(float).eps, w, 0.0)
+    w /= w.sum(axis=1, keepdims=True)
+    b_post = np.sum(b * w, axis=1)
+    k_post = np.log1p(-b_post[:, None] * x).mean(axis=1)
+    sigma = -k_post / b_post
+    return (n * k_post + prior_k * 0.5) / (n + prior_k), sigma
+
+
+def _loo_rows(ll: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(elpd, k̂, done) of each point of ``ll`` (S draws, n points) at once, by sorting each
+    point's draws: :func:`psis_weights` and elpd = log Σ w p(y|θ) for every point whose tail is the
+    usual one (exactly M ratios above the cut-off, which is above the smallest positive double);
+    ``done`` is False for the others (ties at the cut-off, a vanishing cut-off), which
+    :func:`psis_loo` takes one by one."""
+    s, n = ll.shape
+    x = np.sort(-ll.T, axis=1)  # each point's log ratios, ascending: (n, S)
+    x -= x[:, -1:]
+    lls = -(x + (-ll.T).max(axis=1, keepdims=True))  # the log-likelihood of the same draws
+    tail = int(math.ceil(min(0.2 * s, 3.0 * math.sqrt(s))))
+    cutoff = x[:, -tail - 1]
+    done = (cutoff > math.log(np.finfo(float).tiny)) & (np.sum(x > cutoff[:, None], axis=1) == tail) & (tail > 4)
+    k = np.full(n, math.inf)
+    rows = np.nonzero(done)[0]
+    for chunk in np.array_split(rows, max(1, rows.size // 256)) if rows.size else []:
+        exceed = np.exp(x[chunk, -tail:]) - np.exp(cutoff[chunk])[:, None]
+        kc, sigma = _gpd_fit_rows(exceed)
+        k[chunk] = kc
+        ok = np.isfinite(kc)
+        probs = (np.arange(tail) + 0.5) / tail
+        kk, ss = kc[ok, None], sigma[ok, None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            q = np.where(np.abs(kk) < 1e-12, -ss * np.log1p(-probs), ss * np.expm1(-kk * np.log1p(-probs)) / kk)
+        rows_ok = chunk[ok]
+        x[rows_ok, -tail:] = np.minimum(np.log(q + np.exp(cutoff[rows_ok])[:, None]), 0.0)
+        x[rows_ok, :-tail] = np.minimum(x[rows_ok, :-tail], 0.0)
+    lw = x - logsumexp(x, axis=1, keepdims=True)
+    return logsumexp(lw + lls, axis=1), k, done
+
+
 def psis_loo(loglik: np.ndarray) -> dict:
     """PSIS-LOO from the pointwise log-likelihood of posterior draws, shape (S draws, n points).
 
     Returns elpd_loo, p_loo, se, the pointwise elpd, the k̂ of each point and how many exceed the
-    reliability limit.
+    reliability limit. The points are smoothed all at once (:func:`_loo_rows`); a point whose
+    tail is unusual is taken alone (:func:`psis_weights`), with the same result.
     """
     ll = np.asarray(loglik, dtype=float)
     s, n = ll.shape
-    elpd = np.empty(n)
-    khat = np.empty(n)
-    for i in range(n):
+    elpd, khat, done = _loo_rows(ll)
+    for i in np.nonzero(~done)[0]:
         lw, khat[i] = psis_weights(-ll[:, i])
         elpd[i] = logsumexp(lw + ll[:, i])
     lppd = float(np.sum(logsumexp(ll, axis=0) - math.log(s)))

@@ -50,9 +50,9 @@ class LuminaireModel:
 
 
 def _cos_power(cg: np.ndarray, s: np.ndarray) -> np.ndarray:
-    cg = np.clip(cg, 0.0, None)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(cg > 0, np.exp(s[:, None] * np.log(np.where(cg > 0, cg, 1.0))), 0.0)
+    """cosˢ γ where cos γ > 0, else 0, for s > 0 (a column): exp(s · ln cos γ), ln 0 = −∞ giving 0."""
+    with np.errstate(divide="ignore"):
+        return np.exp(s[:, None] * np.log(np.maximum(cg, 0.0)))
 
 
 def _spot_initial(cos_g: np.ndarray, i_obs: np.ndarray) -> dict[str, float]:

@@ -264,9 +264,13 @@ def _reads(method):
         except RigError:
             raise
         except sqlite3.DatabaseError as exc:
-            raise DamagedStore(f"{self.path}: damaged run database ({' '.join(str(exc).split())})") from None
+            what = " ".join(str(exc).split())
         except (ValueError, TypeError, KeyError) as exc:
-            raise DamagedStore(f"{self.path}: damaged run database (unreadable stored value: {exc})") from None
+            what = f"unreadable stored value: {exc}"
+        # raised outside the handler, so the error does not hold the failed read's traceback: its
+        # frames hold the half-read cursor, and SQLite keeps a closed connection open (its WAL and
+        # shared-memory files beside the database) for as long as a statement is alive
+        raise DamagedStore(f"{self.path}: damaged run database ({what})")
 
     wrapper.__name__ = method.__name__
     wrapper.__doc__ = method.__doc__

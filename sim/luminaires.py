@@ -278,16 +278,33 @@ class Tabulated(Luminaire):
     def _c_breaks(self) -> np.ndarray:
         return self.c_deg
 
+    def _along_gamma(self, plane: np.ndarray, g: np.ndarray) -> np.ndarray:
+        """I (cd) of the planes ``plane`` (indices into ``cd``) at γ ``g`` (deg), one per point.
+
+        Linear in γ between the tabulated angles, ``cd[:, 0]`` below the first and 0 beyond the
+        last: the same numbers as ``np.interp(g, gamma_deg, row, left=row[0], right=0)`` row by
+        row (its formula, slope·(γ − γⱼ) + Iⱼ), for only the planes each point needs.
+        """
+        gd, cd = self.gamma_deg, self.cd
+        if gd.size == 1:
+            return np.where(g > gd[0], 0.0, cd[plane, 0])
+        j = np.clip(np.searchsorted(gd, g, side="right") - 1, 0, gd.size - 2)
+        lo, hi = cd[plane, j], cd[plane, j + 1]
+        out = (hi - lo) / (gd[j + 1] - gd[j]) * (g - gd[j]) + lo
+        out = np.where(g == gd[-1], cd[plane, -1], out)
+        out = np.where(g < gd[0], cd[plane, 0], out)
+        return np.where(g > gd[-1], 0.0, out)
+
     def _intensity_local(self, c_deg, gamma_deg):
         c = np.asarray(c_deg, dtype=float) % 360.0
         g = np.asarray(gamma_deg, dtype=float)
-        rows = np.array([np.interp(g.ravel(), self.gamma_deg, row, left=row[0], right=0.0) for row in self.cd])
+        gr = g.ravel()
         if self.c_deg.size == 1:
-            return rows[0].reshape(g.shape)
+            return self._along_gamma(np.zeros(gr.size, dtype=int), gr).reshape(g.shape)
         cc = np.append(self.c_deg, self.c_deg[0] + 360.0)
-        rows = np.vstack([rows, rows[:1]])
         cf = np.where(c.ravel() < self.c_deg[0], c.ravel() + 360.0, c.ravel())
         k = np.clip(np.searchsorted(cc, cf, side="right") - 1, 0, cc.size - 2)
         frac = (cf - cc[k]) / (cc[k + 1] - cc[k])
-        idx = np.arange(cf.size)
-        return (rows[k, idx] * (1 - frac) + rows[k + 1, idx] * frac).reshape(g.shape)
+        below = self._along_gamma(k, gr)
+        above = self._along_gamma((k + 1) % self.c_deg.size, gr)
+        return (below * (1 - frac) + above * frac).reshape(g.shape)

@@ -81,23 +81,15 @@ def test_results_are_typed_objects_that_read_as_their_json(sim_run, tmp_path):
     assert exp.resampled is False  # the session run was measured on the export's 15 × 5 grid
 
 
-@pytest.mark.wire
-def test_the_api_is_clean_under_mypy_strict():
-    """``.ci/typecheck``: mypy --strict over goniorig.api, its result types, the package's lazy
-    names and examples/from_python.py (a user's script), on the repository's mapped sources."""
-    mypy = Path(sys.executable).with_name("mypy")
-    if not mypy.exists():
-        pytest.skip("mypy is not installed in this environment (the test extra installs it)")
-    r = subprocess.run(
-        ["bash", str(ROOT / ".ci" / "typecheck")],
-        capture_output=True,
-        text=True,
-        timeout=600,
-        env={**__import__("os").environ, "MYPY": str(mypy)},
-    )
-    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-1000:]
-    assert "Success: no issues found in 4 source files" in r.stdout  # the API, --strict
-    assert r.stdout.count("Success: no issues found") == 2  # then the drivers and the scan layer
+def test_ci_runs_mypy_strict_over_the_api():
+    """``.ci/typecheck`` (mypy --strict over goniorig.api, its result types, the package's lazy
+    names and examples/from_python.py, then mypy over the drivers and the scan layer) is a step of
+    ``.ci/run``, after the README's test command: it ran here too until session 16, where it cost
+    19 s of the suite to repeat what CI's own step judges."""
+    run = (ROOT / ".ci" / "run").read_text()
+    assert "bash .ci/typecheck" in run.split('bash -c "$test_cmd"', 1)[1]
+    script = (ROOT / ".ci" / "typecheck").read_text()
+    assert "--strict" in script and "goniorig/api.py goniorig/results.py from_python.py" in script
 
 
 def test_a_file_through_the_api(tmp_path):

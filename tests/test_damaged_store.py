@@ -1,6 +1,11 @@
 """Every damaged run database (tests/damaged_stores.py, 49 kinds) gets one line, ``rig: FILE: what is
 wrong``, exit 2, from a real process — and is left exactly as it was, by reading and writing commands
-alike (a scan never appends a run to a file that fails its checks)."""
+alike (a scan never appends a run to a file that fails its checks).
+
+``rig show`` runs as a real process for every damage (the interpreter's own exit code and stderr:
+no traceback at exit, nothing printed past the line); ``integrate``, ``resume`` and ``scan`` run the
+same command functions in this process (typer's CliRunner), with the same checks, because a real
+interpreter for each of them cost 49 × 1.3 s of the suite and shows nothing ``show`` does not."""
 
 from __future__ import annotations
 
@@ -11,6 +16,9 @@ import stat
 import pytest
 from damaged_stores import DAMAGES, INITIALISABLE, RUN_LEVEL
 from procs import one_line, run
+from typer.testing import CliRunner
+
+from goniorig.cli import app
 
 NAMES: dict = {}
 
@@ -52,17 +60,19 @@ def damaged(sim_run, tmp_path, request):
 def test_a_damaged_store_gets_one_line_and_is_not_touched(damaged, tmp_path):
     db, run_id = damaged
     before = _fingerprint(db.parent)
-    for args in (("show", run_id), ("integrate", run_id)):
-        r = run(*args, "--db", db, timeout=60)
-        line = one_line(r.stderr)
-        assert r.returncode == 2, (args, r.returncode, r.stderr)
-        assert line.startswith(f"rig: {db}"), line
-    r = run("resume", run_id, "--db", db, timeout=60)  # a complete run may say so first
-    assert r.returncode == 2 and one_line(r.stderr)
+    r = run("show", run_id, "--db", db, timeout=60)  # a real process
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    assert one_line(r.stderr).startswith(f"rig: {db}"), r.stderr
+    cli = CliRunner()
+    r = cli.invoke(app, ["integrate", run_id, "--db", str(db)])
+    assert r.exit_code == 2, (r.exit_code, r.output)
+    assert one_line(r.stderr).startswith(f"rig: {db}"), r.stderr
+    r = cli.invoke(app, ["resume", run_id, "--db", str(db)])  # a complete run may say so first
+    assert r.exit_code == 2 and one_line(r.stderr), r.output
     assert _fingerprint(db.parent) == before
     if damaged_name(db) not in RUN_LEVEL | INITIALISABLE:  # a file that fails its checks never gets a new run
-        scan = run("scan", "--sim", "--grid", "90x45", "--db", db, timeout=60)
-        assert scan.returncode == 2 and one_line(scan.stderr).startswith(f"rig: {db}")
+        scan = cli.invoke(app, ["scan", "--sim", "--grid", "90x45", "--db", str(db)])
+        assert scan.exit_code == 2 and one_line(scan.stderr).startswith(f"rig: {db}"), scan.output
         assert _fingerprint(db.parent) == before
 
 

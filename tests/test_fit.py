@@ -398,3 +398,41 @@ def test_a_nested_variant_that_gains_nothing_is_not_sampled_and_changes_no_choic
         assert why["gain"] < len(full.results[name].names) - len(full.results[why["nested_in"]].names)
     assert screened.chosen == full.chosen == "lambert"
     assert screened.result.params == full.result.params
+
+
+@pytest.mark.parametrize(
+    "spec",
+    [
+        ModelSpec("spot", tilt=True, offset=True, gain=True),
+        ModelSpec("spot"),
+        ModelSpec("lambert", offset=True),
+        ModelSpec("iso", gain=True),
+        ModelSpec("spot", tilt=True, noise=False),
+    ],
+    ids=lambda s: (
+        f"{s.model}{'+tilt' if s.tilt else ''}{'+offset' if s.offset else ''}{'+gain' if s.gain else ''}"
+        f"{'' if s.noise else '-noise'}"
+    ),
+)
+def test_the_samplers_one_pass_density_is_the_prior_times_the_likelihood(spec):
+    """The sampler's density (Posterior.__call__, one pass over the shared terms) against the
+    separate log_prior + loglike, at draws around the mode (inside the support) and far from it
+    (outside, where both must say −∞): equal to rounding, and −∞ exactly where the prior is."""
+    from goniorig.fit import _start, find_mode
+
+    data = synthetic(WarnSpot(900.0, s=8.0, tilt_deg=3.0, tilt_azimuth_deg=20.0), noise=0.01, dc=30, dg=10, seed=5)
+    post = Posterior(spec, data)
+    rng = np.random.default_rng(7)
+    mode = find_mode(post)
+    near = _start(post, mode, 40, rng)
+    far = mode + rng.standard_normal((200, mode.size)) * np.maximum(np.abs(mode), 1.0)
+    for x in (near, far, np.vstack([near[:3], [np.full(mode.size, np.nan)]])):
+        joint = post(x)
+        finite = np.all(np.isfinite(x), axis=1)
+        with np.errstate(all="ignore"):
+            lp = np.where(finite, post.log_prior(np.where(np.isfinite(x), x, 0.0)), -np.inf)
+            ll = post.loglike(np.where(np.isfinite(x), x, 0.0))
+        inside = np.isfinite(lp) & np.isfinite(ll)
+        assert np.array_equal(np.isfinite(joint), inside)
+        np.testing.assert_allclose(joint[inside], (lp + ll)[inside], rtol=1e-12, atol=1e-9)
+    assert np.isfinite(post(near)).all() and not np.isfinite(post(far)).all()

@@ -112,3 +112,27 @@ def test_a_scan_validates_its_config_once_and_plans_once(tmp_path, monkeypatch):
     with Store(db) as st:
         (run,) = st.runs()
     assert run.config_source == {"file": None, "overrides": {"scan.grid": "90x45"}, "sim": True}
+
+
+def test_a_damaged_read_leaves_the_database_closed(sim_run_copy):
+    """A read that meets damage half-way through a table (bad JSON in one event) raised an error
+    that held the half-read cursor, and SQLite kept the 'closed' connection open while the error
+    lived: a notebook that caught it, or a test that ran the command in-process, had the store's
+    WAL and shared-memory files left beside it. The error now holds no cursor."""
+    import gc
+
+    from damaged_stores import DAMAGES
+
+    from goniorig import api
+    from goniorig.store import DamagedStore
+
+    db, run_id = sim_run_copy
+    DAMAGES["event-data-bad-json"](db, run_id)
+    gc.disable()  # a collection would close the connection and hide the defect
+    try:
+        with pytest.raises(DamagedStore) as caught:
+            api.open_run(run_id, db).summary()
+        assert sorted(p.name for p in db.parent.iterdir() if p.name.startswith(db.name)) == [db.name]
+        assert caught.value.__context__ is None
+    finally:
+        gc.enable()
