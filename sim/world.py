@@ -185,6 +185,16 @@ class ServoMotion:
         if self.frozen_at is not None:
             return np.full(tau.shape, self.goal)
         a, ta, tt = self.a, self.t_acc, self.t_total
+        dt = tau - tt
+        dyn = self.dyn
+        if abs(self.goal - self.p0) > 0.5:
+            w = 2 * math.pi * dyn.settle_freq_hz
+            env = dyn.settle_amplitude_ticks * np.exp(-np.maximum(dt, 0.0) / dyn.settle_tau_s)
+            settled = self.goal + self.sign * env * np.cos(w * dt)
+        else:
+            settled = np.full(tau.shape, self.goal)
+        if tau.size and tau.min() >= tt and tau.min() >= 0:  # all after the profile (a window at rest)
+            return settled
         vp = a * ta
         total = a * ta * ta + vp * (tt - 2 * ta)
         r = tt - tau
@@ -194,14 +204,6 @@ class ServoMotion:
             total,
         )
         out = self.p0 + self.sign * d
-        dt = tau - tt
-        dyn = self.dyn
-        if abs(self.goal - self.p0) > 0.5:
-            w = 2 * math.pi * dyn.settle_freq_hz
-            env = dyn.settle_amplitude_ticks * np.exp(-np.maximum(dt, 0.0) / dyn.settle_tau_s)
-            settled = self.goal + self.sign * env * np.cos(w * dt)
-        else:
-            settled = np.full(tau.shape, self.goal)
         out = np.where(tau < tt, out, settled)
         if tt == 0 and self.goal == self.p0:
             out = np.where(tau >= 0, self.goal, out)
