@@ -463,9 +463,13 @@ class World:
             return mo.ambient_lx + self.stray_lx() * factor
         # a meter held still (a gate reading, a settled point) sees one direction many times: the
         # luminaire (a disk integrates over its face) is evaluated once per distinct direction
-        distinct, back = np.unique(np.column_stack([c, g]), axis=0, return_inverse=True)
-        ud = direction(distinct[:, 0], distinct[:, 1])
-        e = np.asarray(self.luminaire.illuminance(ud * d, -ud), dtype=float)[np.ravel(back)]
+        if c.size and c.min() == c.max() and g.min() == g.max():  # at rest: one direction
+            ud = direction(c[:1], g[:1])
+            e = np.repeat(np.asarray(self.luminaire.illuminance(ud * d, -ud), dtype=float), c.size)
+        else:
+            distinct, back = np.unique(np.column_stack([c, g]), axis=0, return_inverse=True)
+            ud = direction(distinct[:, 0], distinct[:, 1])
+            e = np.asarray(self.luminaire.illuminance(ud * d, -ud), dtype=float)[np.ravel(back)]
         return (e + self.stray_lx()) * factor + mo.ambient_lx
 
     # ------------------------------------------------------------------ electrical

@@ -1,9 +1,19 @@
+import os
 import sys
 from pathlib import Path
 
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
+
+# The suite starts hundreds of Python processes (xdist's workers, the wire lane's `rig` processes).
+# Where the environment says not to write bytecode (PYTHONDONTWRITEBYTECODE, set in some containers),
+# every one of them compiled the package again, and pytest rewrote every test module's asserts again
+# in each worker (about 3.5 s a worker and 70 ms a `rig` process on this machine). The suite keeps
+# bytecode caches (in the gitignored __pycache__ folders) for itself and the processes it starts;
+# what they run is the same.
+os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
+sys.dont_write_bytecode = False
 
 from leaks import no_leaks  # noqa: E402,F401  (fixture)
 

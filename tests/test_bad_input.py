@@ -196,6 +196,7 @@ def test_mutated_files_raise_only_parse_errors(suffix, good, data):
         (["read", "--port", "x", "--photometer", "t10a", "--count", "0"], "rig: Invalid value for '--count'"),
     ],
 )
+@pytest.mark.wire  # a real `python -m goniorig` process
 def test_usage_errors_are_one_line_and_exit_2(args, message):
     import subprocess
     import sys

@@ -14,6 +14,9 @@ from goniorig.cli import app
 RIG = [sys.executable, "-m", "goniorig"]
 runner = CliRunner()
 
+#: real `rig sim serve` processes on ptys and 127.0.0.1 (issue 22: the wire lane)
+pytestmark = pytest.mark.wire
+
 
 @pytest.fixture(scope="module")
 def served():
@@ -86,7 +89,6 @@ def test_bad_port_exits_2():
     assert "serial port /dev/does-not-exist does not exist" in r.stderr
 
 
-@pytest.mark.wire
 def test_serve_stops_on_sigterm_and_sigint():
     for sig in (signal.SIGTERM, signal.SIGINT):
         proc = subprocess.Popen([*RIG, "sim", "serve"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)

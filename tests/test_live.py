@@ -55,6 +55,7 @@ def test_a_running_scan_shows_its_progress_and_time_left(sim_run_copy):
     assert s["eta_rig_s"] > 0
 
 
+@pytest.mark.wire  # a server on 127.0.0.1
 def test_the_server_serves_the_page_and_the_state_and_leaves_nothing_running(sim_run_copy, no_leaks):
     db, run_id = sim_run_copy
     with LiveServer(db, run_id) as server:
@@ -71,6 +72,7 @@ def test_the_server_serves_the_page_and_the_state_and_leaves_nothing_running(sim
         LiveServer(db, run_id, host="0.0.0.0")
 
 
+@pytest.mark.wire  # 127.0.0.1 and a Chromium process
 @pytest.mark.skipif(
     chromium() is None,
     reason="headless Chromium is not installed here (.ci/run installs Debian's chromium with apt-get when it can)",
@@ -102,6 +104,7 @@ def test_the_page_in_headless_chromium_draws_the_points_as_they_arrive(sim_run, 
     assert float(np.mean(np.abs(a[..., :3] - b[..., :3]))) > 1e-3  # the drawing changed between the two
 
 
+@pytest.mark.wire  # a server on 127.0.0.1
 def test_rig_live_refuses_a_bad_port(sim_run_copy):
     db, _ = sim_run_copy
     with LiveServer(db) as taken:

@@ -27,6 +27,7 @@ def type_c_rows(tmp_path_factory):
     return evaluate(tmp_path_factory.mktemp("cal"), stated_flux, families)
 
 
+@pytest.mark.slow  # a calibration over many distributions (the slow marker's own example)
 @pytest.mark.parametrize("cls", CLASSES)
 def test_type_c_uncertainty_is_calibrated_in_every_grid_class(type_c_rows, cls):
     n, _, k2, rms, _ = class_figures(type_c_rows, "C", cls)
@@ -72,6 +73,7 @@ def type_b_rows(tmp_path_factory):
     return evaluate(tmp_path_factory.mktemp("calb"), stated_flux, ("type B flood",), steps=steps)
 
 
+@pytest.mark.slow  # a calibration over many distributions (the slow marker's own example)
 @pytest.mark.parametrize("cls", CLASSES)
 def test_type_b_uncertainty_is_calibrated_in_every_grid_class(type_b_rows, cls):
     # five floods (tests/calibration_cases.py) on H/V grids of 2.5° to 22.5°: k = 2 coverage and the

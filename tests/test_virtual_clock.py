@@ -133,6 +133,7 @@ def test_the_same_scan_is_identical_idle_and_beside_two_busy_loops(tmp_path, mod
     assert a["flux_u_lm"] == b["flux_u_lm"]
 
 
+@pytest.mark.slow  # two whole default scans through the command
 def test_the_default_scan_prints_the_same_result_line_every_time(tmp_path):
     lines = []
     for k in range(2):
