@@ -37,6 +37,8 @@ def crc16(data: bytes) -> int:
 
 def stuff(body: bytes) -> bytes:
     """Insert 0xFD after every FF FF FD in INST..PARAMS (the transmit rule)."""
+    if b"\xff\xff\xfd" not in body:  # nothing to stuff (nearly every packet)
+        return bytes(body)
     out = bytearray()
     for b in body:
         out.append(b)
@@ -47,6 +49,8 @@ def stuff(body: bytes) -> bytes:
 
 def unstuff(body: bytes) -> bytes:
     """Remove the 0xFD inserted after each FF FF FD (the receive rule), scanning the original bytes."""
+    if b"\xff\xff\xfd" not in body:  # nothing stuffed (nearly every packet)
+        return bytes(body)
     out = bytearray()
     i = 0
     while i < len(body):

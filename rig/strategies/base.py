@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 from goniorig.config import RigConfig
@@ -42,6 +42,19 @@ class Context:
     event: Callable[..., None]
     stop_requested: Callable[[], bool]
     light_switch: Callable[[str], None] | None = None
+    _asked: dict[type, tuple[object, bool]] = field(default_factory=dict, init=False, repr=False)
+
+    def provides(self, device: object, protocol: type) -> bool:
+        """``isinstance(device, protocol)`` for a capability protocol, remembered for this device
+        object (a device reopened after a fault is a new object, and is asked again). A
+        runtime-checkable protocol's isinstance looks up each of its members on the device, through
+        the executor's role wrapper; the strategies ask per reading."""
+        known = self._asked.get(protocol)
+        if known is not None and known[0] is device:
+            return known[1]
+        answer = isinstance(device, protocol)
+        self._asked[protocol] = (device, answer)
+        return answer
 
     @property
     def gantry(self) -> Positioner:

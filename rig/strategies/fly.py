@@ -328,7 +328,7 @@ class FlyStrategy:
             g.start_move({"azimuth": then[0], "elevation": then[1]})
         clock.sleep(max(0.0, t1 + late - clock.now()))
         t_ask = clock.now()
-        r = read_reply(ctx.photometer)
+        r = read_reply(ctx)
         k = windows.window_of(t_ask, clock.now())
         if k is None or windows.bounds(k)[0] < b - 1e-9 or (then is not None and windows.bounds(k)[0] > b + 1e-9):
             return None  # not the window at rest (a slow reply, or a later window while the arm moved)
@@ -502,7 +502,7 @@ class FlyStrategy:
                 stream.append((t, angles["azimuth"], angles["elevation"]))
                 if clock.now() >= next_read:
                     t_ask = clock.now()
-                    r = read_reply(ctx.photometer)
+                    r = read_reply(ctx)
                     k = windows.window_of(t_ask, clock.now())
                     if k is not None and DISCARDED not in r.flags:  # a discarded window: its point at rest
                         readings.setdefault(k, r)

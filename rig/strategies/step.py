@@ -65,7 +65,7 @@ class StepStrategy:
     def _locked(self, ctx: Context, p: Point) -> MeterWindows | None:
         """The meter's windows, locked here at rest if not yet (None: the meter is not free-running,
         or its phase could not be found)."""
-        if not free_running(ctx.photometer):
+        if not free_running(ctx):
             return None
         if self.windows is None:
             self.windows = MeterWindows(ctx.cfg.photometer.sample_interval_s)
@@ -125,7 +125,7 @@ class StepStrategy:
                 continue
             windows = self._locked(ctx, p)
             if windows is None:
-                extra = max(self.extra_windows, 1 if free_running(ctx.photometer) else 0)
+                extra = max(self.extra_windows, 1 if free_running(ctx) else 0)
                 clock.sleep(ph.settle_s + (1 + extra) * ph.sample_interval_s)
             else:
                 clock.sleep(ph.settle_s)
@@ -142,7 +142,7 @@ class StepStrategy:
                 if windows is not None:
                     at_end = None
                     early = attempt == 0 and self._lost_sends < SEND_ON_LOSSES  # a retry reads at rest
-                    early = early and isinstance(g, MovingPositioner)  # one that can be sent on
+                    early = early and ctx.provides(g, MovingPositioner)  # one that can be sent on
                     if early and fixed and nxt is not None and k == ph.samples - 1:
                         at_end = functools.partial(_send_on, g, (p.c, p.gamma), nxt, tol, seen, sent)
                     r, _, t_end = windows.read_after(ctx, after, at_boundary, at_end)

@@ -35,17 +35,19 @@ AFTER = 0.04
 CHANGES = 4
 
 
-def free_running(photometer) -> bool:
-    """Whether the meter measures back to back and reports the last completed window (a
+def free_running(ctx) -> bool:
+    """Whether the context's meter measures back to back and reports the last completed window (a
     :class:`goniorig.drivers.base.FreeRunningPhotometer` that says so)."""
-    return isinstance(photometer, FreeRunningPhotometer) and bool(photometer.free_running)
+    m = ctx.photometer
+    return ctx.provides(m, FreeRunningPhotometer) and bool(m.free_running)
 
 
-def read_reply(photometer):
-    """One reply of a free-running meter, to be placed in its windows: the driver's ``read_window``
-    where it has one (it never reads a later window in place of the one asked, e.g. after a range
-    change: such a reading comes back flagged ``range_changed``), else ``read``."""
-    return photometer.read_window() if isinstance(photometer, FreeRunningPhotometer) else photometer.read()
+def read_reply(ctx):
+    """One reply of the context's free-running meter, to be placed in its windows: the driver's
+    ``read_window`` where it has one (it never reads a later window in place of the one asked, e.g.
+    after a range change: such a reading comes back flagged ``range_changed``), else ``read``."""
+    m = ctx.photometer
+    return m.read_window() if ctx.provides(m, FreeRunningPhotometer) else m.read()
 
 
 #: a reading the meter says to discard (the T-10A's range change): its window is not used
@@ -60,7 +62,7 @@ def prime(ctx, windows: MeterWindows, b: float) -> None:
     With it, only a range change within that window itself discards it."""
     ctx.clock.sleep(max(0.0, b + windows.read_delay - ctx.clock.now()))
     if ctx.clock.now() < b + windows.period - windows.read_delay:  # not yet into the window's own end
-        read_reply(ctx.photometer)
+        read_reply(ctx)
 
 
 class MeterWindows:
@@ -80,11 +82,11 @@ class MeterWindows:
         period = self.period
         spans: list[tuple[float, float]] = []
         t_last = ctx.clock.now()  # when the last good poll was sent: the meter answered it after this
-        last = read_reply(ctx.photometer)
+        last = read_reply(ctx)
         deadline = ctx.clock.now() + 32 * period
         while ctx.clock.now() < deadline and len(spans) < CHANGES:
             t_ask = ctx.clock.now()
-            r = read_reply(ctx.photometer)
+            r = read_reply(ctx)
             t = ctx.clock.now()
             if not r.ok:
                 continue  # a failed poll: the next change is bracketed by the last good one (a wider span)
@@ -164,7 +166,7 @@ class MeterWindows:
         ctx.clock.sleep(max(0.0, b + self.period + after - ctx.clock.now()))
         for _ in range(1 if at_end is not None else 3):
             t_ask = ctx.clock.now()
-            r = read_reply(ctx.photometer)
+            r = read_reply(ctx)
             k = self.window_of(t_ask, ctx.clock.now())
             if k is not None and self.bounds(k)[0] >= b - 1e-9 and (at_end is None or self.bounds(k)[0] < b + 1e-9):
                 return (r, *self.bounds(k))
