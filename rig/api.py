@@ -89,6 +89,7 @@ if TYPE_CHECKING:  # (the photometry is imported where it is used: a refusal nee
     from goniorig.config import RigConfig
     from goniorig.display import Display
     from goniorig.distribution import Distribution
+    from goniorig.document import Document
     from goniorig.engine import Interrupts, Outcome
     from goniorig.fit import FitData, FitResult, Posterior
     from goniorig.records import PointRecord, RunRow
@@ -677,6 +678,9 @@ class Run(_Measured):
     calibration: JSON | None = None
     #: what laid out the last report's PDF: "chromium", or "matplotlib" where no Chromium is installed
     pdf_engine: str | None = None
+    #: the last report's document (goniorig.document): its blocks, to render again (another paper)
+    #: without a second fit
+    report_document: Document | None = None
     #: how the store is held (:class:`StoreOptions`); None: the store's own
     store_options: StoreOptions | None = None
 
@@ -884,11 +888,13 @@ class Run(_Measured):
             raise DataError(f"run {self.run_id}: not every grid point is good; the report needs the whole grid")
         # what `rig fit` reports, on the same (calibrated) readings
         fitted = _fit(snap, "auto", False, False, False, False, seed, max_steps, None)
-        path = report.build(snap.data, rf, fitted, snap.colour(), out_dir, height_m=height_m)
+        doc = report.document(snap.data, rf, fitted, snap.colour(), height_m=height_m)
+        path = report.write_html(doc, out_dir, self.run_id)
         if pdf:
             from goniorig.report_print import print_pdf  # deferred: would load matplotlib
 
-            self.pdf_engine = print_pdf(path, path.with_suffix(".pdf"), paper, f"goniorig report {self.run_id}")
+            self.pdf_engine = print_pdf(doc, path.with_suffix(".pdf"), paper, f"goniorig report {self.run_id}")
+        self.report_document = doc
         return path
 
     def write_files(self, out_dir: str | Path) -> list[str]:

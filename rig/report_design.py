@@ -1,17 +1,17 @@
 """The report's section of the tables lighting designers use: CU (zonal cavity), spacing criterion,
-UGR (CIE 117 / 190) and the BUG rating (TM-15-11), as HTML built from a summary's keys."""
+UGR (CIE 117 / 190) and the BUG rating (TM-15-11), as the document's blocks built from a
+summary's keys."""
 
 from __future__ import annotations
 
-import html
-
+from goniorig.document import Block, Heading, Text, para, table
 from goniorig.ugr import format_ugr as _ugr
 from goniorig.ugr import format_variation
 
 
-def design_sections(s: dict, table) -> list[str]:
-    """HTML sections for the summary ``s``; ``table(rows, head)`` renders a table."""
-    parts = []
+def design_sections(s: dict) -> list[Block]:
+    """The designers' sections of the summary ``s``, as blocks."""
+    parts: list[Block] = []
     cu = s.get("cu_table")
     if cu:
         tables = []
@@ -23,11 +23,13 @@ def design_sections(s: dict, table) -> list[str]:
                         head.append(f"{rc}/{rw}")
                         cols.append(cu["values"][i][j])
             tables.append(table([(k, *(c[n] for c in cols)) for n, k in enumerate(cu["rcr"])], head))
-        parts.append(
-            "<h2>Coefficients of utilisation</h2>"
-            f"<p>{html.escape(cu['method'])}; columns: ceiling cavity / wall reflectance (%), "
-            f"floor cavity {cu['floor_cavity']} %.</p>" + "".join(tables)
-        )
+        parts += [
+            Heading(2, "Coefficients of utilisation"),
+            para(
+                f"{cu['method']}; columns: ceiling cavity / wall reflectance (%), floor cavity {cu['floor_cavity']} %."
+            ),
+            *tables,
+        ]
     sc = s.get("spacing_criterion")
     if sc:
         notes = s.get("spacing_criterion_notes") or {}
@@ -40,49 +42,52 @@ def design_sections(s: dict, table) -> list[str]:
             )
             for k, v in sc.items()
         ]
-        parts.append(
-            "<h2>Spacing criterion (IES)</h2>"
-            f"<p>{html.escape(notes.get('convention', ''))}; beside it, both opposite half-planes.</p>"
-            + table(rows, ["plane", "S / MH", "both half-planes"])
-        )
+        parts += [
+            Heading(2, "Spacing criterion (IES)"),
+            para(f"{notes.get('convention', '')}; beside it, both opposite half-planes."),
+            table(rows, ["plane", "S / MH", "both half-planes"]),
+        ]
     ugr = s.get("ugr_table")
     if ugr:
         refl = ["/".join(str(x) for x in r) for r in ugr["reflectances"]]
         ref = ugr["reference"]
         rooms = [f"{x}H × {y}H" for x, y in ugr["rooms_h"]]
-        parts.append(
-            "<h2>UGR table</h2>"
-            f"<p>{html.escape(ugr['method'])}; {ugr['flux_lm']:.0f} lm, luminous area "
-            f"{ugr['luminous_area_m2']:.4g} m². Reference (4H × 8H, 70/50/20): crosswise "
-            f"{_ugr(ref['crosswise'])}, endwise {_ugr(ref['endwise'])}. Reflectances ceiling/walls/floor (%).</p>"
-            + "".join(
-                f"<h3>Viewed {view}</h3>"
-                + table(
+        parts += [
+            Heading(2, "UGR table"),
+            para(
+                f"{ugr['method']}; {ugr['flux_lm']:.0f} lm, luminous area {ugr['luminous_area_m2']:.4g} m². "
+                f"Reference (4H × 8H, 70/50/20): crosswise {_ugr(ref['crosswise'])}, endwise "
+                f"{_ugr(ref['endwise'])}. Reflectances ceiling/walls/floor (%)."
+            ),
+        ]
+        for view in ("crosswise", "endwise"):
+            parts += [
+                Heading(3, f"Viewed {view}"),
+                table(
                     [(room, *(_ugr(x) for x in v)) for room, v in zip(rooms, ugr[view], strict=True)],
                     ["room X × Y", *refl],
-                )
-                for view in ("crosswise", "endwise")
-            )
-        )
+                ),
+            ]
         var = ugr.get("observer_variation")
         if var:
-            parts.append(
-                "<h3>Variation with the observer's position</h3>"
-                f"<p>{html.escape(var['method'])}.</p>"
-                + table(
+            parts += [
+                Heading(3, "Variation with the observer's position"),
+                para(f"{var['method']}."),
+                table(
                     [
                         (f"S = {sp:g}H", format_variation(cw), format_variation(ew))
                         for sp, cw, ew in zip(var["spacings_h"], var["crosswise"], var["endwise"], strict=True)
                     ],
                     ["spacing", "crosswise", "endwise"],
-                )
-            )
+                ),
+            ]
     elif s.get("ugr_null_reason"):
-        parts.append(f"<h2>UGR table</h2><p>No UGR table: {html.escape(s['ugr_null_reason'])}.</p>")
+        parts += [Heading(2, "UGR table"), para(f"No UGR table: {s['ugr_null_reason']}.")]
     bug = s.get("bug_rating")
     if bug:
-        parts.append(
-            f"<h2>BUG rating (outdoor)</h2><p><b>{html.escape(bug['rating'])}</b>: {html.escape(bug['method'])}.</p>"
-            + table([(z, lm) for z, lm in bug["zones_lm"].items()], ["zone", "lm"])
-        )
+        parts += [
+            Heading(2, "BUG rating (outdoor)"),
+            para(Text(bug["rating"], bold=True), f": {bug['method']}."),
+            table([(z, lm) for z, lm in bug["zones_lm"].items()], ["zone", "lm"]),
+        ]
     return parts

@@ -1,21 +1,20 @@
 """The report as a paginated PDF (A4 or Letter), drawn with matplotlib's PDF backend.
 
-The HTML report (:mod:`rig.report`) is the one document: this module reads its structure back with
-the standard library's HTML parser (headings, paragraphs, tables, figures with their inlined PNGs)
-and lays it out page by page: headings and wrapped paragraphs, tables in a fixed-width face (split
-across pages with their header repeated), figures scaled to the text width, and a footer with the
-run and "page k of n" on every page. Nothing is fetched or rendered by a browser.
+The report is one document (:mod:`goniorig.document`, built by :mod:`goniorig.report`); this module
+lays its blocks out page by page: headings and wrapped paragraphs, tables in a fixed-width face
+(split across pages with their header repeated), figures scaled to the text width, and a footer with
+the run and "page k of n" on every page. It reads the blocks themselves, not the HTML made of them;
+nothing is fetched or rendered by a browser.
 """
 
 from __future__ import annotations
 
-import base64
 import io
 import textwrap
 from dataclasses import dataclass, field
-from html.parser import HTMLParser
 from pathlib import Path
 
+from goniorig.document import Document, Figure, Heading, Notices, Para, Summary, Table, cell_text, plain
 from goniorig.files import write_atomic
 
 #: paper sizes (inches)
@@ -27,77 +26,36 @@ SIZE = {"h1": 15, "h2": 12, "h3": 10, "p": 8.5, "table": 7.0}
 
 
 @dataclass
-class Block:
+class Line:
+    """One laid-out block of the plain PDF: a heading, paragraph, table or image."""
+
     kind: str  # h1, h2, h3, p, table, img
     text: str = ""
     rows: list[list[str]] = field(default_factory=list)
-    header: bool = False  # the table's first row is its header (<th> cells)
+    header: bool = False  # the table's first row is its header
     png: bytes = b""
     caption: str = ""
 
 
-class _Reader(HTMLParser):
-    """The report's blocks, in order, from its HTML."""
-
-    def __init__(self) -> None:
-        super().__init__(convert_charrefs=True)
-        self.blocks: list[Block] = []
-        self._text: list[str] | None = None
-        self._kind = ""
-        self._rows: list[list[str]] | None = None
-        self._cell: list[str] | None = None
-        self._skip = 0
-        self._header = False
-
-    def handle_starttag(self, tag, attrs):
-        a = dict(attrs)
-        if tag in ("style", "title", "script"):
-            self._skip += 1
-        elif tag in ("h1", "h2", "h3", "p", "li", "figcaption"):
-            self._text, self._kind = [], {"li": "p", "figcaption": "caption"}.get(tag, tag)
-        elif tag == "table":
-            self._rows, self._header = [], False
-        elif tag == "tr" and self._rows is not None:
-            self._rows.append([])
-        elif tag in ("td", "th") and self._rows is not None:
-            self._cell = []
-            if tag == "th" and len(self._rows) == 1:
-                self._header = True
-        elif tag == "img" and (a.get("src") or "").startswith("data:image/png;base64,"):
-            png = base64.b64decode(a["src"].split(",", 1)[1])
-            self.blocks.append(Block("img", png=png, caption=a.get("alt") or ""))
-
-    def handle_endtag(self, tag):
-        if tag in ("style", "title", "script"):
-            self._skip -= 1
-        elif tag in ("h1", "h2", "h3", "p", "li", "figcaption") and self._text is not None:
-            text = " ".join("".join(self._text).split())
-            if self._kind == "caption":
-                if self.blocks and self.blocks[-1].kind == "img":
-                    self.blocks[-1].caption = text
-            elif text:
-                self.blocks.append(Block(self._kind, text=("• " + text) if tag == "li" else text))
-            self._text = None
-        elif tag in ("td", "th") and self._cell is not None and self._rows:
-            self._rows[-1].append(" ".join("".join(self._cell).split()))
-            self._cell = None
-        elif tag == "table" and self._rows is not None:
-            self.blocks.append(Block("table", rows=[r for r in self._rows if r], header=self._header))
-            self._rows = None
-
-    def handle_data(self, data):
-        if self._skip:
-            return
-        if self._cell is not None:
-            self._cell.append(data)
-        elif self._text is not None:
-            self._text.append(data)
-
-
-def blocks_of(html_text: str) -> list[Block]:
-    reader = _Reader()
-    reader.feed(html_text)
-    return reader.blocks
+def lines_of(blocks) -> list[Line]:
+    """The document's blocks (:mod:`goniorig.document`, the summary page's included) as the kinds
+    this layout draws: a list of warnings or notes becomes one paragraph an item."""
+    out: list[Line] = []
+    for b in blocks:
+        if isinstance(b, Summary):
+            out += lines_of(b.blocks)
+        elif isinstance(b, Heading):
+            out.append(Line(f"h{min(max(b.level, 1), 3)}", text=b.text))
+        elif isinstance(b, Para):
+            out.append(Line("p", text=" ".join(plain(b.parts).split())))
+        elif isinstance(b, Table):
+            rows = [[cell_text(v) for v in r] for r in b.rows]
+            out.append(Line("table", rows=([list(b.head)] if b.head else []) + rows, header=bool(b.head)))
+        elif isinstance(b, Figure):
+            out.append(Line("img", png=b.png, caption=b.caption))
+        elif isinstance(b, Notices):
+            out += [Line("p", text=f"• {n.code}: {n.message}") for n in b.items]
+    return out
 
 
 def _table_lines(rows: list[list[str]], width_chars: int, header: bool) -> list[str]:
@@ -135,8 +93,8 @@ def _is_number(s: str) -> bool:
     return True
 
 
-def write_pdf(html_text: str, out: str | Path, paper: str = "a4", footer: str = "") -> int:  # noqa: C901 (the plain PDF's layout: one branch per kind of block of the report)
-    """Write the report ``html_text`` as a PDF on ``paper`` ("a4" or "letter"); returns the page count."""
+def write_pdf(doc: Document, out: str | Path, paper: str = "a4", footer: str = "") -> int:  # noqa: C901 (the plain PDF's layout: one branch per kind of block of the report)
+    """Write the report ``doc`` as a PDF on ``paper`` ("a4" or "letter"); returns the page count."""
     import matplotlib  # deferred: would load matplotlib
 
     matplotlib.use("Agg")
@@ -156,7 +114,7 @@ def write_pdf(html_text: str, out: str | Path, paper: str = "a4", footer: str = 
             pages.append([])
             y = h_in - MARGIN_IN
 
-    for b in blocks_of(html_text):
+    for b in lines_of(doc.blocks):
         if b.kind in ("h1", "h2", "h3", "p"):
             chars = int(text_w * 72 / (SIZE[b.kind] * 0.55))
             lines = textwrap.wrap(b.text, chars) or [""]

@@ -1,6 +1,7 @@
 """The report's PDF: the HTML report printed by headless Chromium (print CSS: a summary page, tables
 that repeat their header and never split a row, "page k of n" in the margin), or, where no
-Chromium is installed, laid out by matplotlib (:mod:`rig.report_pdf`, plain tables) with a warning.
+Chromium is installed, laid out by matplotlib from the report's blocks (:mod:`goniorig.report_pdf`,
+plain tables) with a warning.
 
 Why Chromium: the PDF is then the very document the HTML is (one source, one layout engine that
 labs already have), its tables are typeset by a browser, and the tests already drive it (the
@@ -16,6 +17,7 @@ import subprocess
 import tempfile
 from pathlib import Path
 
+from goniorig.document import Document, to_html
 from goniorig.errors import DataError
 from goniorig.files import write_atomic
 
@@ -43,17 +45,18 @@ def _page_css(paper: str, footer: str) -> str:
     )
 
 
-def print_pdf(html_path: str | Path, pdf_path: str | Path, paper: str = "a4", footer: str = "") -> str:
-    """Write the report at ``html_path`` as a PDF at ``pdf_path`` for ``paper`` ("a4", "letter");
-    returns the engine that laid it out ("chromium", or "matplotlib" where none is installed)."""
+def print_pdf(doc: Document, pdf_path: str | Path, paper: str = "a4", footer: str = "") -> str:
+    """Write the report ``doc`` as a PDF at ``pdf_path`` for ``paper`` ("a4", "letter"): its HTML
+    printed by Chromium, or its blocks laid out by matplotlib where none is installed. Returns the
+    engine ("chromium" or "matplotlib")."""
 
-    html_text = Path(html_path).read_text(encoding="utf-8")
     exe = chromium()
     if exe is None:
         from goniorig.report_pdf import write_pdf  # deferred: would load matplotlib
 
-        write_pdf(html_text, pdf_path, paper, footer)
+        write_pdf(doc, pdf_path, paper, footer)
         return "matplotlib"
+    html_text = to_html(doc)
     with tempfile.TemporaryDirectory() as tmp:
         page = Path(tmp) / "report.html"
         page.write_text(html_text.replace("</head>", _page_css(paper, footer) + "</head>", 1), encoding="utf-8")

@@ -1,16 +1,16 @@
 """The report's pages a customer reads first: the summary page, the intensity table, the luminance
 table, and the event log reduced to what a customer needs (every event stays in ``rig show --json``).
 
-Each function returns HTML built with the report's own table helper (passed in), from data the
-report already computed: nothing here reads the store.
+Each function returns the document's blocks (:mod:`goniorig.document`), from data the report
+already computed: nothing here reads the store.
 """
 
 from __future__ import annotations
 
-import html
 import math
 
 from goniorig.distribution import Distribution
+from goniorig.document import Block, Figure, Heading, Summary, para, table
 from goniorig.photometry import intensity_at
 
 #: the C planes of the intensity table (deg): the main planes and the diagonals
@@ -23,18 +23,19 @@ LUMINANCE_GAMMAS = (45.0, 55.0, 65.0, 75.0, 85.0)
 CUSTOMER_EVENTS = ("stabilisation", "electrical", "light", "interrupt", "reconnect", "end")
 
 
-def summary_page(name: str, run_id: str, figures: list[tuple[str, str]], polar_img: str, table) -> str:
+def summary_page(name: str, run_id: str, figures: list[tuple[str, str]], polar: Figure) -> Summary:
     """The first page: the luminaire, its key figures (label, value) and the polar diagram."""
-    return (
-        "<section class='summary' id='summary'>"
-        f"<h1>{html.escape(name)}</h1><p class='small'>Photometric test report, run {html.escape(run_id)}</p>"
-        + table(figures, ["quantity", "value"])
-        + polar_img
-        + "</section>"
+    return Summary(
+        (
+            Heading(1, name),
+            para(f"Photometric test report, run {run_id}", small=True),
+            table(figures, ["quantity", "value"]),
+            polar,
+        )
     )
 
 
-def intensity_table(dist: Distribution, table) -> str:
+def intensity_table(dist: Distribution) -> list[Block]:
     """Luminous intensity (cd) by C plane (:data:`INTENSITY_PLANES`) and γ (the distribution's own
     γ nodes up to 90°, or to 180° where it has light above), by its interpolant."""
     g = dist.gamma_deg
@@ -43,9 +44,11 @@ def intensity_table(dist: Distribution, table) -> str:
     if len(gammas) > 37:  # a fine grid: every 5°
         gammas = [x for x in gammas if abs(x / 5.0 - round(x / 5.0)) < 1e-9]
     rows = [(f"{x:g}", *(round(float(intensity_at(dist, c, x)), 1) for c in INTENSITY_PLANES)) for x in gammas]
-    return "<h2>Intensity table</h2><p>Luminous intensity (cd) on the C planes, against γ (0° nadir).</p>" + table(
-        rows, ["γ (°)", *(f"C{c:g}" for c in INTENSITY_PLANES)]
-    )
+    return [
+        Heading(2, "Intensity table"),
+        para("Luminous intensity (cd) on the C planes, against γ (0° nadir)."),
+        table(rows, ["γ (°)", *(f"C{c:g}" for c in INTENSITY_PLANES)]),
+    ]
 
 
 def projected_area_m2(lum, c_deg: float, gamma_deg: float) -> float | None:
@@ -66,14 +69,17 @@ def projected_area_m2(lum, c_deg: float, gamma_deg: float) -> float | None:
     return area if area > 0 else None
 
 
-def luminance_table(dist: Distribution, lum, table) -> str:
+def luminance_table(dist: Distribution, lum) -> list[Block]:
     """Average luminance L = I / A(C, γ) (cd/m²) at the angles of :data:`LUMINANCE_GAMMAS` in the
     planes of :data:`LUMINANCE_PLANES`; without luminous dimensions, a line saying why not."""
     if projected_area_m2(lum, 0.0, 65.0) is None:
-        return (
-            "<h2>Luminance table</h2><p>Not given: [luminaire] has no luminous dimensions, and the "
-            "luminance is the intensity over the area it is seen from.</p>"
-        )
+        return [
+            Heading(2, "Luminance table"),
+            para(
+                "Not given: [luminaire] has no luminous dimensions, and the luminance is the intensity "
+                "over the area it is seen from."
+            ),
+        ]
     rows = []
     for g in LUMINANCE_GAMMAS:
         cells = []
@@ -81,14 +87,17 @@ def luminance_table(dist: Distribution, lum, table) -> str:
             a = projected_area_m2(lum, c, g)
             cells.append(round(float(intensity_at(dist, c, g)) / a) if a else "—")
         rows.append((f"{g:g}", *cells))
-    return (
-        "<h2>Luminance table</h2><p>Average luminance (cd/m²) of the luminous opening, L = I / A(C, γ), "
-        "A the opening's area seen from that direction.</p>"
-        + table(rows, ["γ (°)", *(f"C{c:g}" for c in LUMINANCE_PLANES)])
-    )
+    return [
+        Heading(2, "Luminance table"),
+        para(
+            "Average luminance (cd/m²) of the luminous opening, L = I / A(C, γ), A the opening's area seen "
+            "from that direction."
+        ),
+        table(rows, ["γ (°)", *(f"C{c:g}" for c in LUMINANCE_PLANES)]),
+    ]
 
 
-def customer_events(events: list[dict], table) -> str:
+def customer_events(events: list[dict]) -> list[Block]:
     """The event log a customer needs: the stabilisation, electrical, light-switching, interruption
     and end events; the retries and recovered faults as counts."""
     kept = [e for e in events if e["kind"] in CUSTOMER_EVENTS]
@@ -99,9 +108,11 @@ def customer_events(events: list[dict], table) -> str:
     rest = ", ".join(f"{n} {k}" for k, n in sorted(counted.items()))
     note = f" Also {rest} events (every event: rig show RUN --json)." if rest else ""
     rows = [(f"{e['t']:.1f}" if e["t"] is not None else "", e["kind"], e["message"]) for e in kept]
-    return f"<h2>Event log</h2><p>The run's events a test report needs.{html.escape(note)}</p>" + table(
-        rows, ["rig time (s)", "kind", "message"]
-    )
+    return [
+        Heading(2, "Event log"),
+        para(f"The run's events a test report needs.{note}"),
+        table(rows, ["rig time (s)", "kind", "message"]),
+    ]
 
 
 def key_figures(rf, s: dict, colour, cfg: dict, run) -> list[tuple[str, str]]:

@@ -25,7 +25,18 @@ SIM_COMPOSITION = {"goniorig.simrig", "goniorig.luminaire_spec"}
 #: the command line: nothing but the command imports these
 COMMAND = {"goniorig.cli", "goniorig.present", "goniorig.helptext"}
 #: outputs that receive their data: they import neither the library, the store nor the scan
-RECEIVERS = ("goniorig.report", "goniorig.exports", "goniorig.diagrams", "goniorig.formats", "goniorig.figures")
+RECEIVERS = (
+    "goniorig.report",
+    "goniorig.report_tables",
+    "goniorig.report_design",
+    "goniorig.report_pdf",
+    "goniorig.report_print",
+    "goniorig.document",
+    "goniorig.exports",
+    "goniorig.diagrams",
+    "goniorig.formats",
+    "goniorig.figures",
+)
 
 
 def _modules() -> dict[str, Path]:
@@ -150,6 +161,13 @@ def test_the_outputs_receive_their_data():
     for m, deps in GRAPH.items():
         if any(_in(m, r) for r in RECEIVERS):
             assert not deps & below, (m, deps & below)
+
+
+def test_the_report_imports_neither_the_api_nor_the_store_not_even_for_its_types():
+    """Issue 26: the report is built from data handed over; its modules name no API or store type."""
+    for m in ("goniorig.report", "goniorig.report_tables", "goniorig.report_design", "goniorig.report_pdf"):
+        text = MODULES[m].read_text()
+        assert "goniorig.api" not in text and "goniorig.store" not in text, m
 
 
 def test_a_module_over_600_lines_says_why_in_its_docstring():

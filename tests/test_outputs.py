@@ -12,7 +12,7 @@ from analytic import spot
 from browser import chromium, headless
 from typer.testing import CliRunner
 
-from goniorig import diagrams
+from goniorig import api, diagrams
 from goniorig.cli import app
 from goniorig.distribution import Symmetry
 from goniorig.formats import read_ies, read_ldt, write_ies
@@ -182,17 +182,18 @@ def test_plot_cli_for_runs_files_and_fits(run, tmp_path):
 def test_report_is_self_contained(run):
     tmp, db, run_id, run_flux_lm = run
     out = tmp / "report"
-    r = runner.invoke(app, ["report", run_id, "--out", str(out), "--db", str(db), "--pdf"])
-    assert r.exit_code == 0, r.output
-    html = (out / f"report-{run_id}.html").read_text()
-    assert f"Φ = {run_flux_lm:.1f} lm" in html
+    stored = api.open_run(run_id, db)  # what `rig report --pdf` calls (the CLI's own: test_report_document)
+    path = stored.report(out, pdf=True)
+    html = path.read_text()
+    assert path == out / f"report-{run_id}.html" and f"Φ = {run_flux_lm:.1f} lm" in html
     _check_pdf(out / f"report-{run_id}.pdf", (595.44, 841.68), tmp)  # A4 by default
-    # the same report on Letter (drawn from the HTML: no second fit)
-    from goniorig.report_pdf import blocks_of, write_pdf
+    # the same document on Letter, laid out from its blocks (not from the HTML; no second fit)
+    from goniorig.report_pdf import lines_of, write_pdf
 
-    pages = write_pdf(html, tmp / "letter.pdf", "letter", f"goniorig report {run_id}")
+    doc = stored.report_document
+    pages = write_pdf(doc, tmp / "letter.pdf", "letter", f"goniorig report {run_id}")
     assert pages == _check_pdf(tmp / "letter.pdf", (612.0, 792.0), tmp)
-    blocks = blocks_of(html)
+    blocks = lines_of(doc.blocks)
     heads = [b.text for b in blocks if b.kind == "h2"]
     assert {"Luminaire identification", "Test conditions", "Electrical data", "Zonal lumens"} <= set(heads)
     # the designer's tables (the run's config gives an 80 mm round opening, so the UGR table too)

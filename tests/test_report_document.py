@@ -17,8 +17,8 @@ from goniorig import report_tables as tables
 from goniorig.cli import app
 from goniorig.config import LuminaireConfig
 from goniorig.distribution import Symmetry
+from goniorig.document import blocks_html
 from goniorig.photometry import intensity_at
-from goniorig.report import _table
 
 runner = CliRunner()
 
@@ -37,15 +37,15 @@ def test_the_projected_area_is_the_bottom_and_the_side_seen_from_the_direction()
 
 def test_the_intensity_and_luminance_tables_hold_the_distributions_values():
     dist = spot(4, Symmetry.NONE, a=0.3)
-    text = tables.intensity_table(dist, _table)
+    text = blocks_html(tables.intensity_table(dist))
     assert text.count("<th>C") == len(tables.INTENSITY_PLANES) and "<thead>" in text
     want = round(float(intensity_at(dist, 45.0, 30.0)), 1)
     assert f"<td class='n'>{want:.4g}</td>" in text
     box = LuminaireConfig(luminous_length_m=0.6, luminous_width_m=0.2)
-    lum = tables.luminance_table(dist, box, _table)
+    lum = blocks_html(tables.luminance_table(dist, box))
     expect = round(float(intensity_at(dist, 90.0, 65.0)) / (0.12 * math.cos(math.radians(65.0))))
     assert f"<td class='n'>{expect}</td>" in lum
-    assert "no luminous dimensions" in tables.luminance_table(dist, LuminaireConfig(), _table)
+    assert "no luminous dimensions" in blocks_html(tables.luminance_table(dist, LuminaireConfig()))
 
 
 def test_the_customer_event_log_keeps_what_a_report_needs_and_counts_the_rest():
@@ -56,7 +56,7 @@ def test_the_customer_event_log_keeps_what_a_report_needs_and_counts_the_rest():
         {"t": 4.0, "kind": "fault", "message": "meter timeout, recovered"},
         {"t": 9.0, "kind": "end", "message": "complete"},
     ]
-    text = tables.customer_events(events, _table)
+    text = blocks_html(tables.customer_events(events))
     assert "stable" in text and "complete" in text and "bus retry" not in text
     assert "Also 1 fault, 2 retry events (every event: rig show RUN --json)." in text
 
@@ -103,3 +103,57 @@ def test_the_pdf_is_a_document_typeset_by_chromium(sim_run, tmp_path):
     for shot in shots:
         img = mpimg.imread(shot)
         assert img.shape[0] > img.shape[1] and float(np.std(img[..., :3])) > 0.01
+
+
+@pytest.mark.skipif(_pdftotext() is None, reason="needs poppler-utils (.ci/run installs it with apt-get when it can)")
+def test_the_html_and_the_plain_pdf_are_rendered_from_the_same_blocks(tmp_path):
+    """Issue 26: the report is one list of blocks; the HTML is rendered from it, and so is the plain
+    (matplotlib) PDF, which no longer parses the HTML back. Every kind of block, marks included,
+    reaches both: the HTML with its marks and ids, the PDF as its text."""
+    import io
+
+    from matplotlib.figure import Figure as MplFigure
+
+    from goniorig.document import Document, Heading, Notice, Notices, Summary, Text, figure, para, table, to_html
+    from goniorig.report_pdf import write_pdf
+
+    buf = io.BytesIO()
+    fig = MplFigure(figsize=(2, 1.5))
+    fig.add_subplot().plot([0, 1], [1, 0])
+    fig.savefig(buf, format="png")
+    doc = Document(
+        "a report",
+        [
+            Summary((Heading(1, "Lamp <A&B>"), para("first page", small=True), table([("flux", "10 lm")], ["q", "v"]))),
+            Heading(2, "Warnings", warn=True),
+            Notices((Notice("odd_thing", "a warning's words", warn=True),), "warnings"),
+            para(
+                Text("Φ = 10.0 lm", bold=True, id="flux"),
+                ", ν",
+                Text("eff", sub=True),
+                " = ∞; ",
+                Text("late", warn=True),
+            ),
+            table([("C0", 1.23456, 7), ("C90", "—", 0.5)], ["plane", "cd", "n"]),
+            figure(buf.getvalue(), "a small figure"),
+        ],
+    )
+    page = to_html(doc)
+    assert "<section class='summary' id='summary'><h1>Lamp &lt;A&amp;B&gt;</h1><p class='small'>first page</p>" in page
+    assert "<h2 class='warn'>Warnings</h2><ul id='warnings'>" in "".join(page.split("\n"))
+    assert "<li class='warn' data-code='odd_thing'><b>odd_thing</b>: a warning&#x27;s words</li>" in page
+    assert "<b id='flux'>Φ = 10.0 lm</b>, ν<sub>eff</sub> = ∞; <span class='warn'>late</span>" in page
+    assert "<td class='n'>1.235</td>" in page and "<td>—</td>" in page and "<thead><tr><th>plane</th>" in page
+    assert page.count("data:image/png;base64,") == 1 and "<figcaption>a small figure</figcaption>" in page
+    pdf = tmp_path / "plain.pdf"
+    assert write_pdf(doc, pdf, "a4", "footer words") >= 1
+    text = subprocess.run([_pdftotext(), "-layout", str(pdf), "-"], capture_output=True, text=True, timeout=60).stdout
+    for words in (
+        "Lamp <A&B>",
+        "first page",
+        "Warnings",
+        "odd_thing: a warning's words",
+        "Φ = 10.0 lm, νeff = ∞; late",
+    ):
+        assert words in text, words
+    assert "1.235" in text and "a small figure" in text and "footer words" in text and "page 1 of" in text

@@ -11,6 +11,7 @@ import pytest
 from typer.testing import CliRunner
 
 from goniorig.cli import app
+from goniorig.document import Document, Heading, para
 from goniorig.report_pdf import write_pdf
 
 IES = """IES:LM-63-2019
@@ -43,14 +44,16 @@ def test_the_pdf_takes_dollars_as_text_and_follows_no_planted_link(tmp_path):
     victim.write_text("keep")
     out = tmp_path / "report.pdf"
     (tmp_path / "report.pdf.part").symlink_to(victim)  # the fixed name the writer once used
-    html = "<h1>Report $x^{$</h1><p>manufacturer $\\frac{1 and 5 $ a unit</p><h2>$$</h2>"
-    pages = write_pdf(html, out, footer="run $r$")
+    doc = Document(
+        "report", [Heading(1, "Report $x^{$"), para("manufacturer $\\frac{1 and 5 $ a unit"), Heading(2, "$$")]
+    )
+    pages = write_pdf(doc, out, footer="run $r$")
     assert pages >= 1 and out.read_bytes().startswith(b"%PDF")
     assert victim.read_text() == "keep"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["report.pdf", "report.pdf.part", "victim.txt"]
     old = os.umask(0o077)  # the user's umask decides the mode, as for any file they write
     try:
-        write_pdf(html, out)
+        write_pdf(doc, out)
     finally:
         os.umask(old)
     assert os.stat(out).st_mode & 0o777 == 0o600
