@@ -25,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 def one(k: int) -> tuple[bool, bool, bool, bool, bool]:
     from test_fit import synthetic
 
-    from goniorig.fit import ModelSpec, fit
+    from goniorig.analysis.fit import ModelSpec, fit
     from goniorig.sim.luminaires import WarnSpot
 
     rng = np.random.default_rng(1000 + k)

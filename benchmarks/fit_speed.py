@@ -41,8 +41,8 @@ BEFORE = {
 
 
 def _file(folder: Path) -> Path:
-    from goniorig.distribution import Distribution, Symmetry
-    from goniorig.formats import write_ies
+    from goniorig.outputs.formats import write_ies
+    from goniorig.photometry.distribution import Distribution, Symmetry
     from goniorig.sim.luminaires import WarnSpot
 
     lum = WarnSpot(1500.0, s=20.0, tilt_deg=2.0, tilt_azimuth_deg=30.0)
@@ -54,7 +54,7 @@ def _file(folder: Path) -> Path:
 
 
 def _row(label: str, source) -> None:
-    from goniorig.fit import ModelSpec, fit
+    from goniorig.analysis.fit import ModelSpec, fit
 
     data = source.fit_data()
     alone = {}

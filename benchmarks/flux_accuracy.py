@@ -19,7 +19,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from analytic import spot, spot_flux, zonal_constant_flux  # noqa: E402
 
-from goniorig.photometry import flux  # noqa: E402
+from goniorig.photometry.quantities import flux  # noqa: E402
 
 
 def main() -> int:

@@ -31,8 +31,8 @@ from pathlib import Path
 import numpy as np
 
 from goniorig.config import from_dict
-from goniorig.runner import execute
-from goniorig.simrig import sim_truth_flux
+from goniorig.scanning.runner import execute
+from goniorig.scanning.simrig import sim_truth_flux
 from goniorig.store import Store
 
 

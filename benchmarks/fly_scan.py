@@ -31,7 +31,7 @@ from pathlib import Path
 
 from goniorig import api
 from goniorig.config import from_dict
-from goniorig.plan import build, fly_estimate
+from goniorig.scanning.plan import build, fly_estimate
 
 DEFAULT = [
     "spot:flux=1000,s=8",
@@ -46,8 +46,8 @@ def elliptical_file(folder: Path) -> str:
     s(C) = 6 cos²C + 30 sin²C, on a 5° × 5° grid over the lower hemisphere; returns its SPEC."""
     import numpy as np
 
-    from goniorig.distribution import Distribution, Symmetry
-    from goniorig.formats import WRITERS
+    from goniorig.outputs.formats import WRITERS
+    from goniorig.photometry.distribution import Distribution, Symmetry
 
     c = np.arange(0.0, 360.0, 5.0)
     g = np.arange(0.0, 90.0 + 1e-9, 5.0)
@@ -67,7 +67,7 @@ def intensity_diffs(step_db: Path, fly_db: Path) -> tuple[tuple[float, float], t
     step scan's intensity is ≥ 5 % of its maximum; None where a grid could not be formed."""
     import numpy as np
 
-    from goniorig.analysis import _readback_grid, good_points, intensities, run_flux
+    from goniorig.analysis.reduction import _readback_grid, good_points, intensities, run_flux
     from goniorig.store import Store
 
     runs = []
@@ -122,8 +122,8 @@ def narrow_case(folder: Path, speedup: float) -> None:
     """Step and fly scans of :data:`NARROW` on 15 × 0.5° over γ 0–10°, against the simulator's truth."""
     import numpy as np
 
-    from goniorig.analysis import _readback_grid, good_points, intensities, run_flux
-    from goniorig.simrig import parse_luminaire
+    from goniorig.analysis.reduction import _readback_grid, good_points, intensities, run_flux
+    from goniorig.scanning.simrig import parse_luminaire
     from goniorig.store import Store
 
     lum = parse_luminaire(NARROW)

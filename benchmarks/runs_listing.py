@@ -22,9 +22,9 @@ LIMIT_S = 1.0
 
 def build(db: Path, n_runs: int) -> None:
     """n_runs complete runs of the 2.5 × 1 hemisphere plan, each point read 10 times."""
-    from goniorig import plan as rp
     from goniorig.config import from_dict
-    from goniorig.runner import new_run
+    from goniorig.scanning import plan as rp
+    from goniorig.scanning.runner import new_run
     from goniorig.store import PointRecord, Sample, Store
 
     cfg = from_dict({"scan": {"grid": "2.5x1", "reference_every": 0, "stabilisation": {"enabled": False}}})

@@ -26,8 +26,8 @@ from goniorig.config import from_dict
 from goniorig.drivers.base import Clock
 from goniorig.drivers.dynamixel import Gantry
 from goniorig.drivers.t10a import T10A
-from goniorig.plan import build, summarize
-from goniorig.runner import execute, new_run, plan_or_refuse
+from goniorig.scanning.plan import build, summarize
+from goniorig.scanning.runner import execute, new_run, plan_or_refuse
 from goniorig.store import Store
 
 

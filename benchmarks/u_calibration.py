@@ -33,7 +33,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from calibration_cases import CLASSES, class_figures, evaluate  # noqa: E402
 
-from goniorig.figures import stated_flux  # noqa: E402
+from goniorig.design.figures import stated_flux  # noqa: E402
 
 
 def main() -> int:

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from goniorig.distribution import Distribution, Symmetry
-from goniorig.formats import write_ies, write_ldt
+from goniorig.outputs.formats import write_ies, write_ldt
+from goniorig.photometry.distribution import Distribution, Symmetry
 
 HERE = Path(__file__).parent
 

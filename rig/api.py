@@ -15,8 +15,7 @@ Errors are the project's own (:mod:`goniorig.errors`, :class:`goniorig.drivers.b
 one-line message; none is a user's traceback.
 
 Size (over 600 lines): the library's whole surface (files, runs, fits, scans) in one place a user
-reads; the result types are goniorig.results. To be split by subject with the house's folders (issue
-26).
+reads, one module a user's help() shows whole; the result types are goniorig.results.
 """
 
 from __future__ import annotations
@@ -74,7 +73,7 @@ def uncertainty_fields(rf: RunFlux | None) -> JSON:
 def _points_at_rest(points: list[PointRecord]) -> int:
     """``points_at_rest`` of ``scan --json`` and ``show --json``: measurement points read with the arm
     still (every one in a step scan; in a fly scan those that fell back, :func:`rig.checks.points_at_rest`)."""
-    from goniorig.checks import points_at_rest  # deferred: would load colour, numpy, …
+    from goniorig.analysis.checks import points_at_rest  # deferred: would load colour, numpy, …
 
     return points_at_rest(points)
 
@@ -84,15 +83,15 @@ if TYPE_CHECKING:  # (the photometry is imported where it is used: a refusal nee
 
     from matplotlib.figure import Figure
 
-    from goniorig.analysis import RunFlux
-    from goniorig.colour import RunColour
+    from goniorig.analysis.colour import RunColour
+    from goniorig.analysis.fit import FitData, FitResult, Posterior
+    from goniorig.analysis.reduction import RunFlux
     from goniorig.config import RigConfig
-    from goniorig.display import Display
-    from goniorig.distribution import Distribution
-    from goniorig.document import Document
-    from goniorig.engine import Interrupts, Outcome
-    from goniorig.fit import FitData, FitResult, Posterior
+    from goniorig.outputs.document import Document
+    from goniorig.photometry.distribution import Distribution
     from goniorig.records import PointRecord, RunRow
+    from goniorig.scanning.display import Display
+    from goniorig.scanning.engine import Interrupts, Outcome
 
     #: a fit's progress: (model, steps done, steps at most, τ estimate or None), as ``rig fit`` shows it
     Progress = Callable[..., None]
@@ -134,7 +133,7 @@ def open_store(
 
 def is_file(source: str | Path) -> bool:
     """Whether ``source`` names a photometric file (by its suffix, or because it exists) rather than a run id."""
-    from goniorig.formats import READERS  # deferred: would load numpy, scipy
+    from goniorig.outputs.formats import READERS  # deferred: would load numpy, scipy
 
     path = Path(source)
     try:
@@ -148,7 +147,7 @@ def is_file(source: str | Path) -> bool:
 
 def check_model(model: str) -> None:
     """UsageError unless ``model`` is a fit model's name or "auto"."""
-    from goniorig.models import MODELS  # deferred: would load numpy
+    from goniorig.analysis.models import MODELS  # deferred: would load numpy
 
     if model not in (*MODELS, "auto"):
         raise ParameterError("model", f" must be {', '.join(MODELS)} or auto, got '{model}'")
@@ -156,7 +155,7 @@ def check_model(model: str) -> None:
 
 def check_plot(kind: str, units: str, out: str | Path | None) -> None:
     """UsageError unless the diagram kind, its units and its output file can be drawn."""
-    from goniorig import diagrams  # deferred: would load colour, corner, …
+    from goniorig.outputs import diagrams  # deferred: would load colour, corner, …
 
     if kind not in diagrams.KINDS:
         raise ParameterError("kind", f" must be one of {', '.join(diagrams.KINDS)}, got '{kind}'")
@@ -250,7 +249,7 @@ class _Measured:
     ) -> Path | Figure:
         """Draw one diagram (``kind`` one of :data:`rig.diagrams.KINDS`) into F.png, F.svg or F.pdf and
         return its path; with no ``out``, return the matplotlib Figure (a notebook shows it)."""
-        from goniorig import diagrams  # deferred: would load colour, corner, …
+        from goniorig.outputs import diagrams  # deferred: would load colour, corner, …
 
         check_plot(kind, units, out)
         title, small = self.title(), self.subtitle()
@@ -294,8 +293,8 @@ def _fit(
     progress: Progress | None = None,
 ) -> FitOutcome:
     """The search (or the named model) fitted to ``src``; ``chains`` keeps them with a stored run."""
-    from goniorig.checks import warning  # deferred: would load colour, numpy, …
-    from goniorig.fit import (
+    from goniorig.analysis.checks import warning  # deferred: would load colour, numpy, …
+    from goniorig.analysis.fit import (
         PRIORS_TEXT,
         Posterior,
         _with_scale,
@@ -387,7 +386,7 @@ class _Chains:
     def load(self, key: JSON, post: Posterior) -> tuple[Any, Any] | None:
         """The saved (chain, log_prob) of this fit, or None. A chain saved before the gain was sampled
         in ln g (its key has no ``parametrisation``) is carried over exactly (:func:`rig.fit.migrate_chain`)."""
-        from goniorig.fit import CHAIN_PARAMETRISATION, migrate_chain  # deferred: would load colour, corner, …
+        from goniorig.analysis.fit import CHAIN_PARAMETRISATION, migrate_chain  # deferred: would load colour, corner, …
         from goniorig.store import DamagedChain, load_chain  # deferred: would load numpy
 
         with open_store(self.db, create=False, options=self.options) as store:
@@ -406,7 +405,7 @@ class _Chains:
                 return None
 
     def save(self, key: JSON, result: FitResult) -> None:
-        from goniorig.fit import CHAIN_PARAMETRISATION  # deferred: would load colour, corner, …
+        from goniorig.analysis.fit import CHAIN_PARAMETRISATION  # deferred: would load colour, corner, …
         from goniorig.store import save_chain  # deferred: would load numpy
 
         with open_store(self.db, create=False, options=self.options) as store:
@@ -421,7 +420,7 @@ class PhotometricFile(_Measured):
     """An IES LM-63 or EULUMDAT file, read once."""
 
     def __init__(self, path: str | Path) -> None:
-        from goniorig.formats import read_distribution  # deferred: would load numpy, scipy
+        from goniorig.outputs.formats import read_distribution  # deferred: would load numpy, scipy
 
         self.path = Path(path)
         self.label = str(self.path)
@@ -449,12 +448,12 @@ class PhotometricFile(_Measured):
         return f"{self.path.name}" + (f" · {maker}" if maker else "")
 
     def fit_data(self) -> FitData:
-        from goniorig.fit import FitData  # deferred: would load colour, corner, …
+        from goniorig.analysis.fit import FitData  # deferred: would load colour, corner, …
 
         return FitData.from_distribution(self._dist, str(self.path))
 
     def quadrature(self) -> JSON:
-        from goniorig.photometry import coverage_gap, flux  # deferred: would load numpy, scipy
+        from goniorig.photometry.quantities import coverage_gap, flux  # deferred: would load numpy, scipy
 
         gap = coverage_gap(self._dist)
         if gap is not None:
@@ -464,7 +463,7 @@ class PhotometricFile(_Measured):
 
     def summary(self) -> JSON:
         """Total flux, zonal lumens, beam/field angles, CIE flux code and efficacy (``rig integrate``)."""
-        from goniorig.figures import summary  # deferred: would load colour, numpy, …
+        from goniorig.design.figures import summary  # deferred: would load colour, numpy, …
 
         return {"source": str(self.path), **summary(self._dist)}
 
@@ -478,8 +477,8 @@ def convert(
     source: str | Path, to: str, out: str | Path, system: str = "C", system_step_deg: float = 2.5
 ) -> Conversion:
     """``rig convert``: ``source`` written as ``to`` (ies, ies2002, ldt) in ``system`` at ``out``,
-    with the flux before and after (:func:`goniorig.conversion.convert`)."""
-    from goniorig.conversion import convert as _convert  # deferred: would load colour, corner, …
+    with the flux before and after (:func:`goniorig.outputs.conversion.convert`)."""
+    from goniorig.outputs.conversion import convert as _convert  # deferred: would load colour, corner, …
 
     return Conversion.from_mapping(_convert(source, to, out, system, system_step_deg))
 
@@ -501,7 +500,7 @@ class RunSnapshot(_Measured):
     def __init__(self, data: RunData, calibration: JSON | None = None) -> None:
         run = data.run
         if calibration is not None:
-            from goniorig.analysis import with_calibration  # deferred: would load colour, corner, …
+            from goniorig.analysis.reduction import with_calibration  # deferred: would load colour, corner, …
 
             run = with_calibration(run, calibration)
         self.data = RunData(run, data.points, data.events)
@@ -524,7 +523,7 @@ class RunSnapshot(_Measured):
     def title(self) -> str:
         """The luminaire: ``[luminaire]`` manufacturer and catalogue number, else ``[run]
         luminaire``, else the simulated luminaire, else the run."""
-        from goniorig.exports import luminaire_name  # deferred: would load colour, corner, …
+        from goniorig.outputs.exports import luminaire_name  # deferred: would load colour, corner, …
 
         return luminaire_name(self.run)
 
@@ -532,10 +531,10 @@ class RunSnapshot(_Measured):
         return f"run {self.run_id}"
 
     def flux(self) -> RunFlux:
-        """The total flux (lm) with its uncertainty budget and warnings (:func:`goniorig.analysis.run_flux`),
+        """The total flux (lm) with its uncertainty budget and warnings (:func:`goniorig.analysis.reduction.run_flux`),
         computed on first use (a run that cannot give one raises the same DataError each time)."""
         if self._flux is None:
-            from goniorig.analysis import run_flux  # deferred: would load colour, corner, …
+            from goniorig.analysis.reduction import run_flux  # deferred: would load colour, corner, …
 
             try:
                 self._flux = run_flux(self.run, self.points)
@@ -553,9 +552,9 @@ class RunSnapshot(_Measured):
             return None
 
     def colour(self) -> RunColour | None:
-        """Colour over angle (:class:`goniorig.colour.RunColour`), or None when no colour was measured."""
+        """Colour over angle (:class:`goniorig.analysis.colour.RunColour`), or None when no colour was measured."""
         if not self._colour_done:
-            from goniorig.colour import run_colour  # deferred: would load colour, corner, …
+            from goniorig.analysis.colour import run_colour  # deferred: would load colour, corner, …
 
             self._colour, self._colour_done = run_colour(self.run, self.points), True
         return self._colour
@@ -578,7 +577,7 @@ class RunSnapshot(_Measured):
         return self.flux().distribution
 
     def fit_data(self) -> FitData:
-        from goniorig.fit import FitData  # deferred: would load colour, corner, …
+        from goniorig.analysis.fit import FitData  # deferred: would load colour, corner, …
 
         return FitData.from_run(self.run, self.points)
 
@@ -594,8 +593,8 @@ class RunSnapshot(_Measured):
 
     def summary(self) -> JSON:
         """The ``rig integrate RUN`` summary: the distribution's figures with the run's flux uncertainty."""
-        from goniorig.figures import summary  # deferred: would load colour, numpy, …
-        from goniorig.opening import opening_from_config  # deferred: would load numpy, scipy
+        from goniorig.design.figures import summary  # deferred: would load colour, numpy, …
+        from goniorig.design.opening import opening_from_config  # deferred: would load numpy, scipy
 
         rf = self.flux()
         if not rf.complete:
@@ -647,8 +646,8 @@ class RunSnapshot(_Measured):
             "notes": rf.notes if rf else [],
         }
         if run.config_source.get("sim") and rf is not None and rf.epoch_s is not None:
-            from goniorig.analysis import run_config  # deferred: would load colour, corner, …
-            from goniorig.simrig import sim_truth_flux  # deferred: would load colour, dynamixel_sdk, …
+            from goniorig.analysis.reduction import run_config  # deferred: would load colour, corner, …
+            from goniorig.scanning.simrig import sim_truth_flux  # deferred: would load colour, dynamixel_sdk, …
 
             # an extrapolated run claims the stabilised luminaire's flux: the truth long after switch-on
             row["sim_truth_flux_lm"] = sim_truth_flux(run_config(run), None if rf.extrapolated else rf.epoch_s)
@@ -678,7 +677,7 @@ class Run(_Measured):
     calibration: JSON | None = None
     #: what laid out the last report's PDF: "chromium", or "matplotlib" where no Chromium is installed
     pdf_engine: str | None = None
-    #: the last report's document (goniorig.document): its blocks, to render again (another paper)
+    #: the last report's document (goniorig.outputs.document): its blocks, to render again (another paper)
     #: without a second fit
     report_document: Document | None = None
     #: how the store is held (:class:`StoreOptions`); None: the store's own
@@ -716,7 +715,8 @@ class Run(_Measured):
         return self.snapshot().data.events
 
     def flux(self) -> RunFlux:
-        """The total flux (lm) with its uncertainty budget and warnings (:func:`goniorig.analysis.run_flux`)."""
+        """The total flux (lm) with its uncertainty budget and warnings
+        (:func:`goniorig.analysis.reduction.run_flux`)."""
         return self.snapshot().flux()
 
     def flux_or_none(self) -> RunFlux | None:
@@ -724,7 +724,7 @@ class Run(_Measured):
         return self.snapshot().flux_or_none()
 
     def colour(self) -> RunColour | None:
-        """Colour over angle (:class:`goniorig.colour.RunColour`), or None when no colour was measured."""
+        """Colour over angle (:class:`goniorig.analysis.colour.RunColour`), or None when no colour was measured."""
         return self.snapshot().colour()
 
     def complete_flux(self) -> RunFlux:
@@ -832,7 +832,7 @@ class Run(_Measured):
         ``system`` "B" or "A": an IES file of Type B or A photometry (rig.exports.export_run).
         ``snapshot``: the run as already read (else it is read now)."""
         from goniorig.config import parse_grid  # deferred: would load colour, dynamixel_sdk, …
-        from goniorig.exports import MAX_EXPORT_VALUES, export_run  # deferred: would load colour, corner, …
+        from goniorig.outputs.exports import MAX_EXPORT_VALUES, export_run  # deferred: would load colour, corner, …
 
         if isinstance(grid, str):
             try:
@@ -873,7 +873,7 @@ class Run(_Measured):
     ) -> Path:
         """Write the self-contained HTML report into ``out_dir``; returns its path. ``pdf``: also
         ``report-RUN.pdf`` beside it, paginated for ``paper`` ("a4" or "letter", rig.report_pdf)."""
-        from goniorig import report  # deferred: would load colour, corner, …
+        from goniorig.outputs import report  # deferred: would load colour, corner, …
 
         if paper not in ("a4", "letter"):
             raise ParameterError("paper", f": '{paper}' is not a paper size; use a4 or letter")
@@ -891,7 +891,7 @@ class Run(_Measured):
         doc = report.document(snap.data, rf, fitted, snap.colour(), height_m=height_m)
         path = report.write_html(doc, out_dir, self.run_id)
         if pdf:
-            from goniorig.report_print import print_pdf  # deferred: would load matplotlib
+            from goniorig.outputs.report_print import print_pdf  # deferred: would load matplotlib
 
             self.pdf_engine = print_pdf(doc, path.with_suffix(".pdf"), paper, f"goniorig report {self.run_id}")
         self.report_document = doc
@@ -977,7 +977,7 @@ def scan_config(
         _, raw = rc.load(config)
     overrides: JSON = {}
     if luminaire is not None:
-        from goniorig.luminaire_spec import parse_luminaire  # deferred: would load colour, numpy, …
+        from goniorig.scanning.luminaire_spec import parse_luminaire  # deferred: would load colour, numpy, …
 
         parse_luminaire(luminaire)  # refuse a bad spec before anything else
         overrides["sim.luminaire"] = luminaire
@@ -989,7 +989,7 @@ def scan_config(
         overrides["scan.mode"] = mode
     cfg = rc.from_dict(rc.merge(raw, overrides), str(config) if config else "--grid/--luminaire/--seed/--mode")
     if sim:
-        from goniorig.luminaire_spec import parse_luminaire  # deferred: would load colour, numpy, …
+        from goniorig.scanning.luminaire_spec import parse_luminaire  # deferred: would load colour, numpy, …
 
         parse_luminaire(cfg.sim.luminaire)
     return cfg, {"file": str(config) if config else None, "overrides": overrides, "sim": sim}
@@ -998,7 +998,7 @@ def scan_config(
 def dry_run(cfg: RigConfig, sim: bool = False) -> DryRun:
     """The plan's size, travel and duration estimate, and its soft-limit violations (nothing moves);
     ``sim``: the plan of a simulated run (``scan.dark_points`` "auto" reads its dark points there)."""
-    from goniorig.plan import build, fly_estimate, summarize  # deferred: would load colour, dynamixel_sdk, …
+    from goniorig.scanning.plan import build, fly_estimate, summarize  # deferred: would load colour, dynamixel_sdk, …
 
     plan = build(cfg, sim)
     s, fly = summarize(plan, cfg), fly_estimate(plan, cfg)
@@ -1053,10 +1053,10 @@ def scan(
 
     ``cfg`` (a :class:`goniorig.config.RigConfig`) replaces ``config`` and the overrides, with
     ``source`` the record of where it came from (:func:`scan_config` returns both; stored with the
-    run). A fault raises :class:`goniorig.engine.ScanFailed` (its ``run_id`` names the stored,
+    run). A fault raises :class:`goniorig.scanning.engine.ScanFailed` (its ``run_id`` names the stored,
     resumable run). The config is validated and the plan built once.
     """
-    from goniorig.runner import execute, plan_or_refuse  # deferred: would load colour, corner, …
+    from goniorig.scanning.runner import execute, plan_or_refuse  # deferred: would load colour, corner, …
 
     if cfg is None:
         cfg, source = scan_config(config, luminaire=luminaire, grid=grid, seed=seed, sim=sim, mode=mode)
@@ -1079,7 +1079,7 @@ def resume(
 ) -> Run:
     """Measure the points an interrupted or failed run is missing (its config must not have changed).
     ``run_id`` as for :func:`open_run`: the id, a unique prefix, or ``"latest"``."""
-    from goniorig.runner import execute, resume_config  # deferred: would load colour, corner, …
+    from goniorig.scanning.runner import execute, resume_config  # deferred: would load colour, corner, …
 
     check_run_id(run_id)
     db = str(db) if db is not None else default_db()

@@ -27,12 +27,13 @@ from typing import Annotated
 import typer
 from rich.console import Console
 
-from goniorig import __version__, api, manual, present
+from goniorig import __version__, api, present
 from goniorig import units as unit_conversion
 from goniorig.drivers.base import DeviceError
 from goniorig.errors import ParameterError, RigError, UsageError
 from goniorig.files import check_destination
 from goniorig.helptext import App
+from goniorig.scanning import manual
 
 app = App(
     name="rig",
@@ -394,7 +395,7 @@ def scan(
 @contextlib.contextmanager
 def _live_view(db: str | None, ref: str, port: int, flag: str = "--live-port"):
     """The live view's server (:mod:`rig.live`) while the block runs; its address on stderr."""
-    from goniorig.live import LiveServer  # deferred: would load colour, corner, …
+    from goniorig.outputs.live import LiveServer  # deferred: would load colour, corner, …
     from goniorig.store import default_db  # deferred: would load numpy
 
     try:
@@ -413,8 +414,8 @@ def _scan_quietly(start, db, run_id, as_json: bool, out: str | None) -> None:
     result) a press that comes late, e.g. the second of a double press, must not cut the output.
     """
 
-    from goniorig.display import display_for_stderr  # deferred: would load numpy
-    from goniorig.engine import STOP_SIGNALS, ScanFailed  # deferred: would load colour, corner, …
+    from goniorig.scanning.display import display_for_stderr  # deferred: would load numpy
+    from goniorig.scanning.engine import STOP_SIGNALS, ScanFailed  # deferred: would load colour, corner, …
 
     quiet = {s: signal.signal(s, lambda *_: None) for s in STOP_SIGNALS}
     try:
@@ -675,7 +676,7 @@ def convert(
 ):
     """Convert a photometric file: IES LM-63-2019 / 2002 and EULUMDAT, Type C, B or A; flux before and after."""
 
-    from goniorig.conversion import TARGETS  # deferred: would load colour, corner, …
+    from goniorig.outputs.conversion import TARGETS  # deferred: would load colour, corner, …
 
     if not api.is_file(source) or not Path(source).is_file():
         raise UsageError(f"{source}: no such photometric file (rig convert takes an .ies or .ldt file)")
@@ -767,8 +768,8 @@ def config_check(
 ):
     """Validate a config file; print its hash and the plan it gives; warn of what a run would warn
     of from the config alone (the near field, against [luminaire]'s dimensions)."""
-    from goniorig import checks  # deferred: would load colour, numpy, …
     from goniorig import config as rc  # deferred: would load colour, dynamixel_sdk, …
+    from goniorig.analysis import checks  # deferred: would load colour, numpy, …
 
     cfg, _ = rc.load(file)
     row = api.dry_run(cfg)
@@ -800,7 +801,7 @@ def doctor(
     ask each one harmless question (the axes' angles, one reading, the relay's state), and say what
     answered. Nothing moves and nothing is switched. Exit 0 when all answer, 1 when one does not."""
     from goniorig import config as rc  # deferred: would load colour, dynamixel_sdk, …
-    from goniorig.doctor import check_devices  # deferred: would load colour, dynamixel_sdk, …
+    from goniorig.scanning.doctor import check_devices  # deferred: would load colour, dynamixel_sdk, …
 
     cfg = rc.load(config)[0] if config else rc.RigConfig()
     rows = check_devices(cfg, sim=sim)
@@ -851,7 +852,7 @@ def sim_serve(
     """
 
     from goniorig import config as rc  # deferred: would load colour, dynamixel_sdk, …
-    from goniorig.simrig import serve  # deferred: would load colour, dynamixel_sdk, …
+    from goniorig.scanning.simrig import serve  # deferred: would load colour, dynamixel_sdk, …
 
     cfg, raw = rc.load(config) if config else (rc.RigConfig(), {})
     if luminaire is not None:  # a bad SPEC (or one outside the arm's sphere) is refused before anything starts

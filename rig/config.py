@@ -576,7 +576,7 @@ class SimConfig(_Section):
     def _luminaire(cls, v: str) -> str:
         """A model SPEC is checked here (its values too); a ``file:`` SPEC when the scan reads the file."""
         if not v.strip().lower().startswith("file:"):
-            from goniorig.luminaire_spec import parse_luminaire  # deferred: would load colour, numpy, …
+            from goniorig.scanning.luminaire_spec import parse_luminaire  # deferred: would load colour, numpy, …
 
             try:
                 parse_luminaire(v)
@@ -681,7 +681,7 @@ class RigConfig(_Section):
         the source at the meter's path)."""
         spec = self.sim.luminaire
         if not spec.strip().lower().startswith("file:"):
-            from goniorig.luminaire_spec import parse_luminaire  # deferred: would load colour, numpy, …
+            from goniorig.scanning.luminaire_spec import parse_luminaire  # deferred: would load colour, numpy, …
 
             off = math.hypot(*parse_luminaire(spec).offset_m)
             if off >= 0.5 * self.arm.distance_m:

@@ -21,7 +21,7 @@ _CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f-\x9f]")
 def _ugr(value) -> str:
     """A UGR value as the tables print it (:func:`rig.ugr.format_ugr`; imported here, since rig.ugr
     loads numpy and a listing need not)."""
-    from goniorig.ugr import format_ugr  # deferred: would load numpy, scipy
+    from goniorig.design.ugr import format_ugr  # deferred: would load numpy, scipy
 
     return format_ugr(value)
 
@@ -134,7 +134,7 @@ def design_tables(r: dict) -> list:
         out.append(_table(title, ("room", *refl, *refl), rows, "right"))
         var = ugr.get("observer_variation")
         if var:
-            from goniorig.ugr import format_variation  # deferred: would load numpy, scipy
+            from goniorig.design.ugr import format_variation  # deferred: would load numpy, scipy
 
             text = "; ".join(
                 f"S = {s:g}H: {format_variation(c)} crosswise, {format_variation(e)} endwise"

@@ -116,8 +116,8 @@ register(DeviceKind(RELAY, "modbus-relay", "goniorig.drivers.modbus_relay:open_f
 #: point strategies: name → "module:Class" (imported when first used); the name is stored with a
 #: run as ``scan.mode``, so ``rig resume`` measures the rest of it the same way
 STRATEGIES: dict[str, str | type] = {
-    "step": "goniorig.strategies.step:StepStrategy",
-    "fly": "goniorig.strategies.fly:FlyStrategy",
+    "step": "goniorig.scanning.strategies.step:StepStrategy",
+    "fly": "goniorig.scanning.strategies.fly:FlyStrategy",
 }
 
 

@@ -7,7 +7,7 @@ values as before, so code written against the dictionaries keeps working. A fiel
 ``--json`` object leaves out where it does not apply (``resume_command`` of a finished run,
 ``sim_truth_flux_lm`` of a real one) is None here and absent from :meth:`Result.as_dict`.
 
-The flux itself is :class:`goniorig.analysis.RunFlux` and a fit :class:`goniorig.api.FitOutcome`;
+The flux itself is :class:`goniorig.analysis.reduction.RunFlux` and a fit :class:`goniorig.api.FitOutcome`;
 the summaries of ``rig integrate`` (a distribution's many figures) stay mappings.
 """
 
@@ -88,7 +88,7 @@ class _RunFigures(RunStatus):
     coverage_factor: float | None = None
     coverage_probability: float | None = None
     dof_eff: float | None = None
-    uncertainty_budget: list[JSON] | None = None  # every component, goniorig.budget
+    uncertainty_budget: list[JSON] | None = None  # every component, goniorig.analysis.budget
     zero_level: JSON | None = None  # the dark and stray light subtracted (lx)
     flux_is_lower_bound: bool | None = None
     flux_null_reason: str | None = None

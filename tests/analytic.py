@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from goniorig.distribution import Distribution, Symmetry
+from goniorig.photometry.distribution import Distribution, Symmetry
 
 SYMMETRIES = {
     # symmetry: (stored C planes, f(C) respecting it)

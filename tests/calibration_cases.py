@@ -22,8 +22,8 @@ import numpy as np
 from analytic import SYMMETRIES
 from scipy.integrate import quad
 
-from goniorig.distribution import Distribution, Symmetry
-from goniorig.formats import read_distribution
+from goniorig.outputs.formats import read_distribution
+from goniorig.photometry.distribution import Distribution, Symmetry
 
 I0 = 1000.0
 GAMMA_STEPS = (1.0, 2.5, 5.0, 10.0, 15.0, 22.5)

@@ -160,8 +160,8 @@ def test_a_large_file_is_thinned_for_the_fit_by_its_stated_rule():
     every k-th C plane and m-th γ (ends kept); the fit data say how, and keep the pole and the edge."""
     from analytic import spot
 
-    from goniorig.distribution import Symmetry
-    from goniorig.fit import MAX_FIT_POINTS, FitData
+    from goniorig.analysis.fit import MAX_FIT_POINTS, FitData
+    from goniorig.photometry.distribution import Symmetry
 
     dist = spot(8.0, Symmetry.NONE, step=0.5)
     data = FitData.from_distribution(dist, "big.ies")
@@ -176,7 +176,7 @@ def test_a_large_file_is_thinned_for_the_fit_by_its_stated_rule():
 def test_fit_progress_reports_steps_tau_and_eta(tmp_path):
     from analytic import spot
 
-    from goniorig.formats import WRITERS
+    from goniorig.outputs.formats import WRITERS
 
     p = tmp_path / "spot.ies"
     p.write_text(WRITERS["ies"].text(spot(8.0), False))

@@ -12,11 +12,11 @@ from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from goniorig.cli import app
-from goniorig.distribution import Symmetry
+from goniorig.design.figures import summary
 from goniorig.errors import ParseError, RigError
-from goniorig.figures import summary
-from goniorig.formats import ies_text, ldt_text, read_distribution
-from goniorig.formats._text import MAX_BYTES
+from goniorig.outputs.formats import ies_text, ldt_text, read_distribution
+from goniorig.outputs.formats._text import MAX_BYTES
+from goniorig.photometry.distribution import Symmetry
 
 runner = CliRunner()
 GOOD_IES = ies_text(spot(4, Symmetry.BILATERAL, a=0.2), "2002")

@@ -10,7 +10,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from goniorig.blur import blur_matrix, deconvolution_matrix, deconvolve_ring
+from goniorig.analysis.blur import blur_matrix, deconvolution_matrix, deconvolve_ring
 
 
 def _ring(coeffs, n_points, arcs_deg):

@@ -7,7 +7,7 @@ import math
 import pytest
 from typer.testing import CliRunner
 
-from goniorig.budget import Budget, Component, coverage_factor, rectangular
+from goniorig.analysis.budget import Budget, Component, coverage_factor, rectangular
 from goniorig.cli import app
 
 runner = CliRunner()

@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from goniorig.analysis import run_flux
+from goniorig.analysis.reduction import run_flux
 from goniorig.config import from_dict
 from goniorig.drivers.base import (
     FreeRunningPhotometer,
@@ -25,11 +25,11 @@ from goniorig.drivers.base import (
     SoftLimitError,
     SweepingPositioner,
 )
-from goniorig.engine import Executor
-from goniorig.plan import MEASURE, build
-from goniorig.runner import new_run
+from goniorig.scanning.engine import Executor
+from goniorig.scanning.plan import MEASURE, build
+from goniorig.scanning.runner import new_run
+from goniorig.scanning.strategies.fly import FlyStrategy
 from goniorig.store import Store
-from goniorig.strategies.fly import FlyStrategy
 
 I0_CD, S = 1000.0, 4.0
 DISTANCE_M = 1.0

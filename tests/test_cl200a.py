@@ -13,18 +13,18 @@ from hypothesis import given
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
+from goniorig.analysis.colour import xy_to_uv_prime
 from goniorig.cli import app
-from goniorig.colour import xy_to_uv_prime
 from goniorig.config import from_dict
-from goniorig.devices import PHOTOMETER, drivers_for, kind_of
 from goniorig.drivers.base import Clock, HardwareFault
 from goniorig.drivers.cl200a import CL200A, CL200AConfig
 from goniorig.errors import UsageError
 from goniorig.geometry import direction
+from goniorig.scanning.devices import PHOTOMETER, drivers_for, kind_of
+from goniorig.scanning.simrig import parse_luminaire
 from goniorig.sim.cl200a import CL200AEmulator, cct_duv, uv_prime_to_xy
 from goniorig.sim.konica import KonicaFaults
 from goniorig.sim.world import World
-from goniorig.simrig import parse_luminaire
 
 runner = CliRunner()
 LUMINAIRE = "spot:flux=1000,s=8,cct=5000,cct_edge=4000,duv=0.002"

@@ -11,8 +11,8 @@ from analytic import isotropic, spot, spot_beam, spot_flux, spot_flux_code
 from typer.testing import CliRunner
 
 from goniorig.cli import app
-from goniorig.distribution import Symmetry
-from goniorig.formats import write_ies, write_ldt
+from goniorig.outputs.formats import write_ies, write_ldt
+from goniorig.photometry.distribution import Symmetry
 
 runner = CliRunner()
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "downlight.ies"

@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 from goniorig.cli import app
 from goniorig.config import EXAMPLE, RigConfig, from_dict, load, parse_grid
 from goniorig.errors import UsageError
-from goniorig.plan import DARK, MEASURE, REFERENCE, build, grid_directions, summarize
+from goniorig.scanning.plan import DARK, MEASURE, REFERENCE, build, grid_directions, summarize
 from goniorig.store import SCHEMA_VERSION, PointRecord, Sample, Store, content_hash, signals_held
 
 runner = CliRunner()

@@ -14,9 +14,9 @@ from analytic import spot
 from typer.testing import CliRunner
 
 from goniorig.cli import app
-from goniorig.distribution import Symmetry
-from goniorig.figures import stated_flux
-from goniorig.formats import read_distribution, write_ies
+from goniorig.design.figures import stated_flux
+from goniorig.outputs.formats import read_distribution, write_ies
+from goniorig.photometry.distribution import Symmetry
 
 sys.path.insert(0, str(Path(__file__).parent))
 from calibration_cases import flood_exact, flood_file  # noqa: E402

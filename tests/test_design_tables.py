@@ -9,15 +9,15 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from goniorig.bug import bug_rating, ratings, zone_lumens
 from goniorig.cli import app
-from goniorig.cu import ZONAL_A, ZONAL_B, cavity, cu_table, direct_ratio, form_factor
-from goniorig.distribution import Distribution
-from goniorig.figures import summary
-from goniorig.opening import Opening, opening_from_config, opening_of
-from goniorig.photometry import flux
-from goniorig.spacing import spacing_criterion
-from goniorig.ugr import REFLECTANCES, ROOMS_H, background_illuminance, glare_sum, layout, ugr_table
+from goniorig.design.bug import bug_rating, ratings, zone_lumens
+from goniorig.design.cu import ZONAL_A, ZONAL_B, cavity, cu_table, direct_ratio, form_factor
+from goniorig.design.figures import summary
+from goniorig.design.opening import Opening, opening_from_config, opening_of
+from goniorig.design.spacing import spacing_criterion
+from goniorig.design.ugr import REFLECTANCES, ROOMS_H, background_illuminance, glare_sum, layout, ugr_table
+from goniorig.photometry.distribution import Distribution
+from goniorig.photometry.quantities import flux
 
 runner = CliRunner()
 
@@ -119,7 +119,7 @@ def test_a_lambertian_downlights_cu_table_matches_the_hand_derivation():
 
 
 def test_the_cu_table_has_the_printed_columns_and_is_ordered_as_physics_says():
-    from goniorig.formats import read_distribution
+    from goniorig.outputs.formats import read_distribution
 
     d = read_distribution("examples/downlight.ies")
     fr = flux(d)
@@ -425,7 +425,7 @@ def test_the_ugr_table_matches_the_catalogue_tables_of_relux_and_dialux(ldt, tab
     """Outside references: the tables Relux and DIALux print for two real luminaire files (the CIE
     190 example luminaire and a linear LED luminaire; tests/data/ugr/README.md), every printed
     cell of the 19 rooms × 5 reflectances × 2 views."""
-    from goniorig.formats import read_distribution
+    from goniorig.outputs.formats import read_distribution
 
     d = read_distribution(UGR_DATA / ldt)
     fr = flux(d)
@@ -471,8 +471,8 @@ def test_no_luminous_opening_means_no_ugr_table_and_a_reason():
 
 
 def test_the_opening_is_read_from_ies_ldt_and_the_config(tmp_path):
-    from goniorig.formats import read_distribution
-    from goniorig.formats.ies import ies_text
+    from goniorig.outputs.formats import read_distribution
+    from goniorig.outputs.formats.ies import ies_text
 
     d = lambertian()
     assert opening_of(d) is None
@@ -557,7 +557,7 @@ def test_a_scanned_runs_tables_match_those_of_the_simulated_luminaire(sim_run):
     simulator's own luminaire tabulated on a 1° grid: CU within 1 point, SC within 0.03, UGR within
     0.3 and the same BUG rating."""
     from goniorig.api import open_run
-    from goniorig.simrig import parse_luminaire
+    from goniorig.scanning.simrig import parse_luminaire
 
     _, db, run_id, _ = sim_run
     got = open_run(run_id, db).summary()
@@ -594,9 +594,9 @@ def test_the_street_side_follows_the_files_convention(tmp_path):
     """TM-15-11: forward is "270 to 90 degrees horizontal" in an IES file (centred on H 0); in
     EULUMDAT the street side is centred on C 90. The same physical luminaire written in each
     file's convention: FH ≫ BH, and the same zones and rating from both."""
-    from goniorig.formats import read_distribution
-    from goniorig.formats.ies import write_ies
-    from goniorig.formats.ldt import ldt_text
+    from goniorig.outputs.formats import read_distribution
+    from goniorig.outputs.formats.ies import write_ies
+    from goniorig.outputs.formats.ldt import ldt_text
 
     c, g, cd = _roadway(0.0)
     ies = tmp_path / "road.ies"
@@ -644,7 +644,7 @@ def test_the_observer_position_variation_is_stated_for_three_spacings_and_marked
     """CIE 190's observer-position variation for S = 1.0, 1.5, 2.0 H: a [max, min] pair per spacing
     and view. Checked against an independent sum (:func:`cie117_ugr`'s rules, the eye moved by
     shifting the array) at the positions that set the extremes; the method is marked UNVERIFIED."""
-    from goniorig.ugr import observer_variation
+    from goniorig.design.ugr import observer_variation
 
     d = lambertian(1000.0)
     fr = flux(d)

@@ -5,10 +5,10 @@ from typing import Literal
 import pytest
 
 from goniorig.config import PhotometerSection, from_dict
-from goniorig.devices import PHOTOMETER, DeviceKind, Guarded, register, unregister
 from goniorig.drivers.base import DeviceError, OpenContext, Photometer, Positioner, PowerMeter, ProtocolError, Reading
 from goniorig.errors import UsageError
-from goniorig.runner import execute
+from goniorig.scanning.devices import PHOTOMETER, DeviceKind, Guarded, register, unregister
+from goniorig.scanning.runner import execute
 from goniorig.store import Store
 
 
@@ -77,8 +77,8 @@ def test_an_unregistered_driver_is_refused_with_the_known_ones():
 def test_every_registered_driver_satisfies_its_protocol(tmp_path, no_leaks):
     from contextlib import ExitStack
 
-    from goniorig.devices import POSITIONER, POWER, open_device, sim_ports
-    from goniorig.simrig import parse_luminaire, start_sim
+    from goniorig.scanning.devices import POSITIONER, POWER, open_device, sim_ports
+    from goniorig.scanning.simrig import parse_luminaire, start_sim
 
     with ExitStack() as stack:
         services = start_sim(parse_luminaire("spot:flux=1000,s=8"), stack, speedup=100)

@@ -11,9 +11,10 @@ import pytest
 from analytic import spot
 from typer.testing import CliRunner
 
-from goniorig import api, diagrams
+from goniorig import api
 from goniorig.cli import app
-from goniorig.distribution import Distribution, Symmetry
+from goniorig.outputs import diagrams
+from goniorig.photometry.distribution import Distribution, Symmetry
 
 runner = CliRunner()
 

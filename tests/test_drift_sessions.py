@@ -10,9 +10,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from goniorig.analysis import DriftModel, drift_model, drift_u
-from goniorig.plan import REFERENCE
-from goniorig.simrig import session_seed
+from goniorig.analysis.reduction import DriftModel, drift_model, drift_u
+from goniorig.scanning.plan import REFERENCE
+from goniorig.scanning.simrig import session_seed
 from goniorig.store import GateRow, PointRecord
 
 

@@ -14,15 +14,15 @@ import signal
 
 import pytest
 
-from goniorig import strategies
 from goniorig.config import from_dict
 from goniorig.drivers.base import HardwareFault, ManualClock, Photometer, Positioner, PowerMeter, ProtocolError, Reading
-from goniorig.engine import Executor, Interrupts
 from goniorig.errors import ScanFailed
-from goniorig.plan import REFERENCE, build
-from goniorig.runner import new_run, resume_config
+from goniorig.scanning import strategies
+from goniorig.scanning.engine import Executor, Interrupts
+from goniorig.scanning.plan import REFERENCE, build
+from goniorig.scanning.runner import new_run, resume_config
+from goniorig.scanning.strategies.step import StepStrategy
 from goniorig.store import Store
-from goniorig.strategies.step import StepStrategy
 
 INTENSITY_CD = 100.0
 DISTANCE_M = 2.0

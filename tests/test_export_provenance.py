@@ -12,8 +12,8 @@ import pytest
 from typer.testing import CliRunner
 
 from goniorig.cli import app
-from goniorig.figures import summary
-from goniorig.formats import read_distribution
+from goniorig.design.figures import summary
+from goniorig.outputs.formats import read_distribution
 
 runner = CliRunner()
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from goniorig.analysis.fit import FitData, ModelSpec, Posterior, candidate_specs, compare, fit, least_squares_fit
 from goniorig.cli import app
 from goniorig.errors import DataError
-from goniorig.fit import FitData, ModelSpec, Posterior, candidate_specs, compare, fit, least_squares_fit
 from goniorig.sim.luminaires import Isotropic, Lambertian, WarnSpot, direction
 
 runner = CliRunner()
@@ -126,7 +126,7 @@ def test_bad_data_is_refused(lux, message):
 def test_cli_fit_on_files_and_bad_input(tmp_path):
     from analytic import spot
 
-    from goniorig.formats import write_ies
+    from goniorig.outputs.formats import write_ies
 
     p = tmp_path / "spot.ies"
     write_ies(spot(8, step=5.0), p)
@@ -170,8 +170,8 @@ def test_cli_fit_on_a_run_saves_and_extends_the_chain(sim_run_copy):
 
 @pytest.mark.slow
 def test_auto_weighs_a_tilt_when_the_beam_is_tilted(tmp_path):
-    from goniorig.distribution import Distribution, Symmetry
-    from goniorig.formats import write_ies
+    from goniorig.outputs.formats import write_ies
+    from goniorig.photometry.distribution import Distribution, Symmetry
 
     lum = WarnSpot(1000.0, s=12.0, tilt_deg=6.0, tilt_azimuth_deg=30.0)
     c, g = np.arange(0, 360, 15.0), np.arange(0, 90.1, 5.0)
@@ -190,9 +190,9 @@ def test_auto_weighs_a_tilt_when_the_beam_is_tilted(tmp_path):
 
 def test_a_model_registered_from_a_test_is_fitted_and_searched(tmp_path):
     """Adding a model is one registry entry: a uniform cone (I = Φ/2π below the horizon, 0 above)."""
-    from goniorig.distribution import Distribution, Symmetry
-    from goniorig.formats import write_ies
-    from goniorig.models import MODELS, LuminaireModel, register
+    from goniorig.analysis.models import MODELS, LuminaireModel, register
+    from goniorig.outputs.formats import write_ies
+    from goniorig.photometry.distribution import Distribution, Symmetry
 
     def totals(cols):
         phi = np.exp(cols["log_phi"])
@@ -249,7 +249,7 @@ def test_a_gain_the_data_cannot_tell_from_the_flux_keeps_exactly_its_prior():
 def test_the_autocorrelation_time_is_emcees_estimator():
     import emcee
 
-    from goniorig.fit import integrated_time
+    from goniorig.analysis.fit import integrated_time
 
     rng = np.random.default_rng(3)
     x = rng.standard_normal((1500, 12, 4))
@@ -261,7 +261,7 @@ def test_the_autocorrelation_time_is_emcees_estimator():
 def test_the_share_of_a_tilted_model_below_the_horizon_is_exact():
     """A Lambertian tilted by θ sends (1 + cos θ)/2 of its flux below the horizontal; a spot's share
     against a direct sum over 400,000 Fibonacci directions."""
-    from goniorig.fit import lower_fraction
+    from goniorig.analysis.fit import lower_fraction
 
     data = synthetic(WarnSpot(1000.0, s=12.0), dc=30, dg=10)
     th = np.radians([0.0, 5.0, 20.0, 30.0, 60.0])
@@ -287,7 +287,7 @@ def test_the_adequacy_of_a_run_fit_reads_the_columns_it_sampled():
     """A run's fit carries a gain (its drift normalisation's prior). The adequacy and the comparison
     read the chain again; they once built the posterior without that gain and so read the gain
     column as ln f: every σ was e times the reading, and no ring could ever show structure."""
-    from goniorig.fit import adequacy
+    from goniorig.analysis.fit import adequacy
 
     data = synthetic(WarnSpot(800.0, s=8.0), noise=0.005, dc=30, dg=5, seed=21)
     data.scale_u = 0.01
@@ -324,7 +324,7 @@ def test_the_residuals_beyond_3_sigma_are_judged_against_what_the_noise_allows()
     of the downlight file in issue 24 are far beyond."""
     import math
 
-    from goniorig.fit import OUTLIER_P, outliers_allowed
+    from goniorig.analysis.fit import OUTLIER_P, outliers_allowed
 
     p = OUTLIER_P
     assert p == pytest.approx(0.0026998, abs=1e-7)
@@ -343,7 +343,7 @@ def test_the_residuals_beyond_3_sigma_are_judged_against_what_the_noise_allows()
 def test_an_azimuths_interval_is_one_interval_across_c0(centre):
     # samples of a direction around a known C, some across C0 or C180 (atan2's cut): the interval is
     # the linear one of the same samples taken around the centre, the median within [0, 360)
-    from goniorig.fit import circular_interval, interval
+    from goniorig.analysis.fit import circular_interval, interval
 
     rng = np.random.default_rng(1)
     spread = rng.normal(0.0, 8.0, 20_000)
@@ -363,7 +363,7 @@ def test_a_nested_variant_that_gains_nothing_is_not_sampled_and_changes_no_choic
     a variant without the offset nested in the one with it). On a Lambertian scan the search then
     samples fewer chains, and the preferred model and its intervals are exactly those of the full
     search (NESTED_GAIN 0: every variant sampled)."""
-    from goniorig import fit as fit_mod
+    from goniorig.analysis import fit as fit_mod
     from goniorig.api import _fit
 
     class Source:  # the search as `rig fit --model auto` runs it, on synthetic data
@@ -418,7 +418,7 @@ def test_the_samplers_one_pass_density_is_the_prior_times_the_likelihood(spec):
     """The sampler's density (Posterior.__call__, one pass over the shared terms) against the
     separate log_prior + loglike, at draws around the mode (inside the support) and far from it
     (outside, where both must say −∞): equal to rounding, and −∞ exactly where the prior is."""
-    from goniorig.fit import _start, find_mode
+    from goniorig.analysis.fit import _start, find_mode
 
     data = synthetic(WarnSpot(900.0, s=8.0, tilt_deg=3.0, tilt_azimuth_deg=20.0), noise=0.01, dc=30, dg=10, seed=5)
     post = Posterior(spec, data)

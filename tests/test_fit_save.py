@@ -78,8 +78,8 @@ def test_a_chain_saved_before_the_gain_was_sampled_in_log_is_carried_over(small_
 
     import numpy as np
 
+    from goniorig.analysis.fit import ModelSpec, Posterior, _with_scale
     from goniorig.api import Run
-    from goniorig.fit import ModelSpec, Posterior, _with_scale
 
     db, run_id = small_run
     first = CliRunner().invoke(app, ["fit", run_id, "--db", str(db), *FIT])

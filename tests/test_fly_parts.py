@@ -8,10 +8,10 @@ import sqlite3
 import numpy as np
 import pytest
 
-from goniorig.analysis import single_reading_se
-from goniorig.plan import MEASURE, Point
-from goniorig.strategies.fly import RUN_UP_MARGIN_DEG, cruise_line, layout
-from goniorig.strategies.windows import EDGE, MeterWindows
+from goniorig.analysis.reduction import single_reading_se
+from goniorig.scanning.plan import MEASURE, Point
+from goniorig.scanning.strategies.fly import RUN_UP_MARGIN_DEG, cruise_line, layout
+from goniorig.scanning.strategies.windows import EDGE, MeterWindows
 
 
 def ring(step: float = 15.0, gamma: float = 30.0, skip: tuple[float, ...] = ()) -> list[Point]:
@@ -117,7 +117,7 @@ def test_a_ring_is_committed_all_or_none(tmp_path):
 def test_a_direction_a_hair_off_the_horizon_is_weighted_as_on_it():
     """A fly window's mean γ on the γ 90° ring reads 90° ± 1e-7: mirrored across the horizon for
     the hemisphere's Voronoi weights, it would duplicate itself. It counts as on the horizon."""
-    from goniorig.analysis import solid_angles
+    from goniorig.analysis.reduction import solid_angles
     from goniorig.geometry import direction
 
     c = np.arange(0.0, 360.0, 30.0)
@@ -129,8 +129,8 @@ def test_a_direction_a_hair_off_the_horizon_is_weighted_as_on_it():
 
 def test_references_are_grouped_in_pairs_at_ring_ends_the_first_with_the_pole():
     from goniorig.config import from_dict
-    from goniorig.plan import REFERENCE, build
-    from goniorig.strategies.fly import REFS_PER_TRIP, FlyStrategy
+    from goniorig.scanning.plan import REFERENCE, build
+    from goniorig.scanning.strategies.fly import REFS_PER_TRIP, FlyStrategy
 
     plan = build(from_dict({"scan": {"grid": "15x5", "reference_every": 25}}))
     groups = FlyStrategy().groups(list(plan.points))
@@ -153,7 +153,7 @@ def test_references_are_grouped_in_pairs_at_ring_ends_the_first_with_the_pole():
 
 
 def _refs(levels, times, width=0.5):
-    from goniorig.plan import REFERENCE
+    from goniorig.scanning.plan import REFERENCE
     from goniorig.store import PointRecord
 
     def one(k, v, t):
@@ -163,7 +163,7 @@ def _refs(levels, times, width=0.5):
 
 
 def test_references_read_back_to_back_give_their_noise_whatever_the_drift():
-    from goniorig.analysis import reference_noise
+    from goniorig.analysis.reduction import reference_noise
 
     rng = np.random.default_rng(7)
     times = [x for k in range(12) for x in (30.0 * k, 30.0 * k + 0.5)]  # pairs, windows back to back
@@ -180,7 +180,7 @@ def test_a_low_noise_estimate_does_not_turn_noise_into_drift():
     second differences happened to give 4.4 lx, below the 6.8 lx scatter, and the χ² test then took the
     noise for a drift; the spline that followed it set the epoch 0.4 % low (the flux with it). With the
     back-to-back pairs in the estimate and its own scatter in the test (F), the level is constant."""
-    from goniorig.analysis import drift_model
+    from goniorig.analysis.reduction import drift_model
 
     levels = [1440, 1435, 1436, 1437, 1435, 1429, 1429, 1437, 1434, 1435, 1441, 1426, 1420, 1429, 1433, 1431, 1440]
     levels += [1441, 1416]

@@ -152,7 +152,7 @@ def test_the_blur_correction_brings_a_c_asymmetric_fly_scan_to_the_step_scan(tmp
     import numpy as np
 
     from goniorig import api
-    from goniorig.analysis import _readback_grid, good_points, intensities, run_flux
+    from goniorig.analysis.reduction import _readback_grid, good_points, intensities, run_flux
     from goniorig.config import from_dict
     from goniorig.store import Store
 
@@ -183,7 +183,7 @@ def test_the_blur_correction_brings_a_c_asymmetric_fly_scan_to_the_step_scan(tmp
     (rms_b, max_b), (rms_a, max_a) = rms_max(before), rms_max(after)
     assert rms_a < 0.5 * rms_b and max_a < 0.33 * max_b, (rms_b, rms_a, max_b, max_a)
     assert fly_rf.budget_lm["blur"] > 0
-    from goniorig.simrig import sim_truth_flux
+    from goniorig.scanning.simrig import sim_truth_flux
 
     truth = sim_truth_flux(from_dict(run.config), 0.0)  # the lamp does not drift here (warmup_flux_rel 0)
     assert abs(fly_rf.flux_lm - truth) <= 2 * fly_rf.flux_u_lm
@@ -217,7 +217,7 @@ def test_a_fly_scan_with_faults_at_1_percent_completes_with_known_windows(tmp_pa
 
 
 def test_the_progress_line_shows_the_ring_its_speed_and_the_blur():
-    from goniorig.display import fly_text
+    from goniorig.scanning.display import fly_text
     from goniorig.store import PointRecord
 
     rec = PointRecord(7, "measure", 90.0, 30.0, 89.9, 30.0, 10.0, 10.5, 12.0, 0.0, 1,
@@ -235,9 +235,9 @@ def test_a_fly_scan_gives_the_beam_angle_and_fit_intervals_that_hold_the_truth(t
     import math
 
     from goniorig import api
+    from goniorig.analysis.fit import FitData, fit_preferred
     from goniorig.config import from_dict
-    from goniorig.fit import FitData, fit_preferred
-    from goniorig.simrig import sim_truth_flux
+    from goniorig.scanning.simrig import sim_truth_flux
     from goniorig.store import Store
 
     cfg = from_dict(

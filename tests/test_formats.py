@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from analytic import spot, spot_flux
 
-from goniorig.distribution import Symmetry
 from goniorig.errors import ParseError
-from goniorig.formats import ies_text, ldt_text, read_distribution, read_ies, read_ldt
-from goniorig.photometry import flux
+from goniorig.outputs.formats import ies_text, ldt_text, read_distribution, read_ies, read_ldt
+from goniorig.photometry.distribution import Symmetry
+from goniorig.photometry.quantities import flux
 
 LAMBERT_2002 = """IESNA:LM-63-2002
 [TEST] GONIO-TEST-001
@@ -83,7 +83,7 @@ def test_ies_tilt_multipliers_are_applied_at_the_photometered_orientation(tmp_pa
     assert again.extra["tilt"]["factors"] == pytest.approx([0.9 / 0.8, 1.0, 0.5])
     one = read_ies(write(tmp_path, "one.ies", _tilted("TILT=INCLUDE\r\n1\r\n2\r\n0 90\r\n1 0.5\r\n")))
     assert one.cd == pytest.approx(plain.cd)
-    from goniorig.formats.ies import ies_text_ab  # a Type B file of it keeps the block too
+    from goniorig.outputs.formats.ies import ies_text_ab  # a Type B file of it keeps the block too
 
     b = read_ies(write(tmp_path, "b.ies", ies_text_ab(d, "B", 5.0)))
     assert b.extra["tilt"]["factors"] == pytest.approx([0.9 / 0.8, 1.0, 0.5])
@@ -316,8 +316,8 @@ def test_a_reader_registered_from_a_test_serves_the_cli(tmp_path):
     from typer.testing import CliRunner
 
     from goniorig.cli import app
-    from goniorig.distribution import Distribution, Symmetry
-    from goniorig.formats import READERS
+    from goniorig.outputs.formats import READERS
+    from goniorig.photometry.distribution import Distribution, Symmetry
 
     def read_table(path):
         g, cd = np.loadtxt(path, unpack=True)

@@ -21,21 +21,21 @@ FOLDERS = {"rig": "goniorig", "drivers": "goniorig.drivers", "sim": "goniorig.si
 #: modules below everything else that the simulator shares with the controller (pure functions)
 SHARED = {"goniorig.geometry"}
 #: the composition of the simulated rig: the controller's only modules that import the simulator
-SIM_COMPOSITION = {"goniorig.simrig", "goniorig.luminaire_spec"}
+SIM_COMPOSITION = {"goniorig.scanning.simrig", "goniorig.scanning.luminaire_spec"}
 #: the command line: nothing but the command imports these
 COMMAND = {"goniorig.cli", "goniorig.present", "goniorig.helptext"}
 #: outputs that receive their data: they import neither the library, the store nor the scan
 RECEIVERS = (
-    "goniorig.report",
-    "goniorig.report_tables",
-    "goniorig.report_design",
-    "goniorig.report_pdf",
-    "goniorig.report_print",
-    "goniorig.document",
-    "goniorig.exports",
-    "goniorig.diagrams",
-    "goniorig.formats",
-    "goniorig.figures",
+    "goniorig.outputs.report",
+    "goniorig.outputs.report_tables",
+    "goniorig.outputs.report_design",
+    "goniorig.outputs.report_pdf",
+    "goniorig.outputs.report_print",
+    "goniorig.outputs.document",
+    "goniorig.outputs.exports",
+    "goniorig.outputs.diagrams",
+    "goniorig.outputs.formats",
+    "goniorig.design.figures",
 )
 
 
@@ -118,7 +118,9 @@ def _in(module: str, package: str) -> bool:
 
 
 def test_the_graph_is_read_from_every_module():
-    assert {"goniorig.api", "goniorig.drivers.t10a", "goniorig.sim.world", "goniorig.formats.ies"} <= set(MODULES)
+    assert {"goniorig.api", "goniorig.drivers.t10a", "goniorig.sim.world", "goniorig.outputs.formats.ies"} <= set(
+        MODULES
+    )
     assert "goniorig.store" in GRAPH["goniorig.api"] and "goniorig.drivers.base" in GRAPH["goniorig.drivers.t10a"]
 
 
@@ -157,7 +159,7 @@ def test_only_the_command_imports_the_command_and_only_it_and_the_package_the_li
 
 
 def test_the_outputs_receive_their_data():
-    below = {"goniorig.api", "goniorig.store", "goniorig.runner", "goniorig.engine"}
+    below = {"goniorig.api", "goniorig.store", "goniorig.scanning.runner", "goniorig.scanning.engine"}
     for m, deps in GRAPH.items():
         if any(_in(m, r) for r in RECEIVERS):
             assert not deps & below, (m, deps & below)
@@ -165,7 +167,12 @@ def test_the_outputs_receive_their_data():
 
 def test_the_report_imports_neither_the_api_nor_the_store_not_even_for_its_types():
     """Issue 26: the report is built from data handed over; its modules name no API or store type."""
-    for m in ("goniorig.report", "goniorig.report_tables", "goniorig.report_design", "goniorig.report_pdf"):
+    for m in (
+        "goniorig.outputs.report",
+        "goniorig.outputs.report_tables",
+        "goniorig.outputs.report_design",
+        "goniorig.outputs.report_pdf",
+    ):
         text = MODULES[m].read_text()
         assert "goniorig.api" not in text and "goniorig.store" not in text, m
 

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from analytic import spot, spot_flux, zonal_constant_flux
 
-from goniorig.distribution import Distribution, Symmetry
-from goniorig.formats import read_ies, read_ldt, write_ies, write_ldt
-from goniorig.photometry import flux
+from goniorig.outputs.formats import read_ies, read_ldt, write_ies, write_ldt
+from goniorig.photometry.distribution import Distribution, Symmetry
+from goniorig.photometry.quantities import flux
 
 pyldt = pytest.importorskip("pyldt")
 photompy = pytest.importorskip("photompy")

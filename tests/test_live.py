@@ -16,10 +16,10 @@ import pytest
 from browser import chromium, headless
 from typer.testing import CliRunner
 
-from goniorig.analysis import intensities
+from goniorig.analysis.reduction import intensities
 from goniorig.cli import app
-from goniorig.live import LiveServer, state
-from goniorig.plan import MEASURE
+from goniorig.outputs.live import LiveServer, state
+from goniorig.scanning.plan import MEASURE
 from goniorig.store import Store
 
 runner = CliRunner()

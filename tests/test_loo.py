@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from goniorig.loo import psis_loo, psis_weights
+from goniorig.analysis.loo import psis_loo, psis_weights
 
 
 def _normal_logpdf(y, mu, var):

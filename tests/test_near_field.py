@@ -10,9 +10,9 @@ from typer.testing import CliRunner
 
 from goniorig.cli import app
 from goniorig.config import from_dict
-from goniorig.nearfield import FAR_FIELD_BEAM_DEG, axis_bias, beam_angle_deg, relative_intensity
-from goniorig.plan import MEASURE, build
-from goniorig.runner import new_run
+from goniorig.photometry.nearfield import FAR_FIELD_BEAM_DEG, axis_bias, beam_angle_deg, relative_intensity
+from goniorig.scanning.plan import MEASURE, build
+from goniorig.scanning.runner import new_run
 from goniorig.sim.luminaires import Disk, WarnSpot, direction
 from goniorig.store import PointRecord, Store
 
@@ -89,7 +89,7 @@ def test_a_run_without_luminous_dimensions_notes_that_its_near_field_is_unchecke
 
 def test_a_simulated_run_knows_its_luminaires_size():
     # the simulator's luminaire is its own: a point-like model has no near field to leave unchecked
-    from goniorig.checks import run_notes
+    from goniorig.analysis.checks import run_notes
 
     class SimRun:
         config_source = {"sim": True}

@@ -12,11 +12,12 @@ from analytic import spot
 from browser import chromium, headless
 from typer.testing import CliRunner
 
-from goniorig import api, diagrams
+from goniorig import api
 from goniorig.cli import app
-from goniorig.distribution import Symmetry
-from goniorig.formats import read_ies, read_ldt, write_ies
-from goniorig.photometry import flux
+from goniorig.outputs import diagrams
+from goniorig.outputs.formats import read_ies, read_ldt, write_ies
+from goniorig.photometry.distribution import Symmetry
+from goniorig.photometry.quantities import flux
 from goniorig.store import Store
 
 pyldt = pytest.importorskip("pyldt")
@@ -188,7 +189,7 @@ def test_report_is_self_contained(run):
     assert path == out / f"report-{run_id}.html" and f"Φ = {run_flux_lm:.1f} lm" in html
     _check_pdf(out / f"report-{run_id}.pdf", (595.44, 841.68), tmp)  # A4 by default
     # the same document on Letter, laid out from its blocks (not from the HTML; no second fit)
-    from goniorig.report_pdf import lines_of, write_pdf
+    from goniorig.outputs.report_pdf import lines_of, write_pdf
 
     doc = stored.report_document
     pages = write_pdf(doc, tmp / "letter.pdf", "letter", f"goniorig report {run_id}")
@@ -331,8 +332,8 @@ def test_bad_input_exits_2_and_leaves_no_file(run, tmp_path, args, message):
 
 def test_empty_run_is_refused(tmp_path):
     from goniorig.config import RigConfig
-    from goniorig.plan import build
-    from goniorig.runner import new_run
+    from goniorig.scanning.plan import build
+    from goniorig.scanning.runner import new_run
     from goniorig.store import Store
 
     db = tmp_path / "runs.sqlite"

@@ -7,10 +7,10 @@ import pytest
 from analytic import isotropic, spot, spot_beam, spot_field, spot_flux, spot_flux_code, zonal_constant_flux
 from scipy.optimize import brentq
 
-from goniorig.distribution import Distribution, Symmetry
+from goniorig.design.figures import summary
 from goniorig.errors import DataError
-from goniorig.figures import summary
-from goniorig.photometry import (
+from goniorig.photometry.distribution import Distribution, Symmetry
+from goniorig.photometry.quantities import (
     beam_angles,
     cie_flux_code,
     efficacy,
@@ -215,7 +215,7 @@ def test_efficacy():
 def test_a_beam_narrower_than_the_grid_is_warned_about():
     """cos⁴⁰⁰⁰ (about 2° wide) on 5° steps: the quadrature gives 0.21 lm of the exact 2π·1000/4001 =
     1.57 lm; the summary says the grid does not resolve the beam. A cos⁸ beam on the same grid is fine."""
-    from goniorig.figures import summary
+    from goniorig.design.figures import summary
 
     narrow = summary(spot(4000.0, step=5.0))
     assert abs(narrow["flux_lm"] - spot_flux(4000.0)) > 0.5 * spot_flux(4000.0)
@@ -228,7 +228,7 @@ def test_a_coarse_grid_never_gives_a_negative_flux():
     """cos⁸ on 45° steps: a cubic through J(0°, 45°, 90°) rings below zero and once integrated to
     −110 lm; the interpolant that stays non-negative is chosen (here the log one: 504 lm of the exact
     698), and the grid's coarseness is warned about."""
-    from goniorig.figures import summary
+    from goniorig.design.figures import summary
 
     d = spot(8.0, step=45.0, gamma_max=90.0)
     fr = flux(d)

@@ -13,12 +13,12 @@ import pytest
 from analytic import spot
 from typer.testing import CliRunner
 
-from goniorig import report_tables as tables
 from goniorig.cli import app
 from goniorig.config import LuminaireConfig
-from goniorig.distribution import Symmetry
-from goniorig.document import blocks_html
-from goniorig.photometry import intensity_at
+from goniorig.outputs import report_tables as tables
+from goniorig.outputs.document import blocks_html
+from goniorig.photometry.distribution import Symmetry
+from goniorig.photometry.quantities import intensity_at
 
 runner = CliRunner()
 
@@ -114,8 +114,19 @@ def test_the_html_and_the_plain_pdf_are_rendered_from_the_same_blocks(tmp_path):
 
     from matplotlib.figure import Figure as MplFigure
 
-    from goniorig.document import Document, Heading, Notice, Notices, Summary, Text, figure, para, table, to_html
-    from goniorig.report_pdf import write_pdf
+    from goniorig.outputs.document import (
+        Document,
+        Heading,
+        Notice,
+        Notices,
+        Summary,
+        Text,
+        figure,
+        para,
+        table,
+        to_html,
+    )
+    from goniorig.outputs.report_pdf import write_pdf
 
     buf = io.BytesIO()
     fig = MplFigure(figsize=(2, 1.5))

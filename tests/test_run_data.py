@@ -1,7 +1,7 @@
 """A run is read once and its flux computed once per answer (issue 26): the store hands over a
 :class:`goniorig.records.RunData`, and the report, the exports and the fit are computed from it.
 
-Counted by wrapping the store's reads and :func:`goniorig.analysis.run_flux` with counters that
+Counted by wrapping the store's reads and :func:`goniorig.analysis.reduction.run_flux` with counters that
 call through (nothing is replaced)."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import functools
 import pytest
 from typer.testing import CliRunner
 
-from goniorig import analysis
+from goniorig.analysis import reduction as analysis
 from goniorig.cli import app
 from goniorig.records import RunData
 from goniorig.store import Store
@@ -77,7 +77,7 @@ def test_the_exports_drift_column_is_the_correction_applied_to_its_intensity(sim
     the rig's centre; ``reference_ratio`` keeps the executor's ratio of the references."""
     import json
 
-    from goniorig.analysis import drift_model
+    from goniorig.analysis.reduction import drift_model
 
     _, db, run_id, _ = sim_run
     out = tmp_path / "raw.json"
@@ -94,7 +94,7 @@ def test_a_scan_validates_its_config_once_and_plans_once(tmp_path, monkeypatch):
     """``rig scan``: the config is validated once (its source record kept with the run) and the
     plan built once, by the library, before the store is touched."""
     from goniorig import config
-    from goniorig import runner as runner_mod
+    from goniorig.scanning import runner as runner_mod
 
     calls: collections.Counter = collections.Counter()
     for owner, name in ((config, "from_dict"), (runner_mod, "plan_or_refuse")):

@@ -14,10 +14,10 @@ import pytest
 from procs import FAST
 from typer.testing import CliRunner
 
-from goniorig.analysis import run_flux
+from goniorig.analysis.reduction import run_flux
 from goniorig.cli import app
 from goniorig.config import from_dict
-from goniorig.runner import execute, new_run, plan_or_refuse
+from goniorig.scanning.runner import execute, new_run, plan_or_refuse
 from goniorig.store import Store
 
 runner = CliRunner()
@@ -391,7 +391,7 @@ def test_an_absent_device_leaves_no_run_behind(tmp_path):
 
 @pytest.mark.wire
 def test_second_press_raises_only_while_the_arm_may_move():
-    from goniorig.engine import Interrupts
+    from goniorig.scanning.engine import Interrupts
 
     it = Interrupts()
     it._handler(signal.SIGINT, None)

@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from goniorig.distribution import Distribution, Symmetry
 from goniorig.drivers.base import Clock, ManualClock
-from goniorig.photometry import flux
+from goniorig.photometry.distribution import Distribution, Symmetry
+from goniorig.photometry.quantities import flux
 from goniorig.sim.luminaires import Disk, Isotropic, Lambertian, Tabulated, WarnSpot, angles, direction
 from goniorig.sim.world import AxisMechanics, MeterOptics, ServoDynamics, ServoMotion, World, WorldConfig
 

@@ -17,10 +17,10 @@ from typer.testing import CliRunner
 
 from goniorig.cli import app
 from goniorig.config import from_dict
-from goniorig.darkroom import LightControl, NoOperator, control_for, terminal_ask
 from goniorig.errors import UsageError
-from goniorig.plan import DARK, MEASURE, REFERENCE, SHADOW, build
-from goniorig.runner import plan_or_refuse
+from goniorig.scanning.darkroom import LightControl, NoOperator, control_for, terminal_ask
+from goniorig.scanning.plan import DARK, MEASURE, REFERENCE, SHADOW, build
+from goniorig.scanning.runner import plan_or_refuse
 
 runner = CliRunner()
 

@@ -14,12 +14,12 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from goniorig.distribution import Distribution, Symmetry
-from goniorig.figures import summary
-from goniorig.formats import read_distribution
-from goniorig.formats.ies import ies_text_ab
-from goniorig.photometry import flux
-from goniorig.systems import flux_hv, from_c, resample_to_c, to_c
+from goniorig.design.figures import summary
+from goniorig.outputs.formats import read_distribution
+from goniorig.outputs.formats.ies import ies_text_ab
+from goniorig.photometry.distribution import Distribution, Symmetry
+from goniorig.photometry.quantities import flux
+from goniorig.photometry.systems import flux_hv, from_c, resample_to_c, to_c
 
 
 def direction(c, g):

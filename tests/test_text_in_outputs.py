@@ -11,8 +11,8 @@ import pytest
 from typer.testing import CliRunner
 
 from goniorig.cli import app
-from goniorig.document import Document, Heading, para
-from goniorig.report_pdf import write_pdf
+from goniorig.outputs.document import Document, Heading, para
+from goniorig.outputs.report_pdf import write_pdf
 
 IES = """IES:LM-63-2019
 [TEST] dollars

@@ -16,16 +16,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from goniorig.analysis import run_flux
+from goniorig.analysis.reduction import run_flux
 from goniorig.cli import app
 from goniorig.config import RigConfig, dict_hash, from_dict
-from goniorig.distribution import Distribution, Symmetry
-from goniorig.engine import Display, Interrupts
-from goniorig.figures import summary
-from goniorig.photometry import beam_angles, flux
-from goniorig.runner import execute
-from goniorig.simrig import sim_truth_flux
-from goniorig.stability import GateReading, judge, readings_needed
+from goniorig.design.figures import summary
+from goniorig.photometry.distribution import Distribution, Symmetry
+from goniorig.photometry.quantities import beam_angles, flux
+from goniorig.scanning.engine import Display, Interrupts
+from goniorig.scanning.runner import execute
+from goniorig.scanning.simrig import sim_truth_flux
+from goniorig.scanning.stability import GateReading, judge, readings_needed
 from goniorig.store import Store
 
 runner = CliRunner()
@@ -120,7 +120,7 @@ def test_a_lamp_that_keeps_drifting_times_out(tmp_path, no_leaks):
     # (on ptys this needed a slower clock: a loaded machine's delays at 200× could outlast the gate's
     # spacing; on the rig's own clock each gate reading takes its own time)
     cfg = sim_cfg(**{"sim.warmup_flux_rel": 0.5, "sim.warmup_tau_s": 1e5, "scan.stabilisation.timeout_s": 5400})
-    from goniorig.engine import ScanFailed
+    from goniorig.scanning.engine import ScanFailed
 
     with Store(tmp_path / "runs.sqlite") as st:
         with pytest.raises(ScanFailed, match="not stable within 5400 s"):
@@ -234,7 +234,7 @@ def test_the_simulator_states_its_truth_from_its_physics():
 
 def _uplight_file(tmp_path):
     """A luminaire with 40 % of its light going up: cos² down, a broad lobe up."""
-    from goniorig.formats import write_ies
+    from goniorig.outputs.formats import write_ies
 
     c = np.arange(0.0, 360.0, 15.0)
     g = np.arange(0.0, 180.01, 5.0)
@@ -283,7 +283,7 @@ def test_a_near_field_measurement_is_flagged_with_its_expected_bias(tmp_path):
     (w,) = [w for w in result.flux.warnings if w["code"] == "near_field"]
     assert "1.5 ×" in w["message"] and "-10.0 %" in w["message"]
     with Store(tmp_path / "runs.sqlite") as st:
-        from goniorig.analysis import intensities
+        from goniorig.analysis.reduction import intensities
 
         dirs, i_cd, *_ = intensities(run, st.points(run.run_id))
     nadir = i_cd[np.argmin(dirs[:, 2])]
@@ -293,7 +293,7 @@ def test_a_near_field_measurement_is_flagged_with_its_expected_bias(tmp_path):
     measured = summary(result.flux.distribution)["beam_angle_deg"]
     assert all(abs(v - 130.4) < 1.0 for v in measured.values() if v is not None), measured
     far = sim_cfg(**{"luminaire.luminous_diameter_m": 0.2})
-    from goniorig.checks import near_field_warning
+    from goniorig.analysis.checks import near_field_warning
 
     assert near_field_warning(far) is None  # 1 m is 5 × 0.2 m
 
@@ -303,8 +303,8 @@ def test_a_near_field_measurement_is_flagged_with_its_expected_bias(tmp_path):
 
 def _synthetic_run(tmp_path, lum, gamma_error_deg, readback=True):
     """A stored run whose points were measured with every γ goal off by a systematic error."""
-    from goniorig.plan import MEASURE, build
-    from goniorig.runner import new_run
+    from goniorig.scanning.plan import MEASURE, build
+    from goniorig.scanning.runner import new_run
     from goniorig.sim.luminaires import direction
     from goniorig.store import PointRecord
 
@@ -433,7 +433,7 @@ def test_a_config_stored_before_the_new_keys_still_matches_its_hash():
 def test_a_lambertian_source_in_ambient_light_is_reported_as_lambertian_with_an_offset():
     from test_fit import synthetic
 
-    from goniorig.fit import fit_preferred
+    from goniorig.analysis.fit import fit_preferred
     from goniorig.sim.luminaires import Lambertian
 
     # (a 95 % interval misses one time in 20: the seed is fixed, and benchmarks/fit_calibration.py
@@ -449,7 +449,7 @@ def test_a_lambertian_source_in_ambient_light_is_reported_as_lambertian_with_an_
 
 @pytest.mark.slow
 def test_a_beam_that_is_not_a_cosine_power_is_flagged_inadequate(tmp_path):
-    from goniorig.formats import write_ies
+    from goniorig.outputs.formats import write_ies
 
     c = np.arange(0.0, 360.0, 15.0)
     g = np.arange(0.0, 90.01, 2.5)
@@ -469,7 +469,7 @@ def test_a_beam_that_is_not_a_cosine_power_is_flagged_inadequate(tmp_path):
 
 
 def _fit_scan(tmp_path, spec, grid, coverage="hemisphere"):
-    from goniorig.fit import FitData, adequacy, fit_preferred
+    from goniorig.analysis.fit import FitData, adequacy, fit_preferred
 
     cfg = sim_cfg(
         **{
@@ -535,8 +535,8 @@ def test_a_fit_of_an_isotropic_sphere_scan_converges_holds_the_truth_and_names_t
 
 
 def test_exports_carry_the_luminaire_identification_and_dimensions(tmp_path, sim_run):
-    from goniorig.exports import export_run
-    from goniorig.formats import read_distribution
+    from goniorig.outputs.exports import export_run
+    from goniorig.outputs.formats import read_distribution
 
     _, db, run_id, _ = sim_run  # its config names the luminaire (conftest)
     with Store(db) as st:

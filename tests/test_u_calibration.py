@@ -16,9 +16,9 @@ from calibration_cases import CLASSES, class_figures, evaluate, flood_exact, flo
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from goniorig.figures import stated_flux, summary
-from goniorig.formats import read_distribution
-from goniorig.systems import flux_hv_u
+from goniorig.design.figures import stated_flux, summary
+from goniorig.outputs.formats import read_distribution
+from goniorig.photometry.systems import flux_hv_u
 
 
 @pytest.fixture(scope="module")
@@ -109,7 +109,7 @@ def test_a_grid_too_coarse_to_halve_says_its_u_rests_on_the_rules(tmp_path):
 def test_the_printed_precision_is_the_last_digit_of_the_files_numbers(digits, values):
     # values as a file writes them with ``digits`` significant digits ("%.{digits}g"), one of them
     # with all its digits shown: each value's resolution is its own last digit's place at that count
-    from goniorig.systems import printed_precision
+    from goniorig.photometry.systems import printed_precision
 
     shown = [float(f"{v:.{digits}g}") for v in values] + [float("1." + "7" * (digits - 1))]
     got = printed_precision(shown)
@@ -121,7 +121,7 @@ def test_the_printed_precision_is_the_last_digit_of_the_files_numbers(digits, va
 def test_the_rounding_term_is_the_scatter_of_the_flux_over_roundings(tmp_path):
     # the flux's SD when every value is moved by up to half its printed resolution (uniform,
     # independent) against rounding_u: Monte Carlo over 150 roundings of one flood file
-    from goniorig.systems import _by_latitude, flux_hv, printed_precision, rounding_u
+    from goniorig.photometry.systems import _by_latitude, flux_hv, printed_precision, rounding_u
 
     d = read_distribution(flood_file(tmp_path / "f.ies", 2, 8, 0.0, 5.0))
     n = d.extra["native"]

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from goniorig.warmup import MIN_NODES, extrapolate
+from goniorig.scanning.warmup import MIN_NODES, extrapolate
 
 
 def _trials(tau_over_span, amp, n, noise, count, seed, span=920.0):

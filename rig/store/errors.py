@@ -1,0 +1,21 @@
+"""What the store raises: a failed write, a run another process holds, a damaged store or chain."""
+
+from __future__ import annotations
+
+from goniorig.errors import RigError, UsageError
+
+
+class StoreError(RigError):
+    """The store failed to write (disk full, locked, I/O error) after its retries: the run stops (exit 1)."""
+
+
+class RunBusy(UsageError):
+    """Another live process holds the run's lease (exit 2)."""
+
+
+class DamagedChain(RigError):
+    """A saved MCMC chain (``rig fit --save``) whose stored bytes cannot be read back."""
+
+
+class DamagedStore(UsageError):
+    """A run database that is damaged, foreign or unreadable: ``FILE: what is wrong`` (exit 2)."""
