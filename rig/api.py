@@ -593,6 +593,7 @@ class RunSnapshot(_Measured):
 
     def summary(self) -> JSON:
         """The ``rig integrate RUN`` summary: the distribution's figures with the run's flux uncertainty."""
+        from goniorig.config import run_config  # deferred: would load colour, dynamixel_sdk, …
         from goniorig.design.figures import summary  # deferred: would load colour, numpy, …
         from goniorig.design.opening import opening_from_config  # deferred: would load numpy, scipy
 
@@ -614,7 +615,7 @@ class RunSnapshot(_Measured):
                 f"({rf.flux_lm:.1f} lm from scattered directions)"
             )
         dist = replace(rf.distribution, input_watts=rf.power_w) if rf.power_w else rf.distribution
-        opening = opening_from_config(self.run.config.get("luminaire", {}))
+        opening = opening_from_config(run_config(self.run).luminaire)
         return {
             "source": f"run {self.run_id}",
             **summary(dist, opening),
@@ -646,7 +647,7 @@ class RunSnapshot(_Measured):
             "notes": rf.notes if rf else [],
         }
         if run.config_source.get("sim") and rf is not None and rf.epoch_s is not None:
-            from goniorig.analysis.reduction import run_config  # deferred: would load colour, corner, …
+            from goniorig.config import run_config  # deferred: would load colour, dynamixel_sdk, …
             from goniorig.scanning.simrig import sim_truth_flux  # deferred: would load colour, dynamixel_sdk, …
 
             # an extrapolated run claims the stabilised luminaire's flux: the truth long after switch-on

@@ -35,7 +35,7 @@ from pydantic import (
 
 from goniorig.drivers.dxl_units import acceleration_units, reach_deg, velocity_units
 from goniorig.errors import UsageError
-from goniorig.records import Sample
+from goniorig.records import RunRow, Sample
 from goniorig.registry import PHOTOMETER, STRATEGIES, drivers_for, section_class, strategy_names
 from goniorig.tomlpos import line_of
 
@@ -1080,3 +1080,13 @@ issue_date = ""                     # IES [ISSUEDATE], YYYY-MM-DD (empty: the ru
 notes = ""
 # ambient_temperature_c = 25.0      # during the test (°C), for the report; unset = not recorded
 """
+
+
+def _stored(config: dict, where: str) -> RigConfig:
+    return from_dict(config, where, stored=True)
+
+
+def run_config(run: RunRow) -> RigConfig:
+    """A stored run's config, validated by today's schema (``stored=True``: an older run's keys read
+    as they were meant) once per row (:meth:`goniorig.records.RunRow.config_as`)."""
+    return run.config_as(_stored)

@@ -147,6 +147,15 @@ class RunRow:
     gate: list[GateRow] = field(default_factory=list)  # the stabilisation record
     lease: Lease | None = None
     problem: str | None = None  # what an integrity check found wrong (config or plan edited), else None
+    _parsed: tuple[Any, Any] | None = field(default=None, init=False, repr=False, compare=False)
+
+    def config_as(self, parse: Any) -> Any:
+        """The stored ``config`` through ``parse(config, where)`` (the library's validator:
+        :func:`goniorig.config.run_config`), parsed once per row: the readers of a run (its flux, fit,
+        colour, exports and report) read one validated config, not the raw mapping."""
+        if self._parsed is None or self._parsed[0] is not parse:
+            self._parsed = (parse, parse(self.config, f"run {self.run_id}"))
+        return self._parsed[1]
 
     @property
     def stale(self) -> bool:

@@ -12,6 +12,7 @@ import functools
 import pytest
 from typer.testing import CliRunner
 
+from goniorig import config as config_mod
 from goniorig.analysis import reduction as analysis
 from goniorig.cli import app
 from goniorig.records import RunData
@@ -38,6 +39,7 @@ def counted(monkeypatch):
     for name in ("load", "run", "points", "events"):
         counting(Store, name)
     counting(analysis, "run_flux")
+    counting(config_mod, "_stored")  # a stored run's config validated (goniorig.config.run_config)
     return calls
 
 
@@ -59,16 +61,19 @@ def test_one_report_reads_the_run_once_and_computes_its_flux_once(sim_run_copy, 
     assert counted["run_flux"] == 1
     # the run row: the load's, and the existence and integrity check when the id is resolved
     assert counted["run"] == 2
+    # its config validated once: the flux, the fit, the colour and the report read that one
+    assert counted["_stored"] == 1
 
 
 def test_show_and_an_export_read_the_run_once_each(sim_run_copy, tmp_path, counted):
     db, run_id = sim_run_copy
     assert runner.invoke(app, ["show", run_id, "--db", str(db), "--json"]).exit_code == 0
-    assert counted["points"] == 1 and counted["run_flux"] == 1
+    assert counted["points"] == 1 and counted["run_flux"] == 1 and counted["_stored"] == 1
     counted.clear()
     r = runner.invoke(app, ["export", run_id, "--db", str(db), "-o", str(tmp_path / "r.ies")])
     assert r.exit_code == 0, r.output
     assert counted["points"] == 1 and counted["run_flux"] == 1
+    assert counted["_stored"] == 1  # the flux and the export's keywords and dimensions read one config
 
 
 def test_the_exports_drift_column_is_the_correction_applied_to_its_intensity(sim_run, tmp_path):
@@ -101,7 +106,8 @@ def test_a_scan_validates_its_config_once_and_plans_once(tmp_path, monkeypatch):
         original = getattr(owner, name)
 
         def counted(*args, _original=original, _name=name, **kwargs):
-            calls[_name] += 1
+            # (a stored run's config read back for the result line is not the scan's: stored=True)
+            calls[_name + (" stored" if kwargs.get("stored") else "")] += 1
             return _original(*args, **kwargs)
 
         monkeypatch.setattr(owner, name, counted)

@@ -33,7 +33,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from goniorig.analysis.reduction import drift_model, intensities, run_config, solid_angles
+from goniorig.analysis.reduction import drift_model, intensities, solid_angles
+from goniorig.config import run_config
 from goniorig.store import PointRecord, RunRow
 
 UNIFORMITY_LIMIT = 0.006  # Δu′v′, ENERGY STAR (UNVERIFIED text)

@@ -178,6 +178,7 @@ class FitData:
             good_points,
             stabilisation_u,
         )
+        from goniorig.config import run_config  # deferred: would load colour, dynamixel_sdk, …
 
         model = drift_model(run, points)
         rows = drift_corrected(run, points, model)
@@ -185,24 +186,25 @@ class FitData:
         rings = np.array([p.target_gamma for p in good])
         bright = [p for p in good if p.lux_mean > 0.1 * max(q.lux_mean for q in good)]
         rel_u = [(p.lux_std or 0.0) / math.sqrt(max(p.n_ok, 1)) / p.lux_mean for p in bright]
-        window = run.config.get("scan", {}).get("stabilisation", {}).get("window_s", 1800.0)
+        cfg = run_config(run)
+        window = cfg.scan.stabilisation.window_s
         scale_u = math.hypot(drift_u(model), stabilisation_u(model, window))
         if not rows:
             raise DataError(f"run {run.run_id} has no good measurement points")
 
-        d = run.config["arm"]["distance_m"]
+        d = cfg.arm.distance_m
         u = direction([r[0] for r in rows], [r[1] for r in rows])
         return cls(
             d * u,
             -u,
             np.array([r[2] for r in rows]),
-            centre=np.asarray(run.config["arm"]["centre_offset_m"]),
+            centre=np.asarray(cfg.arm.centre_offset_m),
             source=f"run {run.run_id}",
             scale_u=scale_u,
             c_deg=np.array([r[0] for r in rows]),
             gamma_deg=np.array([r[1] for r in rows]),
             ring_deg=rings,
-            angle_u_deg=encoder_u_deg(run.config),
+            angle_u_deg=encoder_u_deg(cfg),
             reading_rel_u=float(np.median(rel_u)) if rel_u else 0.0,
         )
 

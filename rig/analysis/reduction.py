@@ -45,7 +45,7 @@ import numpy as np
 
 from goniorig.analysis.blur import at_nodes, deblur, fly_rings
 from goniorig.analysis.budget import Budget, Component, rectangular
-from goniorig.config import RigConfig, from_dict
+from goniorig.config import RigConfig, run_config
 from goniorig.drivers.dxl_units import span_ticks
 from goniorig.errors import DataError
 from goniorig.geometry import direction
@@ -56,10 +56,10 @@ from goniorig.scanning.warmup import Extrapolation, extrapolate
 from goniorig.store import PointRecord, RunRow
 
 
-def encoder_u_deg(config: dict) -> float:
+def encoder_u_deg(cfg: RigConfig) -> float:
     """The rig's angle frame is known to one encoder tick: 360° / (4096 · gear) / √12 (the coarser axis)."""
 
-    gears = [config.get("axes", {}).get(a, {}).get("gear_ratio", 1.0) for a in ("azimuth", "elevation")]
+    gears = (cfg.axes.azimuth.gear_ratio, cfg.axes.elevation.gear_ratio)
     return max(1.0 / span_ticks(1.0, g) for g in gears) / math.sqrt(12)
 
 
@@ -116,10 +116,6 @@ def incomplete_reason(run: RunRow, points: list[PointRecord]) -> str | None:
     )
 
 
-def run_config(run: RunRow) -> RigConfig:
-    return from_dict(run.config, f"run {run.run_id}", stored=True)
-
-
 def point_factor(cfg: RigConfig, p: PointRecord) -> float:
     """What the calibration multiplies a point's reading by (``[photometer.calibration]``: factor ·
     smcf, 1 without one; the stored readings stay raw) times the
@@ -133,7 +129,7 @@ def with_calibration(run: RunRow, calibration: dict | None) -> RunRow:
     """The run as if its config had held ``calibration`` (a ``[photometer.calibration]`` table) or
     none: a copy to compute with, the stored run untouched (a recalibration of an old run)."""
     config = {**run.config, "photometer": {**run.config.get("photometer", {}), "calibration": calibration}}
-    return dataclasses.replace(run, config=config)
+    return dataclasses.replace(run, config=config)  # (a new row: its config is validated afresh)
 
 
 def good_points(points: list[PointRecord]) -> list[PointRecord]:
@@ -982,7 +978,7 @@ def flux_budget(
         Component(
             "angular_position",
             "the arm's angle frame and read-back (one encoder tick / √12)",
-            encoder_u_deg(run.config),
+            encoder_u_deg(run_config(run)),
             "deg",
             c_angle,
             "B",

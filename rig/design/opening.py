@@ -63,11 +63,15 @@ def opening_of(dist: Distribution) -> Opening | None:
     return op if op.bottom_area_m2 > 0 else None
 
 
-def opening_from_config(lum: dict) -> Opening | None:
-    """The opening of a run's ``[luminaire]`` table (m), or None when no luminous area was entered."""
-    dia = float(lum.get("luminous_diameter_m", 0.0))
-    height = float(lum.get("luminous_height_m", 0.0))
+def opening_from_config(lum) -> Opening | None:
+    """The opening of a run's ``[luminaire]`` section (a :class:`goniorig.config.LuminaireConfig`,
+    or a mapping of its keys; m), or None when no luminous area was entered."""
+
+    def value(key: str) -> float:
+        return float(lum.get(key, 0.0) if isinstance(lum, dict) else getattr(lum, key))
+
+    dia, height = value("luminous_diameter_m"), value("luminous_height_m")
     if dia > 0:
         return Opening(dia, dia, height, round=True)
-    op = Opening(float(lum.get("luminous_length_m", 0.0)), float(lum.get("luminous_width_m", 0.0)), height)
+    op = Opening(value("luminous_length_m"), value("luminous_width_m"), height)
     return op if op.bottom_area_m2 > 0 else None

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from goniorig.analysis.reduction import RunFlux, drift_model, intensities, run_flux
+from goniorig.config import run_config
 from goniorig.errors import DataError, ParameterError, UsageError
 from goniorig.files import check_destination, write_atomic
 from goniorig.outputs.formats import WRITERS
@@ -87,9 +88,9 @@ def simulated(run: RunRow) -> bool:
 def luminaire_name(run: RunRow) -> str:
     """What a run's diagrams and report are titled with: ``[luminaire]`` manufacturer and catalogue
     number, else ``[run] luminaire``, else the simulated luminaire's spec, else the run."""
-    lum, meta = run.config.get("luminaire", {}), run.config.get("run", {})
-    named = " ".join(x for x in (lum.get("manufacturer", ""), lum.get("catalogue_number", "")) if x)
-    return named or meta.get("luminaire") or run.luminaire or f"run {run.run_id}"
+    cfg = run_config(run)
+    named = " ".join(x for x in (cfg.luminaire.manufacturer, cfg.luminaire.catalogue_number) if x)
+    return named or cfg.run.luminaire or run.luminaire or f"run {run.run_id}"
 
 
 def keywords(run: RunRow, rf: RunFlux) -> dict[str, str]:
@@ -97,29 +98,28 @@ def keywords(run: RunRow, rf: RunFlux) -> dict[str, str]:
     [TESTLAB] and [ISSUEDATE] from ``[run]`` (``test``, ``test_lab``, ``issue_date``; else the run id,
     "unknown" and the run's date), the luminaire, the rig's metadata in ``[_...]`` keywords; a
     simulated run says so in [TESTLAB], ``[_SIMULATED]`` and a ``simulated`` note."""
-    cfg = run.config
-    meta = cfg.get("run", {})
-    lum = cfg.get("luminaire", {})
+    cfg = run_config(run)
+    meta, lum = cfg.run, cfg.luminaire
     sim = simulated(run)
-    lab = meta.get("test_lab") or ("none: goniorig's simulated rig" if sim else "unknown")
+    lab = meta.test_lab or ("none: goniorig's simulated rig" if sim else "unknown")
     out = {
-        "TEST": meta.get("test") or run.run_id,
+        "TEST": meta.test or run.run_id,
         "TESTLAB": lab,
-        "ISSUEDATE": meta.get("issue_date") or run.created[:10],
-        "MANUFAC": lum.get("manufacturer") or "unknown",
-        "LUMINAIRE": meta.get("luminaire") or run.luminaire,
+        "ISSUEDATE": meta.issue_date or run.created[:10],
+        "MANUFAC": lum.manufacturer or "unknown",
+        "LUMINAIRE": meta.luminaire or run.luminaire,
         "TESTDATE": run.created[:10],
-        "_C0_REFERENCE": cfg["arm"]["c0_reference"],
-        "_DISTANCE_M": f"{cfg['arm']['distance_m']:g}",
-        "_METER": f"{cfg['photometer']['driver']} (DIN 5032-7 class {cfg['photometer']['meter_class']})",
+        "_C0_REFERENCE": cfg.arm.c0_reference,
+        "_DISTANCE_M": f"{cfg.arm.distance_m:g}",
+        "_METER": f"{cfg.photometer.driver} (DIN 5032-7 class {cfg.photometer.meter_class})",
         "_INPUT_WATTS_SOURCE": "power meter" if rf.power_w else "none",
         "_SOFTWARE": run.software,
         "_STABILISED": "yes (IES LM-79 / CIE S 025 gate)"
         if rf.stabilised
         else "NO: the luminaire was not shown stable",
     }
-    if lum.get("catalogue_number"):
-        out["LUMCAT"] = lum["catalogue_number"]
+    if lum.catalogue_number:
+        out["LUMCAT"] = lum.catalogue_number
     if rf.budget is not None and rf.flux_lm is not None:
         b = rf.budget
         out["_FLUX"] = (
@@ -127,10 +127,10 @@ def keywords(run: RunRow, rf: RunFlux) -> dict[str, str]:
             f"95 %); repeatability {rf.flux_u_lm:.1f} lm (k = 1)"
         )
         out["_DATEUSER"] = f"{run.created[:10]} U={b.expanded_lm:.1f}lm k={b.coverage_factor:.3g}"
-    cal = cfg.get("photometer", {}).get("calibration")
+    cal = cfg.photometer.calibration
     out["_CALIBRATION"] = (
-        f"certificate {cal.get('certificate') or 'unnamed'}, factor {cal.get('factor', 1.0):.6g}, "
-        f"calibrated {cal.get('calibrated_on') or '?'}, due {cal.get('due') or '?'}, serial {cal.get('serial') or '?'}"
+        f"certificate {cal.certificate or 'unnamed'}, factor {cal.factor:.6g}, "
+        f"calibrated {cal.calibrated_on or '?'}, due {cal.due or '?'}, serial {cal.serial or '?'}"
         if cal
         else "none: uncalibrated"
     )
@@ -140,7 +140,7 @@ def keywords(run: RunRow, rf: RunFlux) -> dict[str, str]:
         out["_WARNINGS"] = " | ".join(f"{w['code']}: {w['message']}" for w in rf.warnings)
     notes = list(rf.notes)
     if sim:
-        spec = (cfg.get("sim") or {}).get("luminaire", "")
+        spec = cfg.sim.luminaire
         what = f"a computer simulation by goniorig's simulated rig (luminaire {spec}), not a measurement"
         out["_SIMULATED"] = f"yes: {what}"
         notes.insert(0, {"code": "simulated", "message": f"the data are {what}"})
@@ -153,10 +153,12 @@ def keywords(run: RunRow, rf: RunFlux) -> dict[str, str]:
 def luminous_dimensions(run: RunRow) -> dict:
     """The luminous opening for the file headers: IES width/length/height in m (a round opening as
     negative width and length = −diameter, LM-63), and the LDT header lines 16–21 in mm."""
-    lum = run.config.get("luminaire", {})
+    lum = run_config(run).luminaire
     dia, length, width, height = (
-        float(lum.get(k, 0.0))
-        for k in ("luminous_diameter_m", "luminous_length_m", "luminous_width_m", "luminous_height_m")
+        lum.luminous_diameter_m,
+        lum.luminous_length_m,
+        lum.luminous_width_m,
+        lum.luminous_height_m,
     )
     if dia > 0:
         ies = {"width": -dia, "length": -dia, "height": height, "units": 2}

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
 from goniorig.analysis.fit import PRIORS_TEXT
+from goniorig.config import RigConfig, run_config
 from goniorig.design.figures import summary
 from goniorig.design.opening import opening_from_config
 from goniorig.files import file_stem, write_atomic
@@ -97,13 +98,13 @@ def document(
     assert dist is not None  # the caller refuses a run that is not whole on its grid
     if rf.power_w:
         dist = replace(dist, input_watts=rf.power_w)
-    s = summary(dist, opening_from_config(run.config.get("luminaire", {})))
+    cfg = run_config(run)  # validated once per run row (goniorig.config.run_config)
+    s = summary(dist, opening_from_config(cfg.luminaire))
     preferred, best, fit_data = fitted.chosen, fitted.result, fitted.data
     comparison = fitted.summary["comparison"]
     ad = {"adequate": fitted.summary["adequate"], "reasons": fitted.summary["adequacy_reasons"]}
     warnings = [*rf.warnings, *fitted.warnings, *(colour.warnings if colour else [])]
     events = data.events
-    cfg = run.config
     name, small = luminaire_name(run), f"run {run_id}"
     doc = Document(f"goniorig report {run_id}", css=_CSS)
     with tempfile.TemporaryDirectory() as tmp:
@@ -131,17 +132,17 @@ def document(
                 ("status", run.status),
                 ("created", run.created),
                 ("luminaire", run.luminaire),
-                ("operator", cfg["run"]["operator"] or "—"),
-                ("test lab", cfg["run"]["test_lab"] or "—"),
+                ("operator", cfg.run.operator or "—"),
+                ("test lab", cfg.run.test_lab or "—"),
                 ("software", run.software),
                 ("config hash", run.config_hash),
-                ("C0 reference direction", cfg["arm"]["c0_reference"]),
-                ("photometric distance (m)", cfg["arm"]["distance_m"]),
-                ("grid (ΔC × Δγ)", cfg["scan"]["grid"]),
-                ("coverage", cfg["scan"]["coverage"]),
+                ("C0 reference direction", cfg.arm.c0_reference),
+                ("photometric distance (m)", cfg.arm.distance_m),
+                ("grid (ΔC × Δγ)", cfg.scan.grid),
+                ("coverage", cfg.scan.coverage),
                 ("points planned / done / flagged", f"{run.points_planned} / {run.points_done} / {flagged}"),
                 ("rig time (min)", run.rig_time_s / 60.0),
-                ("meter", f"{cfg['photometer']['driver']}, class {cfg['photometer']['meter_class']}"),
+                ("meter", f"{cfg.photometer.driver}, class {cfg.photometer.meter_class}"),
             ]
         ),
     )
@@ -209,7 +210,7 @@ def document(
         ),
     )
     doc.add(*tables.intensity_table(dist))
-    doc.add(*tables.luminance_table(dist, _luminaire(cfg)))
+    doc.add(*tables.luminance_table(dist, cfg.luminaire))
     doc.add(*design_sections(s))
     if colour:
         doc.add(*_colour_section(colour))
@@ -435,13 +436,10 @@ def _zero_text(rf) -> str:
     return f"Zero level subtracted from every reading: {z.offset_lx:.4g} ± {z.u_lx:.2g} lx ({', '.join(parts)})."
 
 
-def _lm79_sections(run, cfg: dict, rf, events: list[dict]) -> list[Block]:
+def _lm79_sections(run, c: RigConfig, rf, events: list[dict]) -> list[Block]:
     """The sections a test report carries (IES LM-79): the luminaire's identification, the test
     conditions (ambient temperature if entered, photometric distance and d/D, stabilisation), and
     the electrical data of the power meter's readings with the efficacy Φ / P."""
-    from goniorig.config import from_dict  # deferred: would load colour, dynamixel_sdk, …
-
-    c = from_dict(cfg, stored=True)
     lum = c.luminaire
     dims = (
         f"⌀ {lum.luminous_diameter_m:g} m"
@@ -491,10 +489,3 @@ def _lm79_sections(run, cfg: dict, rf, events: list[dict]) -> list[Block]:
         Heading(2, "Electrical data"),
         *electrical,
     ]
-
-
-def _luminaire(cfg: dict):
-    """The run's ``[luminaire]`` section, read by today's schema."""
-    from goniorig.config import from_dict  # deferred: would load colour, dynamixel_sdk, …
-
-    return from_dict(cfg, stored=True).luminaire

@@ -115,7 +115,7 @@ def customer_events(events: list[dict]) -> list[Block]:
     ]
 
 
-def key_figures(rf, s: dict, colour, cfg: dict, run) -> list[tuple[str, str]]:
+def key_figures(rf, s: dict, colour, cfg, run) -> list[tuple[str, str]]:
     """The summary page's (quantity, value) rows: flux with U and k, beam and field angles, peak
     intensity, efficacy, colour where measured, the test's conditions."""
     b = rf.budget
@@ -138,8 +138,8 @@ def key_figures(rf, s: dict, colour, cfg: dict, run) -> list[tuple[str, str]]:
         rows.append(("correlated colour temperature", f"{a['cct_k']:.0f} K (Δuv {a['duv']:+.4f})"))
     rows += [
         ("stabilised", "yes (IES LM-79 gate)" if rf.stabilised else "NO"),
-        ("photometric distance", f"{cfg['arm']['distance_m']:g} m"),
-        ("test lab", cfg["run"].get("test_lab") or "—"),
+        ("photometric distance", f"{cfg.arm.distance_m:g} m"),
+        ("test lab", cfg.run.test_lab or "—"),
         ("date", run.created[:10]),
     ]
     return rows
