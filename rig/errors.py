@@ -54,6 +54,11 @@ class DataError(RigError):
     exit_code = 2
 
 
+class DamagedChain(RigError):
+    """A saved MCMC chain (``rig fit --save``) whose stored bytes, or whose parametrisation, cannot be
+    read back (the store's load_chain and the fit's migration raise it)."""
+
+
 class WriteError(RigError):
     """An output that could not be written: a full disk, a lost permission (exit 1); nothing half
     written is left in its place."""

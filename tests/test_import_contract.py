@@ -203,3 +203,11 @@ def test_an_import_inside_a_function_says_what_it_defers():
                 visit(child, inside, types_only or tc)
 
         visit(ast.parse("\n".join(lines)), False, False)
+
+
+def test_the_analysis_and_the_photometry_read_records_not_the_store():
+    """Issue 26: the analysis works on the records it is handed (goniorig.records), and the
+    photometry and design on distributions: none of them imports the store."""
+    for m, deps in GRAPH.items():
+        if any(_in(m, p) for p in ("goniorig.analysis", "goniorig.photometry", "goniorig.design")):
+            assert not any(_in(d, "goniorig.store") for d in deps), (m, deps)

@@ -35,7 +35,7 @@ import numpy as np
 
 from goniorig.analysis.reduction import drift_model, intensities, solid_angles
 from goniorig.config import run_config
-from goniorig.store import PointRecord, RunRow
+from goniorig.records import PointRecord, RunRow
 
 UNIFORMITY_LIMIT = 0.006  # Δu′v′, ENERGY STAR (UNVERIFIED text)
 UNIFORMITY_MIN_REL = 0.10  # non-directional: directions with I ≥ 10 % of I_max

@@ -53,11 +53,10 @@ from scipy.stats import binom
 
 from goniorig.analysis.loo import psis_loo
 from goniorig.analysis.models import MODELS
-from goniorig.errors import DataError
+from goniorig.errors import DamagedChain, DataError
 from goniorig.geometry import direction
 from goniorig.photometry.distribution import Distribution, Symmetry
 from goniorig.photometry.quantities import beam_angles
-from goniorig.store import DamagedChain
 
 LOG_PHI = (math.log(1e-3), math.log(1e7))
 TILT_MAX = math.radians(30.0)

@@ -51,9 +51,9 @@ from goniorig.errors import DataError
 from goniorig.geometry import direction
 from goniorig.photometry.distribution import Distribution, Symmetry
 from goniorig.photometry.quantities import FluxResult, flux, flux_scattered, intensity_at, voronoi_areas
+from goniorig.records import PointRecord, RunRow
 from goniorig.scanning.plan import DARK, MEASURE, REFERENCE, SHADOW
 from goniorig.scanning.warmup import Extrapolation, extrapolate
-from goniorig.store import PointRecord, RunRow
 
 
 def encoder_u_deg(cfg: RigConfig) -> float:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from goniorig.store import PointRecord
+from goniorig.records import PointRecord
 
 
 class Display:

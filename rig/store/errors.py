@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from goniorig.errors import RigError, UsageError
+from goniorig.errors import DamagedChain, RigError, UsageError
+
+__all__ = ["DamagedChain", "DamagedStore", "RunBusy", "StoreError"]  # DamagedChain: from goniorig.errors
 
 
 class StoreError(RigError):
@@ -11,10 +13,6 @@ class StoreError(RigError):
 
 class RunBusy(UsageError):
     """Another live process holds the run's lease (exit 2)."""
-
-
-class DamagedChain(RigError):
-    """A saved MCMC chain (``rig fit --save``) whose stored bytes cannot be read back."""
 
 
 class DamagedStore(UsageError):

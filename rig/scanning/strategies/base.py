@@ -8,8 +8,8 @@ from typing import Protocol, runtime_checkable
 
 from goniorig.config import RigConfig
 from goniorig.drivers.base import Clock, Photometer, Positioner, PowerMeter
+from goniorig.records import PointRecord
 from goniorig.scanning.plan import Point
-from goniorig.store import PointRecord
 
 
 class RigDevices(Protocol):

@@ -46,11 +46,11 @@ import numpy as np
 
 from goniorig.drivers.base import MovingPositioner, SweepingPositioner
 from goniorig.errors import ScanFailed
+from goniorig.records import PointRecord, Sample
 from goniorig.scanning.plan import MEASURE, REFERENCE, ZERO_KINDS, Point
 from goniorig.scanning.strategies.base import Context
 from goniorig.scanning.strategies.step import StepStrategy, near, record
 from goniorig.scanning.strategies.windows import AFTER, DISCARDED, MeterWindows, prime, read_reply
-from goniorig.store import PointRecord, Sample
 
 #: the margin (deg) added to the acceleration's run-up at either end of a sweep
 RUN_UP_MARGIN_DEG = 2.0

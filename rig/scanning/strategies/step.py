@@ -29,10 +29,10 @@ from collections.abc import Iterator
 
 from goniorig.drivers.base import MovingPositioner, SettleTimeout
 from goniorig.errors import ScanFailed
+from goniorig.records import PointRecord, Sample
 from goniorig.scanning.plan import ZERO_KINDS, Point
 from goniorig.scanning.strategies.base import Context
 from goniorig.scanning.strategies.windows import DISCARDED, MeterWindows, free_running
-from goniorig.store import PointRecord, Sample
 
 #: after this many last windows lost once the arm was sent on (replies that could not be placed: a
 #: phase known too loosely for the exchange's length), points wait at rest for their last reading
