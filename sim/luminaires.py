@@ -285,9 +285,7 @@ class Tabulated(Luminaire):
         last: the same numbers as ``np.interp(g, gamma_deg, row, left=row[0], right=0)`` row by
         row (its formula, slope·(γ − γⱼ) + Iⱼ), for only the planes each point needs.
         """
-        gd, cd = self.gamma_deg, self.cd
-        if gd.size == 1:
-            return np.where(g > gd[0], 0.0, cd[plane, 0])
+        gd, cd = self.gamma_deg, self.cd  # (two γ at least: one alone has no flux, refused at construction)
         j = np.clip(np.searchsorted(gd, g, side="right") - 1, 0, gd.size - 2)
         lo, hi = cd[plane, j], cd[plane, j + 1]
         out = (hi - lo) / (gd[j + 1] - gd[j]) * (g - gd[j]) + lo

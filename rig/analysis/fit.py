@@ -282,9 +282,19 @@ class Posterior:
             self.data.u = saved
 
     def model_lux(self, x: np.ndarray) -> np.ndarray:
-        g = np.exp(self._col(x, "log_gain", 0.0))
-        b = self._col(x, "offset", 0.0)
-        return g[:, None] * self.intensity(x) * self.data.geom[None, :] + b[:, None]
+        """The model illuminance E = g · I · cos θ / d² + b (lx), (rows, points)."""
+        _, s, i0 = self.phi_s_i0(x)
+        return self._lux(x, s, i0, np.exp(x[:, self.ix["log_gain"]]) if "log_gain" in self.ix else None)
+
+    def _lux(self, x: np.ndarray, s: np.ndarray, i0: np.ndarray, g: np.ndarray | None) -> np.ndarray:
+        """:meth:`model_lux` from the rows' s, I₀ and gain (None: no gain fitted), already known."""
+        mu = i0[:, None] * self.model.relative(self._axial_cos(x), s)
+        if g is not None:
+            mu = g[:, None] * mu
+        mu = mu * self.data.geom[None, :]
+        if "offset" in self.ix:
+            mu = mu + x[:, self.ix["offset"]][:, None]
+        return mu
 
     def noise_terms(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(ln f, ln σ₀) of each row, from the sampled (ln σ_ref, v): σ_ref² = f²E_ref² + σ₀² is the
@@ -313,29 +323,40 @@ class Posterior:
         return np.repeat(np.exp(x[:, self.ix["log_sigma"]])[:, None], model.shape[1], axis=1)
 
     # ---------------------------------------------------------------- densities
-    def log_prior(self, x: np.ndarray) -> np.ndarray:
-        lp = np.zeros(x.shape[0])
-        phi, s, _ = self.phi_s_i0(x)
-        ok = (np.log(phi) >= LOG_PHI[0]) & (np.log(phi) <= LOG_PHI[1])
+    def _prior(self, x: np.ndarray):
+        """(inside the support, the log prior density there, (Φ, s, I₀), the gain g or None, the noise
+        terms (ln f, ln σ₀) or None) of each row: what the prior and the likelihood share."""
+        ix = self.ix
+        phi, s, i0 = self.phi_s_i0(x)
+        lphi = np.log(phi)
+        ok = (lphi >= LOG_PHI[0]) & (lphi <= LOG_PHI[1])
         for name, (lo, hi) in self.model.bounds.items():
-            v = x[:, self.ix[name]]
+            v = x[:, ix[name]]
             ok &= (v >= lo) & (v <= hi)
-        if "tilt_x" in self.ix:
-            ok &= np.hypot(x[:, self.ix["tilt_x"]], x[:, self.ix["tilt_y"]]) <= TILT_MAX
-        if "offset" in self.ix:
-            b = x[:, self.ix["offset"]]
+        if "tilt_x" in ix:
+            ok &= np.hypot(x[:, ix["tilt_x"]], x[:, ix["tilt_y"]]) <= TILT_MAX
+        if "offset" in ix:
+            b = x[:, ix["offset"]]
             ok &= (b >= self.offset_range[0]) & (b <= self.offset_range[1])
-        if "log_gain" in self.ix:
-            u = x[:, self.ix["log_gain"]]
+        lp: np.ndarray | float = 0.0
+        g = None
+        if "log_gain" in ix:
+            u = x[:, ix["log_gain"]]
             ok &= (u >= LOG_GAIN[0]) & (u <= LOG_GAIN[1])
+            g = np.exp(u)
             # the prior is normal in g = eᵘ; sampled in u it gains the Jacobian dg/du = eᵘ
-            lp += -0.5 * ((np.exp(u) - 1.0) / self.gain_sigma) ** 2 + u
+            lp = -0.5 * ((g - 1.0) / self.gain_sigma) ** 2 + u
+        noise = None
         if self.spec.noise:
-            lf, ls0 = self.noise_terms(x)
+            lf, ls0 = noise = self.noise_terms(x)
             ok &= (lf >= LOG_F[0]) & (lf <= LOG_F[1]) & (ls0 >= self.log_sigma0[0]) & (ls0 <= self.log_sigma0[1])
         else:
-            lsg = x[:, self.ix["log_sigma"]]
+            lsg = x[:, ix["log_sigma"]]
             ok &= (lsg >= self.log_sigma0[0]) & (lsg <= math.log(self.data.e_max))
+        return ok, lp, (phi, s, i0), g, noise
+
+    def log_prior(self, x: np.ndarray) -> np.ndarray:
+        ok, lp, *_ = self._prior(x)
         return np.where(ok, lp, -np.inf)
 
     def pointwise_loglike(self, x: np.ndarray) -> np.ndarray:
@@ -344,21 +365,23 @@ class Posterior:
         r = (self.data.lux[None, :] - model) / sig
         return -0.5 * r * r - np.log(sig) - 0.5 * math.log(2 * math.pi)
 
+    def _gauss(self, x: np.ndarray, mu: np.ndarray, noise) -> np.ndarray:
+        """Σᵢ log N(Eᵢ | μᵢ, σᵢ²) of each row, from the model illuminance ``mu`` (rows, points) and the
+        noise terms (ln f, ln σ₀) (None: one σ, ``log_sigma``)."""
+        r2 = (self.data.lux[None, :] - mu) ** 2
+        n = mu.shape[1]
+        if noise is not None:
+            lf, ls0 = noise
+            var = (np.exp(lf)[:, None] * mu) ** 2 + np.exp(2 * ls0)[:, None]
+            total = np.sum(r2 / var + np.log(var), axis=1)
+        else:
+            var1 = np.exp(2 * x[:, self.ix["log_sigma"]])
+            total = np.sum(r2, axis=1) / var1 + n * np.log(var1)
+        return -0.5 * total - 0.5 * n * math.log(2 * math.pi)
+
     def loglike(self, x: np.ndarray) -> np.ndarray:
         """Σᵢ log N(Eᵢ | modelᵢ, σᵢ²), summed over points, for each row of parameters."""
-        model = self.model_lux(x)
-        if self.spec.noise:
-            lf, ls0 = self.noise_terms(x)
-            var = (np.exp(lf)[:, None] * model) ** 2 + np.exp(2 * ls0)[:, None]
-        else:
-            var = np.exp(2 * x[:, self.ix["log_sigma"]])[:, None]
-        r2 = (self.data.lux[None, :] - model) ** 2
-        n = model.shape[1]
-        return -0.5 * (
-            np.sum(r2 / var + np.log(var), axis=1)
-            if self.spec.noise
-            else np.sum(r2, axis=1) / var[:, 0] + n * np.log(var[:, 0])
-        ) - 0.5 * n * math.log(2 * math.pi)
+        return self._gauss(x, self.model_lux(x), self.noise_terms(x) if self.spec.noise else None)
 
     def _axial_cos(self, x: np.ndarray) -> np.ndarray:
         """cos γ in the luminaire frame, (rows, points), or (1, points) for an untilted axis (the
@@ -372,44 +395,11 @@ class Posterior:
 
     def log_density(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(log prior, log likelihood) of each row of finite parameters, in one pass that shares
-        (Φ, s, I₀), the noise terms and the gain between them: the sampler's density, the same
-        numbers as :meth:`log_prior` and :meth:`loglike` (to rounding; a test holds them to it). The
-        likelihood of a row outside the prior's support is not meaningful (its prior is −∞)."""
-        ix, d = self.ix, self.data
-        phi, s, i0 = self.phi_s_i0(x)
-        lphi = np.log(phi)
-        ok = (lphi >= LOG_PHI[0]) & (lphi <= LOG_PHI[1])
-        for name, (lo, hi) in self.model.bounds.items():
-            v = x[:, ix[name]]
-            ok &= (v >= lo) & (v <= hi)
-        if "tilt_x" in ix:
-            ok &= np.hypot(x[:, ix["tilt_x"]], x[:, ix["tilt_y"]]) <= TILT_MAX
-        mu = i0[:, None] * self.model.relative(self._axial_cos(x), s)
-        lp: np.ndarray | float = 0.0
-        if "log_gain" in ix:
-            u = x[:, ix["log_gain"]]
-            ok &= (u >= LOG_GAIN[0]) & (u <= LOG_GAIN[1])
-            g = np.exp(u)
-            lp = -0.5 * ((g - 1.0) / self.gain_sigma) ** 2 + u
-            mu = g[:, None] * mu
-        mu = mu * d.geom[None, :]
-        if "offset" in ix:
-            b = x[:, ix["offset"]]
-            ok &= (b >= self.offset_range[0]) & (b <= self.offset_range[1])
-            mu = mu + b[:, None]
-        r2 = (d.lux[None, :] - mu) ** 2
-        n = mu.shape[1]
-        if self.spec.noise:
-            lf, ls0 = self.noise_terms(x)
-            ok &= (lf >= LOG_F[0]) & (lf <= LOG_F[1]) & (ls0 >= self.log_sigma0[0]) & (ls0 <= self.log_sigma0[1])
-            var = (np.exp(lf)[:, None] * mu) ** 2 + np.exp(2 * ls0)[:, None]
-            ll = -0.5 * np.sum(r2 / var + np.log(var), axis=1)
-        else:
-            lsg = x[:, ix["log_sigma"]]
-            ok &= (lsg >= self.log_sigma0[0]) & (lsg <= math.log(d.e_max))
-            var1 = np.exp(2 * lsg)
-            ll = -0.5 * (np.sum(r2, axis=1) / var1 + n * np.log(var1))
-        return np.where(ok, lp, -np.inf), ll - 0.5 * n * math.log(2 * math.pi)
+        (Φ, s, I₀), the noise terms and the gain between them (:meth:`_prior`): the sampler's
+        density. The likelihood of a row outside the prior's support is not meaningful (its prior
+        is −∞)."""
+        ok, lp, (_, s, i0), g, noise = self._prior(x)
+        return np.where(ok, lp, -np.inf), self._gauss(x, self._lux(x, s, i0, g), noise)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         x = np.atleast_2d(x)

@@ -26,29 +26,16 @@ from scipy.special import logsumexp
 
 def _gpd_fit(x: np.ndarray) -> tuple[float, float]:
     """(k, σ) of a generalised Pareto fitted to sorted positive exceedances x (Zhang & Stephens 2009)."""
-    n = x.size
-    prior_bs, prior_k = 3.0, 10.0
-    m = 30 + int(math.sqrt(n))
-    b = 1.0 - np.sqrt(m / (np.arange(1, m + 1) - 0.5))
-    b /= prior_bs * x[int(n / 4 + 0.5) - 1]
-    b += 1.0 / x[-1]
-    k = np.log1p(-b[:, None] * x).mean(axis=1)
-    len_scale = n * (np.log(-(b / k)) - k - 1.0)
-    w = 1.0 / np.exp(len_scale - len_scale[:, None]).sum(axis=1)
-    keep = w >= 10 * np.finfo(float).eps
-    w, b = w[keep], b[keep]
-    w /= w.sum()
-    b_post = float(np.sum(b * w))
-    k_post = float(np.log1p(-b_post * x).mean())
-    sigma = -k_post / b_post
-    k_post = (n * k_post + prior_k * 0.5) / (n + prior_k)
-    return k_post, sigma
+    k, sigma = _gpd_fit_rows(np.asarray(x, dtype=float)[None, :])
+    return float(k[0]), float(sigma[0])
 
 
-def _gpd_quantiles(p: np.ndarray, k: float, sigma: float) -> np.ndarray:
-    if abs(k) < 1e-12:
-        return -sigma * np.log1p(-p)
-    return sigma * np.expm1(-k * np.log1p(-p)) / k
+def _gpd_quantiles(p: np.ndarray, k, sigma):
+    """The generalised Pareto's quantiles at ``p`` for shape ``k`` and scale ``sigma`` (numbers, or
+    columns against a row of ``p``)."""
+    k, sigma = np.asarray(k, dtype=float), np.asarray(sigma, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(np.abs(k) < 1e-12, -sigma * np.log1p(-p), sigma * np.expm1(-k * np.log1p(-p)) / k)
 
 
 def psis_weights(log_ratios: np.ndarray) -> tuple[np.ndarray, float]:
@@ -116,9 +103,7 @@ def _loo_rows(ll: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         k[chunk] = kc
         ok = np.isfinite(kc)
         probs = (np.arange(tail) + 0.5) / tail
-        kk, ss = kc[ok, None], sigma[ok, None]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            q = np.where(np.abs(kk) < 1e-12, -ss * np.log1p(-probs), ss * np.expm1(-kk * np.log1p(-probs)) / kk)
+        q = _gpd_quantiles(probs, kc[ok, None], sigma[ok, None])
         rows_ok = chunk[ok]
         x[rows_ok, -tail:] = np.minimum(np.log(q + np.exp(cutoff[rows_ok])[:, None]), 0.0)
         x[rows_ok, :-tail] = np.minimum(x[rows_ok, :-tail], 0.0)

@@ -221,19 +221,6 @@ def document(
     return doc
 
 
-def build(
-    data: RunData,
-    rf: RunFlux,
-    fitted: Fitted,
-    colour: RunColour | None,
-    out_dir: str | Path,
-    height_m: float = 3.0,
-) -> Path:
-    """Write ``report-RUN.html`` into ``out_dir`` (created if needed) and return its path: the
-    run's :func:`document` rendered to HTML (:func:`write_html`)."""
-    return write_html(document(data, rf, fitted, colour, height_m), out_dir, data.run_id)
-
-
 def write_html(doc: Document, out_dir: str | Path, run_id: str) -> Path:
     """The document as ``report-RUN.html`` in ``out_dir`` (created if needed; the run id made safe
     for a file name, goniorig.files.file_stem); returns its path."""
