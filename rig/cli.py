@@ -8,8 +8,6 @@ Size (over 600 lines): one function per command, each with its options, and each
 the library, print.
 """
 
-from __future__ import annotations
-
 import contextlib
 import functools
 import json
@@ -22,7 +20,7 @@ import threading
 import time
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.console import Console
@@ -872,12 +870,21 @@ def sim_serve(
             signal.signal(sig, handler)
 
 
+@functools.cache
+def command() -> Any:
+    """The CLI as the CLI library's command, built once per process from :data:`app` (building it
+    reads every command's signature, about 8 ms; the console script and the tests' in-process
+    commands run many). The annotations of this module are evaluated where they are defined (no
+    ``from __future__ import annotations``), which makes the build several times cheaper."""
+    return typer.main.get_command(app)
+
+
 def main() -> None:
     """Console-script entry point. A usage error (unknown option, missing value, bad choice) is one
     line on stderr, ``rig: …``, and exit 2; every other exit code is the command's."""
 
     try:
-        code = app(standalone_mode=False, prog_name="rig")
+        code = command()(standalone_mode=False, prog_name="rig")
     except typer.Abort:
         _err().print("rig: aborted", markup=False)
         sys.exit(1)
