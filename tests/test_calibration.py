@@ -4,6 +4,7 @@ known calibration error and a known spectral mismatch for the luminaire, so the 
 
 import hashlib
 import json
+import shutil
 import sqlite3
 
 import pytest
@@ -32,8 +33,24 @@ def _scan(tmp_path, text: str, name: str = "rig.toml") -> dict:
     return json.loads(r.stdout)
 
 
-def test_an_uncalibrated_meter_is_said_so_and_off_by_its_known_error(tmp_path):
-    out = _scan(tmp_path, ERRORS)
+@pytest.fixture(scope="module")
+def errors_scan(tmp_path_factory) -> tuple:
+    """The scan of the meter with the known errors, made once for this module: (its folder, its
+    --json output). The simulated rig on its own clock gives the same run every time, so the tests
+    that only read it or give it a calibration afresh take a copy (:func:`_errors_run`)."""
+    folder = tmp_path_factory.mktemp("errors-scan")
+    return folder, _scan(folder, ERRORS)
+
+
+def _errors_run(errors_scan, tmp_path) -> dict:
+    """A copy of :func:`errors_scan`'s database in this test's folder; its --json output."""
+    folder, out = errors_scan
+    shutil.copy(folder / "runs.sqlite", tmp_path / "runs.sqlite")
+    return out
+
+
+def test_an_uncalibrated_meter_is_said_so_and_off_by_its_known_error(tmp_path, errors_scan):
+    out = _errors_run(errors_scan, tmp_path)
     assert "uncalibrated" in {w["code"] for w in out["warnings"]}
     truth = out["sim_truth_flux_lm"]
     # off by the meter's own errors, (1.02)(0.99) − 1 = +0.98 %, within the measurement's u of that
@@ -65,8 +82,8 @@ def test_the_matching_calibration_brings_the_flux_to_the_truth_with_its_terms_in
     assert show["flux_U_lm"] == pytest.approx(show["coverage_factor"] * show["flux_u_total_lm"], rel=1e-12)
 
 
-def test_a_recalibration_changes_the_result_and_not_the_stored_readings(tmp_path):
-    out = _scan(tmp_path, ERRORS)
+def test_a_recalibration_changes_the_result_and_not_the_stored_readings(tmp_path, errors_scan):
+    out = _errors_run(errors_scan, tmp_path)
     db = tmp_path / "runs.sqlite"
 
     def points_bytes() -> list:
@@ -105,8 +122,8 @@ def test_an_expired_calibration_warns_and_the_export_says_so(tmp_path):
     "text, what",
     [("factor = 7\n", "factor"), ("u_rel = -1\n", "u_rel"), ('due = "soon"\n', "due"), ("factor = [\n", "TOML syntax")],
 )
-def test_a_bad_calibration_file_is_one_line_and_exit_2(tmp_path, text, what):
-    out = _scan(tmp_path, ERRORS)
+def test_a_bad_calibration_file_is_one_line_and_exit_2(tmp_path, errors_scan, text, what):
+    out = _errors_run(errors_scan, tmp_path)
     cal = tmp_path / "bad.toml"
     cal.write_text(text)
     r = runner.invoke(
@@ -117,8 +134,8 @@ def test_a_bad_calibration_file_is_one_line_and_exit_2(tmp_path, text, what):
     assert len(lines) == 1 and str(cal) in lines[0] and what in lines[0], r.stderr
 
 
-def test_the_export_and_the_report_of_a_run_take_a_recalibration_too(tmp_path):
-    out = _scan(tmp_path, ERRORS)
+def test_the_export_and_the_report_of_a_run_take_a_recalibration_too(tmp_path, errors_scan):
+    out = _errors_run(errors_scan, tmp_path)
     db = tmp_path / "runs.sqlite"
     cal = tmp_path / "cal.toml"
     cal.write_text(MATCHING)

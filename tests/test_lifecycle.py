@@ -305,14 +305,21 @@ def _no_park_fault(db, run_id) -> bool:
     return not any("could not park" in e["message"] for e in events(db, run_id))
 
 
-def test_a_database_locked_for_15_s_is_waited_out_with_the_arm_holding(tmp_path):
+#: the store's waits for another process's lock, scaled down a fifth from the defaults (SQLite's busy
+#: timeout 5 s, then retries after 1, 2, 4, 8 s): 1 s, then 0.2, 0.4, 0.8, 1.6 s (7 s in all)
+LOCK_ENV = {"GONIORIG_DEBUG_BUSY_TIMEOUT_S": "1", "GONIORIG_DEBUG_WRITE_RETRIES_S": "0.2,0.4,0.8,1.6"}
+
+
+def test_a_database_locked_past_the_busy_timeout_is_waited_out_with_the_arm_holding(tmp_path):
+    """Another process holds the store for 3 s, three times the busy timeout: the writes fail, are
+    retried and shown, and the run goes on (a fifth of the defaults' scale: a 15 s lock)."""
     cfg, db = config(tmp_path), tmp_path / "runs.sqlite"
-    proc = start("scan", "--sim", "--config", cfg, "--db", db, "--json")
+    proc = start("scan", "--sim", "--config", cfg, "--db", db, "--json", env=LOCK_ENV)
     try:
         wait_for_points(db, 5, proc)
         lock = sqlite3.connect(db, isolation_level=None)
         lock.execute("BEGIN EXCLUSIVE")
-        time.sleep(15)
+        time.sleep(3)
         lock.execute("COMMIT")
         lock.close()
         rc, out, err = finish(proc, 180)
