@@ -1020,8 +1020,37 @@ def dry_run(cfg: RigConfig, sim: bool = False) -> DryRun:
             "grid": cfg.scan.grid,
             "coverage": cfg.scan.coverage,
             **warmup_estimate(cfg),
+            "adaptive": adaptive_budget(cfg, s.measure, s.duration_s),
         }
     )
+
+
+def adaptive_budget(cfg: RigConfig, first_measure: int, first_s: float) -> JSON:
+    """An adaptive run's first pass, target and budgets, for ``--dry-run`` (None for a uniform plan):
+    the rounds depend on what is measured, so only their bounds can be stated beforehand."""
+    a = cfg.scan.adaptive
+    if not a.enabled:
+        return None
+    from goniorig.scanning.adaptive import reference_points  # deferred: would load scipy
+
+    ref = reference_points(cfg)
+    cap = a.max_points if a.max_points is not None else ref
+    per_point = first_s / max(first_measure, 1)
+    return {
+        "first_pass_points": first_measure,
+        "first_pass_s": first_s,
+        "reference_grid": a.reference_grid,
+        "reference_grid_points": ref,
+        "target": (
+            f"flux discretisation E ≤ {a.flux_target_rel:g} × Φ"
+            if a.flux_target_rel is not None
+            else f"the {a.reference_grid} grid's discretisation"
+        ),
+        "max_points": a.max_points,
+        "max_rig_time_s": a.max_rig_time_s,
+        "at_most_points": cap,
+        "at_most_s": min(cap * per_point, a.max_rig_time_s or math.inf),
+    }
 
 
 def warmup_estimate(cfg: RigConfig) -> JSON:

@@ -432,6 +432,27 @@ class StabilisationConfig(_Section):
         return self
 
 
+class AdaptiveConfig(_Section):
+    """Adaptive refinement (:mod:`rig.scanning.adaptive`): ``scan.grid`` is the first pass; rounds add
+    points where the distribution is least known until its discretisation is as well known as the
+    reference grid's, or a budget is spent. Off by default."""
+
+    enabled: bool = False
+    reference_grid: str = "2.5x2.5"  # the uniform grid whose discretisation is the default target
+    flux_target_rel: Annotated[float, Field(gt=0, le=0.5)] | None = None  # or E ≤ this × Φ
+    edge_step_deg: Annotated[float, Field(gt=0, le=45)] | None = None  # beam/field edges: None = Δγ_ref / 2
+    min_step_deg: Annotated[float, Field(gt=0, le=45)] = 0.25  # no cell is split below this (deg of arc)
+    max_points: Annotated[int, Field(ge=1, le=100_000)] | None = None  # measurement directions, at most
+    max_rig_time_s: Annotated[float, Field(gt=0)] | None = None
+    round_points: Annotated[int, Field(ge=0, le=100_000)] = 0  # new points a round, at most (0: auto)
+
+    @field_validator("reference_grid")
+    @classmethod
+    def _grid(cls, v: str) -> str:
+        parse_grid(v)
+        return v
+
+
 class ScanConfig(_Section):
     grid: str = "15x5"
     coverage: Literal["hemisphere", "sphere"] = "hemisphere"
@@ -455,6 +476,7 @@ class ScanConfig(_Section):
     reconnect_attempts: Annotated[int, Field(ge=0, le=20)] = 4
     reconnect_backoff_s: Annotated[float, Field(ge=0, le=600)] = 1.0
     stabilisation: StabilisationConfig = Field(default_factory=StabilisationConfig)
+    adaptive: AdaptiveConfig = Field(default_factory=AdaptiveConfig)
     mode: str = "step"  # the point strategy (rig.strategies): how a point is measured
 
     def dark_count(self, sim: bool, relay: bool = False) -> int:
@@ -506,6 +528,18 @@ class ScanConfig(_Section):
                     else f"{hi:g}° (the {self.coverage})"
                 )
                 raise _KeyError("scan.grid", f"Δγ = {dg:g}° must divide {what}")
+        first = round(360.0 / dc) * sum(1 for k in range(round((hi - lo) / dg) + 1) if 0 < lo + k * dg < 180)
+        first += (lo == 0) + (hi >= 180)  # the poles, one direction each
+        if self.adaptive.enabled and self.adaptive.max_points is not None and self.adaptive.max_points < first:
+            raise _KeyError(
+                "scan.adaptive.max_points",
+                f"{self.adaptive.max_points} is fewer than the first pass's {first} directions ({self.grid})",
+            )
+        if self.adaptive.enabled and self.mode != "step":
+            raise _KeyError(
+                "scan.adaptive.enabled",
+                f'adaptive refinement measures stop-and-go; set scan.mode = "step" (not {self.mode})',
+            )
         return self
 
     def steps(self) -> tuple[float, float]:
@@ -559,6 +593,7 @@ class SimConfig(_Section):
     warmup_tau_s: Annotated[float, Field(ge=0.001, le=1e6)] = 600.0
     power_w: Annotated[float, Field(ge=0.01, le=100_000)] = 12.0
     backlash_deg: Annotated[float, Field(ge=0, le=5)] = 0.0
+    encoder_noise_ticks: Annotated[float, Field(ge=0, le=10)] = 0.3  # each servo's read-back noise (SD, ticks)
     # how the drivers reach the emulators in an in-process simulated run: "virtual" (the same bytes on
     # an in-process line, on the rig's own discrete-event clock: deterministic, as fast as the
     # computation; ``speedup`` is then not used) or "pty" (pseudo-terminals and 127.0.0.1 served by
@@ -1044,6 +1079,16 @@ max_average = 200                   # … but at most this many
 timeout_s = 7200.0
 on_timeout = "fail"                 # fail, or continue (the run is then marked unstabilised)
 
+[scan.adaptive]                     # adaptive refinement: scan.grid is the first pass, then rounds
+enabled = false                     # add points where the light changes (stop-and-go only)
+reference_grid = "2.5x2.5"          # stop once the discretisation is as well known as this grid's …
+# flux_target_rel = 0.001           # … or once its estimate E ≤ this × the flux
+# edge_step_deg = 1.25              # beam and field edges resolved to this γ step (default Δγ_ref / 2)
+min_step_deg = 0.25                 # no cell finer than this (deg of arc)
+# max_points = 2000                 # budgets: measurement directions, rig seconds
+# max_rig_time_s = 7200
+round_points = 0                    # new points a round, at most (0: a third of those so far, ≥ 40)
+
 [sim]                               # used by rig scan --sim
 luminaire = "spot:flux=1000,s=8"
 speedup = 100.0                     # rig seconds per wall second (transport = "pty")
@@ -1055,6 +1100,7 @@ warmup_flux_rel = 0.03
 warmup_tau_s = 600.0
 power_w = 12.0
 backlash_deg = 0.0
+encoder_noise_ticks = 0.3           # the servos' read-back noise (SD, ticks)
 transport = "virtual"               # virtual: in-process, on the rig's own clock (deterministic); pty: ptys at speedup
 latency_s = 0.001                   # virtual: the host's turnaround per exchange (s)
 

@@ -262,6 +262,18 @@ def dry_run(row: dict) -> list[str]:
         )
     else:
         lines.append("the warm-up gate is off: the run will be marked unstabilised")
+    if a := row.get("adaptive"):
+        lines[0] = "adaptive: first pass " + lines[0]
+        budget = f"at most {a['at_most_points']} measurement points" + (
+            "" if a["max_points"] is not None else f" (the {a['reference_grid']} grid's {a['reference_grid_points']})"
+        )
+        if a["max_rig_time_s"] is not None:
+            budget += f" and {a['max_rig_time_s'] / 60:.1f} min of rig time"
+        lines.insert(
+            1,
+            f"then rounds where the light changes, until {a['target']}; budget: {budget}, "
+            f"about {a['at_most_s'] / 60:.0f} min at the first pass's pace",
+        )
     if row["violations"]:
         lines.append(f"{len(row['violations'])} soft-limit violations; nothing would move:")
         lines += [f"  {v}" for v in row["violations"][:20]]

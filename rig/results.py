@@ -150,6 +150,9 @@ class DryRun(Result):
     warmup_min_s: float  # the shortest warm-up gate (its window), 0 with the gate off
     warmup_max_s: float  # its timeout
     warmup_on_timeout: str | None
+    #: an adaptive run's (``scan.adaptive``): the first pass is the plan above; its target and
+    #: budgets (None for a uniform plan)
+    adaptive: JSON = None
 
 
 @dataclass(frozen=True)

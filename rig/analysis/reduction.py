@@ -108,6 +108,12 @@ def incomplete_reason(run: RunRow, points: list[PointRecord]) -> str | None:
     stored = {p.index for p in points if p.kind == MEASURE}
     missing = planned - stored
     if not missing:
+        if run_config(run).scan.adaptive.enabled and run.summary()["status"] != "complete":
+            return (
+                f"run {run.run_id} is incomplete (adaptive: stopped between rounds, status "
+                f"{run.summary()['status']}): its refinement is not finished; rig resume {run.run_id} "
+                "(with the --db it is stored in) goes on with it"
+            )
         return None
     return (
         f"run {run.run_id} is incomplete ({len(planned) - len(missing)} of {len(planned)} measurement points "
@@ -776,7 +782,7 @@ def run_flux(run: RunRow, points: list[PointRecord]) -> RunFlux:
         return _incomplete(run, cfg, points, model, (dirs, i_cd, u_cd, good, dark, drift_rel, epoch), missing)
     dist = grid = None
     offset = any(abs(x) > 0 for x in cfg.arm.centre_offset_m)
-    if not offset and len(good) == len(planned):
+    if not offset and len(good) == len(planned) and not cfg.scan.adaptive.enabled:
         dist = _readback_grid(good, i_cd, dc, dg, (lo, hi))
         grid = flux(dist, measured=True)
         phi, u_disc, method = grid.flux_lm, grid.u_lm or 0.0, "grid"
@@ -784,6 +790,17 @@ def run_flux(run: RunRow, points: list[PointRecord]) -> RunFlux:
         dirs = onto_span(dirs, coverage)
         phi = flux_scattered(dirs, i_cd, hemisphere=coverage != "sphere")
         u_disc, method = _half_set_uncertainty(dirs, i_cd, coverage), "voronoi"
+    notes = checks.run_notes(cfg, run)
+    if cfg.scan.adaptive.enabled and not offset:
+        from goniorig.photometry.scattered import resample  # deferred: would load scipy
+
+        # the flux is the resampled grid's: on the adaptive points the Voronoi weights are first-order
+        # where the refinement changes the spacing, which is where the light changes (a cos² spot:
+        # Voronoi +0.17 %, the resampled cubic -0.002 %, benchmarks/adaptive.py)
+        dist, note = resample(good, i_cd, cfg)
+        grid = flux(dist, measured=True)
+        phi, u_disc, method = grid.flux_lm, grid.u_lm or 0.0, "adaptive"
+        notes.append(note)
     weights = solid_angles(dirs, coverage)
     u_noise = float(np.sqrt(np.sum((weights * u_cd) ** 2)))
     sessions = [-1 if p.session is None else p.session for p in good]
@@ -837,7 +854,7 @@ def run_flux(run: RunRow, points: list[PointRecord]) -> RunFlux:
         extrapolated=model.extrapolation is not None,
         warnings=warnings,
         lower_bound=any(w["code"] in checks.LOWER_BOUND_CODES for w in warnings),
-        notes=checks.run_notes(cfg, run),
+        notes=notes,
         budget=budget,
         zero=zero,
     )

@@ -42,7 +42,7 @@ import threading
 import traceback
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from typing import Any, TypeVar
 
 from goniorig.config import RigConfig
@@ -220,10 +220,16 @@ class Executor:
                 if lead and self.ctx.light_switch is not None:
                     self.ctx.light_switch(MEASURE)  # the luminaire on (and warming) for the gate
                 self._stabilised()
-            for group in self.strategy.groups(todo):
-                if self.interrupts.stop_requested:
+            while True:
+                for group in self.strategy.groups(todo):
+                    if self.interrupts.stop_requested:
+                        break
+                    self._measure_group(group, done)
+                if self.interrupts.stop_requested or len(done) < len(self.plan.points):
                     break
-                self._measure_group(group, done)
+                todo = self._next_round()  # an adaptive run's next round, stored before it is measured
+                if not todo:
+                    break
             status = "complete" if len(done) == len(self.plan.points) else "interrupted"
             if status == "complete":
                 self._electrical("after the scan")
@@ -258,6 +264,36 @@ class Executor:
                 trace=traceback.format_exc(limit=8),
             )
         raise AssertionError("unreachable")  # pragma: no cover
+
+    def _next_round(self) -> list:
+        """An adaptive run's next points (:mod:`rig.scanning.adaptive`), appended to the plan and
+        stored before any is measured; none for a uniform plan, or once the refinement is done."""
+        if not self.cfg.scan.adaptive.enabled:
+            return []
+        from goniorig.scanning import adaptive  # deferred: would load scipy
+
+        try:
+            nxt = adaptive.next_points(self.store.run(self.run_id), self.store.points(self.run_id), self.plan, self.cfg)
+        except adaptive.PlanMismatch as exc:
+            raise ScanFailed(f"run {self.run_id}: its adaptive plan does not replay from its readings: {exc}") from None
+        first_index = len(self.plan.points)
+        if nxt.points:
+            self.store.extend_plan(self.run_id, [asdict(p) for p in nxt.points])
+            self.plan = Plan(self.plan.points + tuple(nxt.points), self.plan.grid, self.plan.coverage)
+        d = nxt.decision
+        if d is not None:  # a decision made now (not one replayed)
+            what = f"round {nxt.rounds}: {len(d.directions)} points" if d.directions else "refinement done"
+            self.event(
+                "adaptive",
+                f"{what} ({d.reason})",
+                round=nxt.rounds,
+                points=len(d.directions),
+                first_index=first_index,
+                e_lm=d.e_lm,
+                target_lm=d.target_lm,
+                open_edges=d.open_edges,
+            )
+        return nxt.points
 
     def _fail(self, event: str, message: str, park: bool = True, trace: str | None = None) -> None:
         """End the run ``failed`` after a fault: park (unless a servo faulted: it has cut its torque and

@@ -91,16 +91,49 @@ def build(cfg: RigConfig, sim: bool = False) -> Plan:
             rows.append((REFERENCE, *ref))
     if every and rows[-1][0] != REFERENCE:
         rows.append((REFERENCE, *ref))
-    rows += [(SHADOW, *park)] * cfg.scan.shadow_points
-    rows += [(DARK, *park)] * darks
-    # at a pole every C is the same direction: leave the azimuth where the previous point had it
-    points, c_prev = [], rows[0][1]
+    if not cfg.scan.adaptive.enabled:  # an adaptive run's come after its last round (closing_points)
+        rows += [(SHADOW, *park)] * cfg.scan.shadow_points
+        rows += [(DARK, *park)] * darks
+    return Plan(tuple(_points(rows, 0, rows[0][1])), (dc, dg), cfg.scan.coverage)
+
+
+def _points(rows: list[tuple[str, float, float]], start: int, c_prev: float) -> list[Point]:
+    """Rows (kind, C, γ) as points indexed from ``start``; at a pole every C is the same direction, so
+    the azimuth stays where the previous point (C ``c_prev`` before the first) had it."""
+    points = []
     for i, (kind, c, g) in enumerate(rows):
         if g in (0.0, 180.0):
             c = c_prev
-        points.append(Point(i, kind, c, g))
+        points.append(Point(start + i, kind, c, g))
         c_prev = c
-    return Plan(tuple(points), (dc, dg), cfg.scan.coverage)
+    return points
+
+
+def round_points(plan: Plan, directions: list[tuple[float, float]], cfg: RigConfig) -> list[Point]:
+    """An adaptive round's points (:mod:`rig.scanning.adaptive`), appended to ``plan``: its
+    directions, with a reference every ``scan.reference_every`` of them and one at its end."""
+    every = cfg.scan.reference_every
+    ref = (float(cfg.scan.reference_deg[0]), float(cfg.scan.reference_deg[1]))
+    rows: list[tuple[str, float, float]] = []
+    for k, (c, g) in enumerate(directions):
+        rows.append((MEASURE, c, g))
+        if every and (k + 1) % every == 0:
+            rows.append((REFERENCE, *ref))
+    if every and rows and rows[-1][0] != REFERENCE:
+        rows.append((REFERENCE, *ref))
+    last = plan.points[-1] if plan.points else None
+    return _points(rows, len(plan.points), last.c if last else 0.0)
+
+
+def closing_points(plan: Plan, cfg: RigConfig, sim: bool) -> list[Point]:
+    """The shadowed and dark points an adaptive run reads after its last round (those a uniform plan
+    ends with), appended to ``plan``."""
+    park = (float(cfg.scan.park_deg[0]), float(cfg.scan.park_deg[1]))
+    rows = [(SHADOW, *park)] * cfg.scan.shadow_points + [(DARK, *park)] * cfg.scan.dark_count(
+        sim, cfg.relay is not None
+    )
+    last = plan.points[-1] if plan.points else None
+    return _points(rows, len(plan.points), last.c if last else 0.0)
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,7 @@ from goniorig.sim.luminaires import Luminaire
 from goniorig.sim.modbus import ModbusFaults, ModbusSim, VirtualModbusSim, modbus_sim
 from goniorig.sim.t10a import T10AEmulator, T10AFaults
 from goniorig.sim.virtual import VirtualClock
-from goniorig.sim.world import AxisMechanics, Electrical, MeterOptics, World, WorldConfig
+from goniorig.sim.world import AxisMechanics, Electrical, MeterOptics, ServoDynamics, World, WorldConfig
 
 #: further emulators of the simulated rig, by port-map key: (world, seed, wire_time) → a started-on-enter
 #: service with a ``port``. A new simulated device registers here; its driver's DeviceKind names the key.
@@ -140,6 +140,7 @@ def world_config(cfg):
             gain=(1.0 + s.meter_calibration_error_rel) * (1.0 + s.meter_spectral_error_rel),
         ),
         electrical=Electrical(power_w=s.power_w, warmup_flux_rel=s.warmup_flux_rel, warmup_tau_s=s.warmup_tau_s),
+        servo=ServoDynamics(encoder_noise_ticks=s.encoder_noise_ticks),
     )
 
 

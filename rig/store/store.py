@@ -415,6 +415,26 @@ class Store(LeaseHolder):
         self._leases[run_id] = mine
         return run_id
 
+    def extend_plan(self, run_id: str, rows: list[dict]) -> None:
+        """Append ``rows`` to a run's plan (an adaptive round, :mod:`rig.scanning.adaptive`), with its
+        count and hash, in one transaction: stored before any of them is measured. Only the process
+        holding the run's lease extends it; the rows' indices must continue the plan's."""
+        if run_id not in self._leases:
+            raise StoreError(f"run {run_id}: its plan is extended only by the process measuring it")
+
+        def extend(db):
+            text = db.execute("SELECT plan FROM runs WHERE run_id=?", (run_id,)).fetchone()[0]
+            plan = json.loads(text) + list(rows)
+            if [r["index"] for r in plan] != list(range(len(plan))):
+                raise ValueError(f"run {run_id}: a plan's rows must be indexed 0…n−1 in order")
+            db.execute(
+                "UPDATE runs SET plan=?, points_planned=?, plan_hash=?, updated=? WHERE run_id=?",
+                (canonical_json(plan), len(plan), plan_hash(plan), _now(), run_id),
+            )
+            self._renew(db, run_id)
+
+        self._write(extend)
+
     def set_status(self, run_id: str, status: str, rig_time_s: float | None = None) -> None:
         if status not in STATUSES:
             raise ValueError(status)
