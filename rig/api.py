@@ -1025,7 +1025,7 @@ def dry_run(cfg: RigConfig, sim: bool = False) -> DryRun:
     )
 
 
-def adaptive_budget(cfg: RigConfig, first_measure: int, first_s: float) -> JSON:
+def adaptive_budget(cfg: RigConfig, first_measure: int, first_s: float) -> JSON | None:
     """An adaptive run's first pass, target and budgets, for ``--dry-run`` (None for a uniform plan):
     the rounds depend on what is measured, so only their bounds can be stated beforehand."""
     a = cfg.scan.adaptive

@@ -152,7 +152,7 @@ class DryRun(Result):
     warmup_on_timeout: str | None
     #: an adaptive run's (``scan.adaptive``): the first pass is the plan above; its target and
     #: budgets (None for a uniform plan)
-    adaptive: JSON = None
+    adaptive: JSON | None = None
 
 
 @dataclass(frozen=True)
