@@ -8,7 +8,9 @@ simulator's truth with its stated u (k = 1), the IES beam angle's largest error 
 C0–C180 and C90–C270 (against the truth's, from the simulator's luminaire on a 0.05° γ grid), and
 the intensity RMS against the truth where I ≥ 5 % of the maximum, on a 1° × 0.25° evaluation grid,
 each scan's distribution (the grid's; the adaptive run's resampled one) read by the rig's own
-interpolant. Then the adaptive scan's share of the points and of the rig time.
+interpolant. Then the adaptive scan's share of the points and of the rig time, and whether each
+error is no larger than the uniform grid's within what one seed can tell (the verdict's rule is
+printed at the end: the meter's noise alone moves a beam angle by a tenth of a degree or more).
 Goal: the adaptive errors no larger than the uniform grid's, with ≤ 40 % of its points and ≤ 50 % of
 its rig time.
 
@@ -72,6 +74,32 @@ def truth_distribution(spec: str) -> Distribution:
     g = np.arange(0.0, 90.0 + 1e-9, 0.05)
     cc, gg = np.meshgrid(c, g, indexing="ij")
     return Distribution(c, g, lum.intensity_cg(cc, gg), Symmetry.NONE)
+
+
+#: one point's relative noise: the simulated meter's 0.5 % over the 3 readings of a point
+POINT_NOISE_REL = 0.005 / math.sqrt(3)
+
+
+def beam_noise_u(truth: Distribution) -> float:
+    """The IES beam angle's standard uncertainty from the meter's noise alone (deg), the largest over
+    the planes C0–C180 and C90–C270: each half-maximum crossing moves by σ/|dI/dγ| (σ = a point's
+    noise at I_max / 2), and the peak's own noise moves the threshold, so both crossings, by as much
+    again in the same direction. The same for either scan: it sets how closely one seed can tell
+    two beam angles apart."""
+    out = 0.0
+    peak = float(truth.cd.max())
+    sigma = POINT_NOISE_REL * 0.5 * peak
+    for a, b in ((0.0, 180.0), (90.0, 270.0)):
+        sides = []
+        for c in (a, b):
+            prof = truth.cd[int(np.argmin(np.abs(truth.c_deg - c)))]
+            k = int(np.argmax(prof < 0.5 * peak))
+            if k == 0:
+                return math.nan
+            slope = abs(prof[k] - prof[k - 1]) / (truth.gamma_deg[k] - truth.gamma_deg[k - 1])
+            sides.append(sigma / slope)
+        out = max(out, math.sqrt((sides[0] + sides[1]) ** 2 + sides[0] ** 2 + sides[1] ** 2))
+    return out
 
 
 def scan(spec: str, grid: str, adaptive: bool, db: Path) -> dict:
@@ -153,19 +181,21 @@ def main() -> None:
             (a, *ea), (b, *eb) = rows["adaptive"], rows["uniform"]
             share_n = a["n"] / b["n"]
             share_t = a["result"]["rig_time_s"] / b["result"]["rig_time_s"]
+            u_beam = beam_noise_u(truth)
             no_worse = [
-                ("flux", abs(ea[0]) <= max(abs(eb[0]), eb[1])),
-                ("beam", math.isnan(ea[2]) or ea[2] <= max(eb[2], 0.05)),
-                ("I RMS", ea[3] <= max(eb[3], 0.002)),
+                ("flux", abs(ea[0]) <= max(abs(eb[0]), 2 * eb[1])),
+                ("beam", math.isnan(ea[2]) or ea[2] <= max(eb[2], 2 * u_beam)),
+                ("I RMS", ea[3] <= 1.1 * eb[3]),
             ]
             verdict = ", ".join(f"{k} {'ok' if ok else 'WORSE'}" for k, ok in no_worse)
+            verdict += f" (the beam angle's noise u: {u_beam:.3f}°)"
             print(
                 f"{'':20} adaptive/uniform: points {share_n:.2f} (goal ≤ 0.40), rig time {share_t:.2f} (≤ 0.50); "
                 + verdict
             )
         print(
-            "no worse: |ΔΦ| within the uniform grid's |ΔΦ| or its u; the beam angle within its error or 0.05°; "
-            "the RMS within its RMS or 0.2 %"
+            "no worse: |ΔΦ| within the uniform grid's |ΔΦ| or its U (k = 2); the beam angle within its error or "
+            "twice the beam angle's noise u (one seed cannot tell them apart closer); the RMS within 1.1 × its RMS"
         )
 
 

@@ -797,9 +797,17 @@ def run_flux(run: RunRow, points: list[PointRecord]) -> RunFlux:
         # the flux is the resampled grid's: on the adaptive points the Voronoi weights are first-order
         # where the refinement changes the spacing, which is where the light changes (a cos² spot:
         # Voronoi +0.17 %, the resampled cubic -0.002 %, benchmarks/adaptive.py)
+        # its discretisation u: the resampled grid's own (its interpolants' disagreement), or, where it
+        # is larger, the flux of the points' piecewise-linear interpolant (the other admissible one, on
+        # the same triangles) against the cubic's, as a rectangular distribution's half width: on a 2°
+        # beam the grid's own term alone covered a fifth of the error (benchmarks/adaptive.py); the
+        # points' Voronoi flux, the scattered quadrature, is first-order where the refinement changes
+        # the spacing and was 40 times further off on a cos² spot (+0.17 % against +0.004 %)
         dist, note = resample(good, i_cd, cfg)
         grid = flux(dist, measured=True)
-        phi, u_disc, method = grid.flux_lm, grid.u_lm or 0.0, "adaptive"
+        phi, method = grid.flux_lm, "adaptive"
+        lin = flux(resample(good, i_cd, cfg, linear=True)[0], measured=True).flux_lm
+        u_disc = max(grid.u_lm or 0.0, abs(phi - lin) / math.sqrt(3))
         notes.append(note)
     weights = solid_angles(dirs, coverage)
     u_noise = float(np.sqrt(np.sum((weights * u_cd) ** 2)))

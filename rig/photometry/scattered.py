@@ -30,13 +30,18 @@ class Interpolant:
     """I(C, γ) (cd) from intensities at scattered directions, ``values``: key (:func:`key`) → cd."""
 
     def __init__(
-        self, values: dict[tuple[float, float], float], span: tuple[float, float], c_scale: float = 1.0
+        self,
+        values: dict[tuple[float, float], float],
+        span: tuple[float, float],
+        c_scale: float = 1.0,
+        linear: bool = False,
     ) -> None:
         """``c_scale``: C's weight against γ on the plane that is triangulated (the first pass's
         Δγ/ΔC, so that its cells are square there: a cubic over cells long in C and short in γ
         is poorly conditioned, and a cos¹⁰⁰ beam's intensity between its points was seen 4.5 % RMS
-        off at weight 1 against 0.7 % at Δγ/ΔC)."""
-        from scipy.interpolate import CloughTocher2DInterpolator  # deferred: would load scipy
+        off at weight 1 against 0.7 % at Δγ/ΔC). ``linear``: the piecewise-linear interpolant on the
+        same triangles instead (the other admissible interpolant, for the discretisation's u)."""
+        from scipy.interpolate import CloughTocher2DInterpolator, LinearNDInterpolator  # deferred: would load scipy
 
         cs = sorted({c for c, g in values if g not in (0.0, 180.0)}) or [0.0]
         band = [x - 360.0 for x in cs if x >= 360.0 - WRAP_DEG] + cs + [x + 360.0 for x in cs if x <= WRAP_DEG]
@@ -54,7 +59,8 @@ class Interpolant:
         a[:, 0] *= c_scale
         self.span = span
         self.c_scale = c_scale
-        self._f = CloughTocher2DInterpolator(a[:, :2], a[:, 2], fill_value=np.nan)
+        kind = LinearNDInterpolator if linear else CloughTocher2DInterpolator
+        self._f = kind(a[:, :2], a[:, 2], fill_value=np.nan)
         self._near = None
         self._pts = a
 
@@ -99,7 +105,7 @@ def node_values(good: list, i_cd: np.ndarray, span: tuple[float, float], c_scale
 RESAMPLE_GAMMA_DEG = 0.5
 
 
-def resample(good: list, i_cd: np.ndarray, cfg: RigConfig):
+def resample(good: list, i_cd: np.ndarray, cfg: RigConfig, linear: bool = False):
     """An adaptive run's distribution on a standard grid, for its flux, exports, figures and angles:
     ΔC of the reference grid, Δγ the reference grid's or :data:`RESAMPLE_GAMMA_DEG` if finer, each
     value the cubic interpolant of the intensities at the points' nodes (:func:`node_values`).
@@ -110,7 +116,7 @@ def resample(good: list, i_cd: np.ndarray, cfg: RigConfig):
     dc, dg_ref = parse_grid(cfg.scan.adaptive.reference_grid)
     dg = min(dg_ref, RESAMPLE_GAMMA_DEG)
     values = node_values(good, i_cd, span, dg0 / dc0)
-    f = Interpolant(values, span, dg0 / dc0)
+    f = Interpolant(values, span, dg0 / dc0, linear)
     c = np.arange(0.0, 360.0 - 1e-9, dc)
     g = np.linspace(span[0], span[1], int(round((span[1] - span[0]) / dg)) + 1)
     cc, gg = np.meshgrid(c, g, indexing="ij")
