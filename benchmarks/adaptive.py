@@ -93,9 +93,11 @@ def beam_noise_u(truth: Distribution) -> float:
         sides = []
         for c in (a, b):
             prof = truth.cd[int(np.argmin(np.abs(truth.c_deg - c)))]
-            k = int(np.argmax(prof < 0.5 * peak))
-            if k == 0:
+            top = int(np.argmax(prof))  # the crossing beyond the plane's maximum (a batwing's is off axis)
+            below = np.nonzero(prof[top:] < 0.5 * peak)[0]
+            if below.size == 0 or below[0] == 0:
                 return math.nan
+            k = top + int(below[0])
             slope = abs(prof[k] - prof[k - 1]) / (truth.gamma_deg[k] - truth.gamma_deg[k - 1])
             sides.append(sigma / slope)
         out = max(out, math.sqrt((sides[0] + sides[1]) ** 2 + sides[0] ** 2 + sides[1] ** 2))
