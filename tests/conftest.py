@@ -18,6 +18,17 @@ sys.dont_write_bytecode = False
 from leaks import no_leaks  # noqa: E402,F401  (fixture)
 
 
+def pytest_xdist_auto_num_workers(config) -> int:
+    """How many workers ``-n auto`` starts: one a core for the fast lane (``-m "not wire …"``: its
+    tests compute), one more than the cores where the wire lane runs, whose tests wait on the
+    processes they start, on sleeps and on timeouts, and leave a core idle meanwhile (the whole
+    suite on this 2-core machine, idle: 6:02 on two workers, 5:28 on three, 5:46 on four; the fast
+    lane 101 s on two, 103 s on three)."""
+    cores = os.cpu_count() or 2
+    wire_excluded = "not wire" in (config.getoption("markexpr", "") or "")
+    return cores if wire_excluded else cores + 1
+
+
 @pytest.fixture(scope="session")
 def sim_run(tmp_path_factory):
     """One simulated run shared by the output, fit and API tests: (dir, db, run_id, flux_lm).
