@@ -18,6 +18,7 @@ sys.dont_write_bytecode = False
 from leaks import no_leaks  # noqa: E402,F401  (fixture)
 
 
+@pytest.hookimpl(optionalhook=True)  # xdist's hook: without xdist (-p no:xdist) it is not called
 def pytest_xdist_auto_num_workers(config) -> int:
     """How many workers ``-n auto`` starts: one a core for the fast lane (``-m "not wire …"``: its
     tests compute), one more than the cores where the wire lane runs, whose tests wait on the
