@@ -205,6 +205,18 @@ def test_the_export_of_an_adaptive_run_is_resampled_and_says_so(small_run, tmp_p
     assert summary(back)["flux_lm"] == pytest.approx(r["flux_lm"], rel=2e-3)  # the file's own flux
 
 
+def test_a_fit_of_the_adaptive_points_holds_the_simulators_truth(small_run):
+    """The fits use the points as measured (not the resampled grid): a cos³⁰ spot of 1000 lm, the
+    Warn spot's 95 % intervals hold s = 30 and the true flux."""
+    db, run_id, r = small_run
+    fitted = api.open_run(run_id, db).fit("spot", seed=1, max_steps=4000)
+    p = fitted.summary["params"]
+    measured = sum(x[1] == "measure" for x in plan_rows(db, run_id))
+    assert fitted.data is not None and len(fitted.data.lux) == measured  # every point, none resampled
+    assert p["s"]["lo95"] <= 30.0 <= p["s"]["hi95"]
+    assert p["flux_lm"]["lo95"] <= r["sim_truth_flux_lm"] <= p["flux_lm"]["hi95"]
+
+
 def test_fly_and_adaptive_together_are_refused_in_one_line(tmp_path):
     cfg = tmp_path / "rig.toml"
     cfg.write_text('[scan]\nmode = "fly"\n[scan.adaptive]\nenabled = true\n')
