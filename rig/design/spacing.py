@@ -80,7 +80,12 @@ def spacing_criterion(
             notes[name] = "no intensity at nadir, so the illuminance below a luminaire is zero"
             continue
         gamma = np.degrees(np.arctan(reach * ratios))
-        e = sum(w * intensity_at(dist, c, gamma) for c, w in dirs) * np.cos(np.radians(gamma)) ** 3
+        # every direction's intensities in one call: the planes' γ interpolants are evaluated once
+        cs, ws = np.array([c for c, _ in dirs], dtype=float), np.array([w for _, w in dirs], dtype=float)
+        e = (
+            np.sum(ws[:, None] * intensity_at(dist, cs[:, None], gamma[None, :]), axis=0)
+            * np.cos(np.radians(gamma)) ** 3
+        )
         low = np.nonzero(e < below)[0]
         if low.size == 0:
             out[name] = None
