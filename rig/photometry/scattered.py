@@ -8,7 +8,10 @@ the points repeated at C ± 360° and the poles along their γ at every C.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
+from threadpoolctl import ThreadpoolController
 
 from goniorig.config import RigConfig, parse_grid
 from goniorig.photometry.distribution import Distribution, Symmetry
@@ -24,6 +27,20 @@ def key(c: float, g: float) -> tuple[float, float]:
 #: the points within this much C (deg) of either side of the seam at C = 0 are repeated across it, so
 #: that the interpolant is periodic in C
 WRAP_DEG = 60.0
+
+
+@functools.cache
+def _blas() -> ThreadpoolController:
+    """The process's BLAS thread pools (threadpoolctl), found once."""
+    return ThreadpoolController()
+
+
+def one_blas_thread():
+    """A context in which BLAS and LAPACK run on one thread. The triangulation's point location
+    computes a barycentric transform per triangle with LAPACK on 2 × 2 systems; on an OpenBLAS pool
+    of two threads beside other load each tiny call waited for the pool (an adaptive scan's first
+    rounds beside two busy loops: 180–200 s, against 6.6 s on one thread and 2.7 s idle)."""
+    return _blas().limit(limits=1, user_api="blas")
 
 
 class Interpolant:
@@ -60,14 +77,16 @@ class Interpolant:
         self.span = span
         self.c_scale = c_scale
         kind = LinearNDInterpolator if linear else CloughTocher2DInterpolator
-        self._f = kind(a[:, :2], a[:, 2], fill_value=np.nan)
+        with one_blas_thread():
+            self._f = kind(a[:, :2], a[:, 2], fill_value=np.nan)
         self._near = None
         self._pts = a
 
     def __call__(self, c, g) -> np.ndarray:
         c = np.mod(np.asarray(c, dtype=float), 360.0) * self.c_scale
         g = np.clip(np.asarray(g, dtype=float), *self.span)
-        v = np.asarray(self._f(c, g), dtype=float)
+        with one_blas_thread():
+            v = np.asarray(self._f(c, g), dtype=float)
         if np.any(~np.isfinite(v)):  # outside the hull (a γ range's edge): the nearest point's value
             from scipy.spatial import cKDTree  # deferred: would load scipy
 
