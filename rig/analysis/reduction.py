@@ -108,10 +108,11 @@ def incomplete_reason(run: RunRow, points: list[PointRecord]) -> str | None:
     stored = {p.index for p in points if p.kind == MEASURE}
     missing = planned - stored
     if not missing:
-        if run_config(run).scan.adaptive.enabled and run.summary()["status"] != "complete":
+        status = run.summary()["status"]
+        if run_config(run).scan.adaptive.enabled and status != "complete":
             return (
                 f"run {run.run_id} is incomplete (adaptive: stopped between rounds, status "
-                f"{run.summary()['status']}): its refinement is not finished; rig resume {run.run_id} "
+                f"{status}): its refinement is not finished; rig resume {run.run_id} "
                 "(with the --db it is stored in) goes on with it"
             )
         return None
@@ -782,7 +783,23 @@ def run_flux(run: RunRow, points: list[PointRecord]) -> RunFlux:
         return _incomplete(run, cfg, points, model, (dirs, i_cd, u_cd, good, dark, drift_rel, epoch), missing)
     dist = grid = None
     offset = any(abs(x) > 0 for x in cfg.arm.centre_offset_m)
-    if not offset and len(good) == len(planned) and not cfg.scan.adaptive.enabled:
+    notes = checks.run_notes(cfg, run)
+    if cfg.scan.adaptive.enabled and not offset:
+        from goniorig.photometry.scattered import resample  # deferred: would load scipy
+
+        # the flux is the resampled grid's: on the adaptive points the Voronoi weights are first-order
+        # where the refinement changes the spacing, which is where the light changes (a cos² spot:
+        # Voronoi +0.17 %, the resampled cubic +0.004 %, benchmarks/adaptive.py). Its discretisation u:
+        # the resampled grid's own (its interpolants' disagreement), or, where it is larger, the flux
+        # of the points' piecewise-linear interpolant (the other admissible one, on the same
+        # triangles) against the cubic's, as a rectangular distribution's half width: on a 2° beam the
+        # grid's own term alone covered a fifth of the error (benchmarks/adaptive.py)
+        dist, linear, note = resample(good, i_cd, cfg)
+        grid = flux(dist, measured=True)
+        phi, method = grid.flux_lm, "adaptive"
+        u_disc = max(grid.u_lm or 0.0, abs(phi - flux(linear, measured=True).flux_lm) / math.sqrt(3))
+        notes.append(note)
+    elif not offset and len(good) == len(planned):
         dist = _readback_grid(good, i_cd, dc, dg, (lo, hi))
         grid = flux(dist, measured=True)
         phi, u_disc, method = grid.flux_lm, grid.u_lm or 0.0, "grid"
@@ -790,25 +807,6 @@ def run_flux(run: RunRow, points: list[PointRecord]) -> RunFlux:
         dirs = onto_span(dirs, coverage)
         phi = flux_scattered(dirs, i_cd, hemisphere=coverage != "sphere")
         u_disc, method = _half_set_uncertainty(dirs, i_cd, coverage), "voronoi"
-    notes = checks.run_notes(cfg, run)
-    if cfg.scan.adaptive.enabled and not offset:
-        from goniorig.photometry.scattered import resample  # deferred: would load scipy
-
-        # the flux is the resampled grid's: on the adaptive points the Voronoi weights are first-order
-        # where the refinement changes the spacing, which is where the light changes (a cos² spot:
-        # Voronoi +0.17 %, the resampled cubic -0.002 %, benchmarks/adaptive.py)
-        # its discretisation u: the resampled grid's own (its interpolants' disagreement), or, where it
-        # is larger, the flux of the points' piecewise-linear interpolant (the other admissible one, on
-        # the same triangles) against the cubic's, as a rectangular distribution's half width: on a 2°
-        # beam the grid's own term alone covered a fifth of the error (benchmarks/adaptive.py); the
-        # points' Voronoi flux, the scattered quadrature, is first-order where the refinement changes
-        # the spacing and was 40 times further off on a cos² spot (+0.17 % against +0.004 %)
-        dist, note = resample(good, i_cd, cfg)
-        grid = flux(dist, measured=True)
-        phi, method = grid.flux_lm, "adaptive"
-        lin = flux(resample(good, i_cd, cfg, linear=True)[0], measured=True).flux_lm
-        u_disc = max(grid.u_lm or 0.0, abs(phi - lin) / math.sqrt(3))
-        notes.append(note)
     weights = solid_angles(dirs, coverage)
     u_noise = float(np.sqrt(np.sum((weights * u_cd) ** 2)))
     sessions = [-1 if p.session is None else p.session for p in good]

@@ -124,25 +124,29 @@ def node_values(good: list, i_cd: np.ndarray, span: tuple[float, float], c_scale
 RESAMPLE_GAMMA_DEG = 0.5
 
 
-def resample(good: list, i_cd: np.ndarray, cfg: RigConfig, linear: bool = False):
+def resample(good: list, i_cd: np.ndarray, cfg: RigConfig):
     """An adaptive run's distribution on a standard grid, for its flux, exports, figures and angles:
     ΔC of the reference grid, Δγ the reference grid's or :data:`RESAMPLE_GAMMA_DEG` if finer, each
     value the cubic interpolant of the intensities at the points' nodes (:func:`node_values`).
-    Returns (Distribution, note): the note says so, for the run's notes and its files."""
+    Returns (the cubic's Distribution, the piecewise-linear interpolant's on the same grid, note):
+    the second is the other admissible reading of the points (for the discretisation's u), the note
+    says how the first was made, for the run's notes and its files."""
 
     span = cfg.scan.gamma_span()
     dc0, dg0 = cfg.scan.steps()
     dc, dg_ref = parse_grid(cfg.scan.adaptive.reference_grid)
     dg = min(dg_ref, RESAMPLE_GAMMA_DEG)
     values = node_values(good, i_cd, span, dg0 / dc0)
-    f = Interpolant(values, span, dg0 / dc0, linear)
     c = np.arange(0.0, 360.0 - 1e-9, dc)
     g = np.linspace(span[0], span[1], int(round((span[1] - span[0]) / dg)) + 1)
     cc, gg = np.meshgrid(c, g, indexing="ij")
-    cd = f(cc, gg)
-    for j, gamma in enumerate(g):
-        if gamma in (0.0, 180.0):
-            cd[:, j] = values.get((0.0, float(gamma)), float(np.mean(cd[:, j])))  # the pole: one direction
+    dists = []
+    for linear in (False, True):
+        cd = Interpolant(values, span, dg0 / dc0, linear)(cc, gg)
+        for j, gamma in enumerate(g):
+            if gamma in (0.0, 180.0):
+                cd[:, j] = values.get((0.0, float(gamma)), float(np.mean(cd[:, j])))  # the pole: one direction
+        dists.append(Distribution(c, g, cd, Symmetry.NONE))
     note = {
         "code": "adaptive_resampled",
         "message": (
@@ -151,4 +155,4 @@ def resample(good: list, i_cd: np.ndarray, cfg: RigConfig, linear: bool = False)
             "total flux is that grid's; the fits are from the points themselves"
         ),
     }
-    return Distribution(c, g, cd, Symmetry.NONE), note
+    return dists[0], dists[1], note

@@ -135,6 +135,8 @@ class Refiner:
         self.min_step = a.min_step_deg
         self.cells = first_cells(dc, dg, self.span)
         self.c_scale = dg / dc  # the first pass's cells square on the interpolant's plane
+        self.ref_cells = first_cells(*self.ref, self.span)  # E_ref's cells (:meth:`_target`)
+        self.ref_omega = np.array([x.solid_angle() for x in self.ref_cells])
         lo, hi = cfg.axes.azimuth.limits_deg
         self._c_ok = lambda c: lo <= c <= hi or lo <= c - 360.0 <= hi or lo <= c + 360.0 <= hi
 
@@ -233,10 +235,8 @@ class Refiner:
                 x.solid_angle() * float(np.mean([values[key(c, g)] for c, g in x.corners()])) for x in self.cells
             )
             return a.flux_target_rel * flux
-        ref = first_cells(*self.ref, self.span)
-        along_c, along_g = _edge_mid_gaps(ref, None, f)
-        omega = np.array([x.solid_angle() for x in ref])
-        return float(np.sum(omega * (along_c + along_g)))
+        along_c, along_g = _edge_mid_gaps(self.ref_cells, None, f)
+        return float(np.sum(self.ref_omega * (along_c + along_g)))
 
     def _round_time(self, n: int) -> float:
         """A round's rig time, roughly: n points at the meter's time per point, plus its references."""
@@ -248,8 +248,7 @@ class Refiner:
 
 def _coarse(e: np.ndarray, floor: float) -> np.ndarray:
     """``e`` to two significant figures, and 0 below ``floor``."""
-    out = np.array([float(f"{x:.2g}") if x >= floor else 0.0 for x in e])
-    return out
+    return np.array([float(f"{x:.2g}") if x >= floor else 0.0 for x in e])
 
 
 def serpentine(dirs: list[tuple[float, float]]) -> list[tuple[float, float]]:

@@ -85,12 +85,7 @@ def build(cfg: RigConfig, sim: bool = False) -> Plan:
     rows += [(DARK, *park)] * darks
     if every:
         rows.append((REFERENCE, *ref))
-    for k, (c, g) in enumerate(dirs):
-        rows.append((MEASURE, c, g))
-        if every and (k + 1) % every == 0:
-            rows.append((REFERENCE, *ref))
-    if every and rows[-1][0] != REFERENCE:
-        rows.append((REFERENCE, *ref))
+    rows += _with_references(dirs, cfg)
     if not cfg.scan.adaptive.enabled:  # an adaptive run's come after its last round (closing_points)
         rows += [(SHADOW, *park)] * cfg.scan.shadow_points
         rows += [(DARK, *park)] * darks
@@ -109,31 +104,38 @@ def _points(rows: list[tuple[str, float, float]], start: int, c_prev: float) -> 
     return points
 
 
-def round_points(plan: Plan, directions: list[tuple[float, float]], cfg: RigConfig) -> list[Point]:
-    """An adaptive round's points (:mod:`rig.scanning.adaptive`), appended to ``plan``: its
-    directions, with a reference every ``scan.reference_every`` of them and one at its end."""
+def _with_references(directions: list[tuple[float, float]], cfg: RigConfig) -> list[tuple[str, float, float]]:
+    """Rows (kind, C, γ) of ``directions`` to measure, with a reference after every
+    ``scan.reference_every`` of them and one at the end."""
     every = cfg.scan.reference_every
-    ref = (float(cfg.scan.reference_deg[0]), float(cfg.scan.reference_deg[1]))
+    ref = (REFERENCE, float(cfg.scan.reference_deg[0]), float(cfg.scan.reference_deg[1]))
     rows: list[tuple[str, float, float]] = []
     for k, (c, g) in enumerate(directions):
         rows.append((MEASURE, c, g))
         if every and (k + 1) % every == 0:
-            rows.append((REFERENCE, *ref))
-    if every and rows and rows[-1][0] != REFERENCE:
-        rows.append((REFERENCE, *ref))
-    last = plan.points[-1] if plan.points else None
-    return _points(rows, len(plan.points), last.c if last else 0.0)
+            rows.append(ref)
+    if every and (not rows or rows[-1][0] != REFERENCE):
+        rows.append(ref)
+    return rows
+
+
+def _appended(plan: Plan, rows: list[tuple[str, float, float]]) -> list[Point]:
+    """``rows`` as the points that follow ``plan``'s last."""
+    return _points(rows, len(plan.points), plan.points[-1].c if plan.points else 0.0)
+
+
+def round_points(plan: Plan, directions: list[tuple[float, float]], cfg: RigConfig) -> list[Point]:
+    """An adaptive round's points (:mod:`rig.scanning.adaptive`), appended to ``plan``: its
+    directions, with a reference every ``scan.reference_every`` of them and one at its end."""
+    return _appended(plan, _with_references(directions, cfg)) if directions else []
 
 
 def closing_points(plan: Plan, cfg: RigConfig, sim: bool) -> list[Point]:
     """The shadowed and dark points an adaptive run reads after its last round (those a uniform plan
     ends with), appended to ``plan``."""
     park = (float(cfg.scan.park_deg[0]), float(cfg.scan.park_deg[1]))
-    rows = [(SHADOW, *park)] * cfg.scan.shadow_points + [(DARK, *park)] * cfg.scan.dark_count(
-        sim, cfg.relay is not None
-    )
-    last = plan.points[-1] if plan.points else None
-    return _points(rows, len(plan.points), last.c if last else 0.0)
+    darks = cfg.scan.dark_count(sim, cfg.relay is not None)
+    return _appended(plan, [(SHADOW, *park)] * cfg.scan.shadow_points + [(DARK, *park)] * darks)
 
 
 @dataclass(frozen=True)
