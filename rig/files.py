@@ -94,19 +94,27 @@ def write_atomic(path: str | Path, data: bytes | Callable[[BinaryIO], None]) -> 
 
 #: folders whose files are the kernel's or devices, never a place for an export
 _SYSTEM = ("/proc", "/sys", "/dev")
+#: … except the one folder under /dev that holds ordinary files: POSIX shared memory, a tmpfs any
+#: user may write (the test suite keeps its files there, where each store commit's fsync is free)
+_FILES_UNDER_SYSTEM = ("/dev/shm",)
 
 
 def check_destination(path: str | Path, folder: bool = False) -> Path:
     """UsageError unless ``path`` can be written, checked before any work: a file (or, with
     ``folder``, a folder that exists or can be made) whose parent folder exists and is writable, not a
     directory (or, for a folder, not a file), not under /proc, /sys or /dev. An existing regular file
-    is replaced atomically; anything else there is refused."""
+    is replaced atomically; anything else there is refused. /dev/shm, a tmpfs of ordinary files, may
+    be written."""
     p = Path(path)
     text = str(p)
     if len(text) > 4096 or any(len(part) > 255 for part in p.parts):
         raise UsageError(f"{text[:80]}…: path too long")
     real = os.path.realpath(p)
-    if any(real == s or real.startswith(s + "/") for s in _SYSTEM):
+
+    def under(folder: str) -> bool:
+        return real == folder or real.startswith(folder + "/")
+
+    if any(map(under, _SYSTEM)) and not any(map(under, _FILES_UNDER_SYSTEM)):
         raise UsageError(f"{p}: a system folder ({real.split('/')[1]}), not a place to write")
     if folder:
         if p.exists() and not p.is_dir():

@@ -1,5 +1,7 @@
 import os
+import shutil
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -14,6 +16,24 @@ sys.path.insert(0, str(Path(__file__).parent))
 # what they run is the same.
 os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
 sys.dont_write_bytecode = False
+
+
+def _files_in_memory(folder: Path = Path("/dev/shm"), room: int = 1 << 30) -> None:
+    """The suite's files (pytest's tmp_path, tempfile's, those of the processes it starts) on a tmpfs
+    where one with room is writable and TMPDIR is not set: the store commits each point with an
+    fsync (synchronous=FULL), and on this machine's disk those took about a tenth of the fast lane
+    (99 s → 88 s on tmpfs). What the tests run and check is the same; elsewhere they use the disk.
+    A test's files are kept only when it fails (``tmp_path_retention_policy``), so that the tmpfs's
+    memory is given back."""
+    if "TMPDIR" in os.environ or not folder.is_dir() or not os.access(folder, os.W_OK | os.X_OK):
+        return
+    if shutil.disk_usage(folder).free < room:
+        return
+    os.environ["TMPDIR"] = str(folder)
+    tempfile.tempdir = None  # tempfile reads TMPDIR again
+
+
+_files_in_memory()
 
 from leaks import no_leaks  # noqa: E402,F401  (fixture)
 

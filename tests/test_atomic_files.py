@@ -2,6 +2,7 @@
 attack): a planted link is never followed, and nothing is left behind when the writing fails."""
 
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -125,3 +126,18 @@ def test_temporary_files_a_killed_writer_left_are_removed(tmp_path):
     write_atomic(target, b"index\n")
     assert target.read_bytes() == b"index\n"
     assert not orphan.exists() and live.exists() and other.exists()
+
+
+def test_only_the_shared_memory_folder_under_dev_may_be_written(tmp_path):
+    """/proc, /sys and /dev hold the kernel's files and devices, refused as destinations before any
+    work; /dev/shm is the one folder there of ordinary files (a tmpfs), and is allowed."""
+    from goniorig.errors import UsageError
+    from goniorig.files import check_destination
+
+    for refused in ("/dev/x.ies", "/dev/shmx/a.ies", "/proc/self/x.csv", "/sys/x.png"):
+        with pytest.raises(UsageError, match="a system folder"):
+            check_destination(refused)
+    if os.access("/dev/shm", os.W_OK):
+        assert check_destination("/dev/shm/goniorig-test-x.ies") == Path("/dev/shm/goniorig-test-x.ies")
+        assert check_destination("/dev/shm/goniorig-test-folder", folder=True).name == "goniorig-test-folder"
+    assert check_destination(tmp_path / "x.ies") == tmp_path / "x.ies"

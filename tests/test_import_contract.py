@@ -14,6 +14,7 @@ photometry and the outputs; the library (:mod:`goniorig.api`); the command (:mod
 from __future__ import annotations
 
 import ast
+import functools
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -78,7 +79,11 @@ def _imports(path: Path) -> set[str]:
     return found
 
 
-GRAPH = {m: _imports(f) - {m, "goniorig"} for m, f in MODULES.items()}
+@functools.cache
+def graph() -> dict[str, set[str]]:
+    """Each module's imports of the package's modules (parsed once per worker, when first asked: at
+    collection every xdist worker paid for it)."""
+    return {m: _imports(f) - {m, "goniorig"} for m, f in MODULES.items()}
 
 
 def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
@@ -121,11 +126,11 @@ def test_the_graph_is_read_from_every_module():
     assert {"goniorig.api", "goniorig.drivers.t10a", "goniorig.sim.world", "goniorig.outputs.formats.ies"} <= set(
         MODULES
     )
-    assert "goniorig.store" in GRAPH["goniorig.api"] and "goniorig.drivers.base" in GRAPH["goniorig.drivers.t10a"]
+    assert "goniorig.store" in graph()["goniorig.api"] and "goniorig.drivers.base" in graph()["goniorig.drivers.t10a"]
 
 
 def test_no_module_imports_itself_back():
-    assert _cycles(GRAPH) == []
+    assert _cycles(graph()) == []
 
 
 def test_the_cycle_finder_finds_a_cycle():
@@ -133,25 +138,25 @@ def test_the_cycle_finder_finds_a_cycle():
 
 
 def test_the_drivers_know_nothing_of_the_rest():
-    for m, deps in GRAPH.items():
+    for m, deps in graph().items():
         if _in(m, "goniorig.drivers"):
             assert all(_in(d, "goniorig.drivers") for d in deps), (m, deps)
 
 
 def test_the_simulator_uses_only_the_drivers_and_the_shared_geometry():
-    for m, deps in GRAPH.items():
+    for m, deps in graph().items():
         if _in(m, "goniorig.sim"):
             assert all(_in(d, "goniorig.sim") or _in(d, "goniorig.drivers") or d in SHARED for d in deps), (m, deps)
 
 
 def test_only_the_simulated_rigs_composition_imports_the_simulator():
-    for m, deps in GRAPH.items():
+    for m, deps in graph().items():
         if not (_in(m, "goniorig.sim") or _in(m, "goniorig.drivers")) and m not in SIM_COMPOSITION:
             assert not any(_in(d, "goniorig.sim") for d in deps), (m, deps)
 
 
 def test_only_the_command_imports_the_command_and_only_it_and_the_package_the_library():
-    for m, deps in GRAPH.items():
+    for m, deps in graph().items():
         if m not in COMMAND and m != "goniorig.__main__":
             assert not deps & COMMAND, (m, deps & COMMAND)
         if m not in COMMAND and m != "goniorig":
@@ -160,7 +165,7 @@ def test_only_the_command_imports_the_command_and_only_it_and_the_package_the_li
 
 def test_the_outputs_receive_their_data():
     below = {"goniorig.api", "goniorig.store", "goniorig.scanning.runner", "goniorig.scanning.engine"}
-    for m, deps in GRAPH.items():
+    for m, deps in graph().items():
         if any(_in(m, r) for r in RECEIVERS):
             assert not deps & below, (m, deps & below)
 
@@ -208,6 +213,6 @@ def test_an_import_inside_a_function_says_what_it_defers():
 def test_the_analysis_and_the_photometry_read_records_not_the_store():
     """Issue 26: the analysis works on the records it is handed (goniorig.records), and the
     photometry and design on distributions: none of them imports the store."""
-    for m, deps in GRAPH.items():
+    for m, deps in graph().items():
         if any(_in(m, p) for p in ("goniorig.analysis", "goniorig.photometry", "goniorig.design")):
             assert not any(_in(d, "goniorig.store") for d in deps), (m, deps)

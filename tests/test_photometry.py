@@ -5,6 +5,8 @@ import math
 import numpy as np
 import pytest
 from analytic import isotropic, spot, spot_beam, spot_field, spot_flux, spot_flux_code, zonal_constant_flux
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.optimize import brentq
 
 from goniorig.design.figures import summary
@@ -234,3 +236,28 @@ def test_a_coarse_grid_never_gives_a_negative_flux():
     fr = flux(d)
     assert 0 < fr.flux_lm < spot_flux(8.0) and fr.mode == "log"
     assert [w["code"] for w in summary(d)["warnings"]] == ["beam_unresolved"]
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    n=st.integers(2, 30),
+    planes=st.integers(1, 12),
+    mode=st.sampled_from(["linear", "log", "lines"]),
+    seed=st.integers(0, 2**32 - 1),
+    dark=st.floats(0.0, 0.6),
+    same=st.booleans(),
+)
+def test_the_planes_evaluated_together_are_each_planes_own_interpolant_bit_for_bit(n, planes, mode, seed, dark, same):
+    """ProfileSet shares one spline among planes whose kinks coincide (rig.interp): every plane's
+    values must be exactly its own Piecewise's, zero runs, kinks, log ends and poles included."""
+    from goniorig.photometry.interp import Piecewise, ProfileSet
+
+    rng = np.random.default_rng(seed)
+    g = np.sort(rng.choice(np.arange(0.0, 180.1, 2.5), size=n, replace=False))
+    y = rng.uniform(0, 1000, size=(planes, n)) * (rng.uniform(size=(planes, n)) >= dark)
+    if same:
+        y[:] = y[0]
+    even = (g[0] == 0.0, g[-1] == 180.0)
+    t = np.concatenate([rng.uniform(g[0] - 5, g[-1] + 5, 200), g])
+    want = np.array([Piecewise(g, row, mode=mode, even_ends=even)(t) for row in y])
+    assert np.array_equal(ProfileSet(g, y, mode=mode, even_ends=even)(t), want)

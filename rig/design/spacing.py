@@ -79,13 +79,7 @@ def spacing_criterion(
             out[name] = None
             notes[name] = "no intensity at nadir, so the illuminance below a luminaire is zero"
             continue
-        gamma = np.degrees(np.arctan(reach * ratios))
-        # every direction's intensities in one call: the planes' γ interpolants are evaluated once
-        cs, ws = np.array([c for c, _ in dirs], dtype=float), np.array([w for _, w in dirs], dtype=float)
-        e = (
-            np.sum(ws[:, None] * intensity_at(dist, cs[:, None], gamma[None, :]), axis=0)
-            * np.cos(np.radians(gamma)) ** 3
-        )
+        e = _between(dist, dirs, reach, ratios, below)
         low = np.nonzero(e < below)[0]
         if low.size == 0:
             out[name] = None
@@ -100,6 +94,30 @@ def spacing_criterion(
         out[name] = _stepped(sc) if convention == "toolbox" else round(sc, 2)
     notes["convention"] = CONVENTION_NOTES[convention]
     return out, notes
+
+
+#: the S/h values whose illuminance :func:`_between` computes at once, from the smallest up
+RATIO_CHUNK = 250
+
+
+def _between(dist: Distribution, dirs, reach: float, ratios: np.ndarray, below: float) -> np.ndarray:
+    """The illuminance at the test point (relative: Σ w·I(C, γ)·cos³γ, tan γ = reach·S/h) for the
+    first of ``ratios`` up to the chunk of :data:`RATIO_CHUNK` in which it first falls below
+    ``below``, or for all of them: the values beyond are never read, and a typical criterion (S/h
+    1–2) needs a third to a half of the search. Each value is computed as over the whole range."""
+    from goniorig.photometry.quantities import intensity_at  # deferred: would load scipy
+
+    cs, ws = np.array([c for c, _ in dirs], dtype=float), np.array([w for _, w in dirs], dtype=float)
+    parts: list[np.ndarray] = []
+    for k in range(0, ratios.size, RATIO_CHUNK):
+        gamma = np.degrees(np.arctan(reach * ratios[k : k + RATIO_CHUNK]))
+        # every direction's intensities in one call: the planes' γ interpolants are evaluated once
+        e = np.sum(ws[:, None] * intensity_at(dist, cs[:, None], gamma[None, :]), axis=0)
+        e = e * np.cos(np.radians(gamma)) ** 3
+        parts.append(e)
+        if np.any(e < below):
+            break
+    return np.concatenate(parts)
 
 
 def _stepped(sc: float) -> float:

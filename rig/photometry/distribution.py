@@ -96,14 +96,16 @@ class Distribution:
         return self.lamp_lumens is None
 
     @cached_property
-    def gamma_profiles(self) -> list:
-        """The γ interpolant (:class:`rig.interp.Piecewise`, "linear" mode, even at the poles) of every
-        plane of :meth:`expanded`, built once: a distribution is immutable, and evaluating it at many
-        directions (exports, designer tables) would otherwise build every plane's spline per call."""
-        from goniorig.photometry.interp import gamma_profile  # deferred: would load scipy
+    def gamma_profiles(self):
+        """The γ interpolants of every plane of :meth:`expanded` (:class:`rig.interp.ProfileSet`:
+        each plane's :class:`rig.interp.Piecewise`, "linear" mode, even at the poles), evaluated
+        together and built once: a distribution is immutable, and evaluating it at many directions
+        (exports, designer tables) would otherwise build every plane's spline per call."""
+        from goniorig.photometry.interp import ProfileSet  # deferred: would load scipy
 
         _, cd = self.expanded()
-        return [gamma_profile(self.gamma_deg, row) for row in cd]
+        g = self.gamma_deg
+        return ProfileSet(g, cd, even_ends=(abs(g[0]) < 1e-9, abs(g[-1] - 180.0) < 1e-9))
 
     @cached_property
     def c_basis(self):

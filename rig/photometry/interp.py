@@ -61,8 +61,9 @@ def zero_breaks(y: np.ndarray) -> list[int]:
 def _spline(x: np.ndarray, y: np.ndarray, even_lo: bool, even_hi: bool) -> Callable[[np.ndarray], np.ndarray]:
     if x.size == 2:
         return lambda t: np.interp(t, x, y)
-    left = (1, 0.0) if even_lo else "not-a-knot"
-    right = (1, 0.0) if even_hi else "not-a-knot"
+    flat = 0.0 if y.ndim == 1 else np.zeros(y.shape[1:])  # zero slope (of every column of a 2-D y)
+    left = (1, flat) if even_lo else "not-a-knot"
+    right = (1, flat) if even_hi else "not-a-knot"
     if x.size == 3 and left == right == "not-a-knot":
         left = right = "natural"
     from scipy.interpolate import CubicSpline  # (here: importing scipy costs a second at every start)
@@ -162,3 +163,90 @@ class Piecewise:
 
 def _line(x: np.ndarray, y: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
     return lambda t: np.interp(t, x, y)
+
+
+class ProfileSet:
+    """The γ interpolants of many planes sampled on one γ grid (the rows of ``values``, planes × γ),
+    evaluated together: each plane's is :class:`Piecewise`'s (same segments, modes and end
+    conditions), but the planes whose segments coincide (the same kinks, so the same pieces) share one
+    spline through their stacked values, built and evaluated once. A distribution of 144 planes then
+    costs one spline instead of 144, and one evaluation per piece instead of one per plane."""
+
+    def __init__(self, x_deg, values, mode: str = "linear", even_ends: tuple[bool, bool] = (False, False)):
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}")
+        x = np.radians(np.asarray(x_deg, dtype=float))
+        y = np.atleast_2d(np.asarray(values, dtype=float))
+        if x.size != y.shape[1] or x.size < 2 or np.any(np.diff(x) <= 0):
+            raise ValueError("need ≥ 2 samples with strictly ascending x")
+        self.x, self.planes = x, y.shape[0]
+        groups: dict[tuple, list[int]] = {}
+        for j, row in enumerate(y):
+            groups.setdefault(tuple(_pieces(row, mode, even_ends)), []).append(j)
+        #: per group: the planes, and its pieces (lo, hi, evaluator of every plane's values at t)
+        self._groups = [(np.array(rows), [_batched(x, y[rows], spec) for spec in key]) for key, rows in groups.items()]
+
+    def __call__(self, x_deg) -> np.ndarray:
+        """Every plane's interpolated values at x (degrees): planes × x; 0 outside the sampled range."""
+        t = np.radians(np.asarray(x_deg, dtype=float)).ravel()
+        out = np.zeros((self.planes, t.size))
+        for rows, pieces in self._groups:
+            part = np.zeros((rows.size, t.size))
+            for lo, hi, f in pieces:  # in Piecewise's order: a later piece wins at a shared end
+                m = (t >= lo) & (t <= hi)
+                if np.any(m):
+                    part[:, m] = f(t[m])
+            out[rows] = part
+        return out
+
+
+def _pieces(y: np.ndarray, mode: str, even_ends: tuple[bool, bool]) -> list[tuple]:
+    """A plane's pieces as :class:`Piecewise` makes them, by kind and sample range: ("zero" | "line"
+    | "spline" | "log", first, last, even at the first, even at the last)."""
+    scale = float(np.max(np.abs(y)))
+    zero = np.abs(y) <= _ZERO_REL * scale
+    brk = zero_breaks(y)
+    last = y.size - 1
+    out: list[tuple] = []
+    for a, b in zip(brk[:-1], brk[1:], strict=True):
+        lo_even, hi_even = even_ends[0] and a == 0, even_ends[1] and b == last
+        z = zero[a : b + 1]
+        if np.all(z):
+            out.append(("zero", a, b, False, False))
+        elif mode == "lines":
+            out.append(("line", a, b, False, False))
+        elif mode == "linear" or np.any(y[a : b + 1][~z] <= 0):
+            out.append(("spline", a, b, lo_even, hi_even))
+        else:  # log mode: zero end points peeled off as straight lines
+            i0, i1 = a, b
+            if z[0]:
+                out.append(("line", a, a + 1, False, False))
+                i0, lo_even = a + 1, False
+            if z[-1]:
+                i1, hi_even = b - 1, False
+            if i1 > i0:
+                out.append(("log", i0, i1, lo_even, hi_even))
+            if z[-1]:
+                out.append(("line", b - 1, b, False, False))
+    return out
+
+
+def _batched(x: np.ndarray, y: np.ndarray, spec: tuple) -> tuple[float, float, Callable[[np.ndarray], np.ndarray]]:
+    """One piece of every plane of a group (rows of ``y``): (lo, hi, t ↦ planes × t)."""
+    kind, a, b, even_lo, even_hi = spec
+    xs, ys = x[a : b + 1], y[:, a : b + 1]
+    if kind == "zero":
+        return xs[0], xs[-1], lambda t: np.zeros((ys.shape[0], t.size))
+    if kind == "line" or xs.size == 2:
+        vals = np.log(ys) if kind == "log" else ys
+        f = _lines(xs, vals)
+        return xs[0], xs[-1], (lambda t: np.exp(f(t))) if kind == "log" else f
+    spl = _spline(xs, (np.log(ys) if kind == "log" else ys).T, even_lo, even_hi)
+    if kind == "log":
+        return xs[0], xs[-1], lambda t: np.exp(spl(t)).T
+    return xs[0], xs[-1], lambda t: spl(t).T
+
+
+def _lines(x: np.ndarray, y: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+    """Straight lines between the samples of every row of ``y`` (np.interp's, row by row)."""
+    return lambda t: np.array([np.interp(t, x, row) for row in y])

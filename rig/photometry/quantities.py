@@ -141,15 +141,15 @@ def intensity_at(dist: Distribution, c_deg, gamma_deg):
     c, g = np.broadcast_arrays(np.asarray(c_deg, dtype=float) % 360.0, np.asarray(gamma_deg, dtype=float))
     shape = c.shape
     c, g = c.ravel(), g.ravel()
-    planes = len(dist.gamma_profiles)
-    chunk = max(256, INTENSITY_CHUNK_VALUES // (2 * planes))
+    profiles = dist.gamma_profiles
+    chunk = max(256, INTENSITY_CHUNK_VALUES // (2 * profiles.planes))
     gu, inv = np.unique(g, return_inverse=True)
     shared = gu.size <= chunk  # the planes at every distinct γ at once, else chunk by chunk
-    cols_u = np.array([profile(gu) for profile in dist.gamma_profiles]) if shared else None
+    cols_u = profiles(gu) if shared else None
     out = np.empty(c.size)
     for k in range(0, c.size, chunk):
         part = slice(k, k + chunk)
-        cols = cols_u[:, inv[part]] if shared else np.array([p(g[part]) for p in dist.gamma_profiles])
+        cols = cols_u[:, inv[part]] if shared else profiles(g[part])
         out[part] = _across_c(dist, c[part], cols)
     return np.maximum(out, 0.0).reshape(shape)
 
