@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import os
+import select
 import struct
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -155,6 +156,29 @@ class StuffingPacketHandler(Protocol2PacketHandler):
         return packet
 
 
+#: how long a read of an empty line waits for its first byte (s): the packet timeout is checked
+#: between reads, so it is seen this much late at most
+READ_WAIT_S = 0.002
+
+
+class WaitingPortHandler(PortHandler):
+    """The SDK's PortHandler, but a read of an empty line waits (``select``, up to
+    :data:`READ_WAIT_S`) for a byte to arrive. The SDK opens the port non-blocking and its
+    ``rxPacket`` calls ``readPort`` in a loop until the reply or the packet timeout: a spin that kept
+    a core busy for every exchange, on a Raspberry Pi as here, and on a 2-core machine took it from
+    the emulator that had to answer. The bytes read and the timeouts are the SDK's."""
+
+    def readPort(self, length):  # noqa: N802 (the SDK's name)
+        data = self.ser.read(length)
+        if not data and length > 0:
+            try:
+                select.select([self.ser.fileno()], [], [], READ_WAIT_S)
+            except (OSError, ValueError):  # a closed or unplugged line: the read says so
+                pass
+            data = self.ser.read(length)
+        return data
+
+
 class DynamixelBus:
     """One serial port with Protocol 2.0 servos, with bounded retries on corrupt or missing replies.
 
@@ -198,7 +222,7 @@ class DynamixelBus:
             return self
         if not os.path.exists(self.port_name):
             raise PortError(f"serial port {self.port_name} does not exist")
-        port = PortHandler(self.port_name)
+        port = WaitingPortHandler(self.port_name)
         port.baudrate = self.baud
         try:
             ok = port.setBaudRate(self.baud)

@@ -200,3 +200,40 @@ def test_emulator_closes_everything():
     emu.stop()
     emu.stop()  # idempotent; no_leaks checks every descriptor and thread is gone
     assert not emu._server._thread.is_alive()
+
+
+@pytest.mark.wire  # a pty
+def test_the_port_waits_for_a_reply_instead_of_spinning():
+    """The SDK opens the port non-blocking and reads in a loop until its packet timeout (about 34 ms):
+    a spin of thousands of reads a ping, a core taken from the emulator (or the rest of a Raspberry
+    Pi). WaitingPortHandler's read of an empty line waits for a byte (up to READ_WAIT_S): a ping that
+    nobody answers still times out as the SDK's, after a few dozen reads."""
+    import os
+
+    from dynamixel_sdk import COMM_RX_TIMEOUT
+
+    from goniorig.drivers.dynamixel import READ_WAIT_S, WaitingPortHandler
+
+    master, slave = os.openpty()
+    try:
+        port = WaitingPortHandler(os.ttyname(slave))
+        assert port.openPort() and port.setBaudRate(57600)
+        reads = 0
+        inner = port.readPort
+
+        def counted(length):
+            nonlocal reads
+            reads += 1
+            return inner(length)
+
+        port.readPort = counted
+        try:
+            _, comm, _ = StuffingPacketHandler().ping(port, 7)
+        finally:
+            port.closePort()
+        assert comm == COMM_RX_TIMEOUT
+        timeout_ms = port.packet_timeout or 34.0  # the SDK zeroes it once passed
+        assert 1 <= reads <= 4 * (timeout_ms / 1e3) / READ_WAIT_S + 10, reads
+    finally:
+        os.close(master)
+        os.close(slave)
