@@ -104,3 +104,23 @@ def test_a_temperature_term_where_the_lab_entered_one(tmp_path):
     t = {c["name"]: c for c in out["uncertainty_budget"]}["temperature"]
     assert t["u"] == pytest.approx(0.002 * 6 / math.sqrt(3)) and t["distribution"] == "rectangular"
     assert {"calibration", "spectral_mismatch", "linearity"} <= {c["name"] for c in out["uncertainty_budget"]}
+
+
+def test_the_quantiles_are_scipy_stats_own_to_the_bit():
+    """goniorig.analysis.quantiles evaluates the χ², F, t and binomial quantiles from scipy.special
+    (scipy.stats costs 0.7 s to import in every process that computes a flux): the values must be
+    exactly scipy.stats's, over the degrees of freedom the budget, the drift test and the fit use."""
+    from scipy import stats
+
+    from goniorig.analysis.fit import OUTLIER_P, OUTLIER_TAIL
+    from goniorig.analysis.quantiles import binom_ppf, chi2_ppf, f_ppf, t_ppf
+
+    for nu in [*range(1, 200), 0.5, 2.5, 17.3, 1e4]:
+        assert chi2_ppf(0.95, nu) == stats.chi2.ppf(0.95, nu), nu
+        assert t_ppf(0.97725, nu) == stats.t.ppf(0.97725, nu), nu
+        for dof in (1, 3, 30, 1000):
+            assert f_ppf(0.95, nu, dof) == stats.f.ppf(0.95, nu, dof), (nu, dof)
+    for n in [*range(0, 3000), 10_000, 100_000]:
+        assert binom_ppf(1 - OUTLIER_TAIL, n, OUTLIER_P) == stats.binom.ppf(1 - OUTLIER_TAIL, n, OUTLIER_P), n
+    for q, n, p in [(0.5, 10, 0.5), (0.999, 7, 0.9), (0.01, 50, 0.02), (0.3, 1, 0.3)]:
+        assert binom_ppf(q, n, p) == stats.binom.ppf(q, n, p), (q, n, p)

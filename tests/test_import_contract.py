@@ -216,3 +216,20 @@ def test_the_analysis_and_the_photometry_read_records_not_the_store():
     for m, deps in graph().items():
         if any(_in(m, p) for p in ("goniorig.analysis", "goniorig.photometry", "goniorig.design")):
             assert not any(_in(d, "goniorig.store") for d in deps), (m, deps)
+
+
+def test_no_module_imports_scipy_stats():
+    """Importing scipy.stats costs about 0.7 s in every process that does (every `rig` process that
+    computes a flux did, for four quantiles): the package takes them from goniorig.analysis.quantiles."""
+    found = []
+    for m, f in MODULES.items():
+        for node in ast.walk(ast.parse(f.read_text())):
+            names = (
+                [a.name for a in node.names]
+                if isinstance(node, ast.Import)
+                else [node.module or ""] + [f"{node.module}.{a.name}" for a in node.names]
+                if isinstance(node, ast.ImportFrom)
+                else []
+            )
+            found += [(m, n) for n in names if n == "scipy.stats" or n.startswith("scipy.stats.")]
+    assert found == []

@@ -96,9 +96,9 @@ def coverage_factor(dof: float) -> float:
     """k = t_p(ν) for p = 95.45 % (GUM G.3.4); 2 for ν = ∞."""
     if math.isinf(dof):
         return 2.0
-    from scipy.stats import t  # deferred: would load scipy
+    from goniorig.analysis.quantiles import t_ppf  # deferred: would load scipy
 
-    return float(t.ppf(0.5 + COVERAGE_PROBABILITY / 2, dof))
+    return t_ppf(0.5 + COVERAGE_PROBABILITY / 2, dof)
 
 
 def rectangular(half_width: float) -> float:

@@ -49,10 +49,10 @@ from dataclasses import dataclass, field, replace
 import emcee
 import numpy as np
 from scipy.optimize import least_squares, minimize
-from scipy.stats import binom
 
 from goniorig.analysis.loo import psis_loo
 from goniorig.analysis.models import MODELS
+from goniorig.analysis.quantiles import binom_ppf
 from goniorig.errors import DamagedChain, DataError
 from goniorig.geometry import direction
 from goniorig.photometry.distribution import Distribution, Symmetry
@@ -1139,7 +1139,7 @@ def outliers_allowed(n: int) -> int:
     """The most residuals beyond 3σ that noise alone gives n of them, but for a chance of
     :data:`OUTLIER_TAIL`: the 1 − tail quantile of Binomial(n, P(|z| > 3))."""
 
-    return int(binom.ppf(1.0 - OUTLIER_TAIL, n, OUTLIER_P))
+    return binom_ppf(1.0 - OUTLIER_TAIL, n, OUTLIER_P)
 
 
 def adequacy(r: FitResult, quad: dict, dist=None) -> dict:

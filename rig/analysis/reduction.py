@@ -484,10 +484,11 @@ def _discrepancy_spline(
     of the nodes it has the most leverage on a slope (a gate reading 2 se high among four
     references tilted the line by 0.17 % over the session), and the level cancels in r(t)."""
     from scipy.interpolate import make_smoothing_spline  # deferred: would load scipy
-    from scipy.stats import chi2, f  # deferred: would load scipy
+
+    from goniorig.analysis.quantiles import chi2_ppf, f_ppf  # deferred: would load scipy
 
     def limit(nu: int) -> float:
-        return float(chi2.ppf(0.95, nu) if not dof else nu * f.ppf(0.95, nu, dof))
+        return chi2_ppf(0.95, nu) if not dof else nu * f_ppf(0.95, nu, dof)
 
     w = 1.0 / se**2
     n = t.size
