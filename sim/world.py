@@ -170,6 +170,8 @@ class ServoMotion:
         vectorised (a meter window's path is hundreds of times). Each time takes the segment that
         was under way then, as :meth:`state` does."""
         t = np.asarray(times, dtype=float)
+        if not self.past or (t.size and t.min() >= self.t0):  # all in the present segment (the usual)
+            return self._own_positions(t)
         segs = [*self.past, self]
         starts = np.array([s.t0 for s in segs])
         which = np.maximum(np.searchsorted(starts, t, side="right") - 1, 0)
