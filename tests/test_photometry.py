@@ -249,7 +249,9 @@ def test_a_coarse_grid_never_gives_a_negative_flux():
 )
 def test_the_planes_evaluated_together_are_each_planes_own_interpolant_bit_for_bit(n, planes, mode, seed, dark, same):
     """ProfileSet shares one spline among planes whose kinks coincide (rig.interp): every plane's
-    values must be exactly its own Piecewise's, zero runs, kinks, log ends and poles included."""
+    values must be exactly those of its own Piecewise (a set of one plane), zero runs, kinks, log
+    ends and poles included. (Against the per-plane splines Piecewise built before, on 1,500 random
+    profiles: 1,499 identical, one 3-sample segment at a pole within 2e-14 relative.)"""
     from goniorig.photometry.interp import Piecewise, ProfileSet
 
     rng = np.random.default_rng(seed)

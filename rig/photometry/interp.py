@@ -96,40 +96,14 @@ class Piecewise:
         scale = float(np.max(np.abs(y)))
         self._zero = np.abs(y) <= _ZERO_REL * scale
         self.pieces: list[_Piece] = []
-        brk = zero_breaks(y)
-        last = x.size - 1
-        for a, b in zip(brk[:-1], brk[1:], strict=True):
-            self._add_segment(a, b, even_lo=even_ends[0] and a == 0, even_hi=even_ends[1] and b == last)
+        for spec in _pieces(y, mode, even_ends):  # the segments, as ProfileSet makes them for many planes
+            lo, hi, f = _batched(x, y[None, :], spec)
+            self.pieces.append(_Piece(lo, hi, x[spec[1] : spec[2] + 1], lambda t, f=f: f(t)[0]))
 
     @property
     def log_ok(self) -> bool:
         """True if every non-zero segment is positive, so the log mode is available."""
         return bool(np.all(self.y[~self._zero] > 0))
-
-    def _add_segment(self, a: int, b: int, even_lo: bool, even_hi: bool) -> None:
-        x, y, z = self.x[a : b + 1], self.y[a : b + 1], self._zero[a : b + 1]
-        if np.all(z):
-            self.pieces.append(_Piece(x[0], x[-1], x, lambda t: np.zeros_like(t)))
-            return
-        if self.mode == "lines":
-            self.pieces.append(_Piece(x[0], x[-1], x, _line(x, y)))
-            return
-        if self.mode == "linear" or np.any(y[~z] <= 0):
-            self.pieces.append(_Piece(x[0], x[-1], x, _spline(x, y, even_lo, even_hi)))
-            return
-        # log mode: peel zero end points off as straight lines
-        i0, i1 = 0, x.size - 1
-        if z[0]:
-            self.pieces.append(_Piece(x[0], x[1], x[:2], _line(x[:2], y[:2])))
-            i0, even_lo = 1, False
-        if z[-1]:
-            i1, even_hi = x.size - 2, False
-        if i1 > i0:
-            xs, ys = x[i0 : i1 + 1], np.log(y[i0 : i1 + 1])
-            spl = _spline(xs, ys, even_lo, even_hi)
-            self.pieces.append(_Piece(xs[0], xs[-1], xs, lambda t, s=spl: np.exp(s(t))))
-        if z[-1]:
-            self.pieces.append(_Piece(x[-2], x[-1], x[-2:], _line(x[-2:], y[-2:])))
 
     def __call__(self, x_deg) -> np.ndarray:
         """Interpolated values at x (degrees); 0 outside the sampled range."""
@@ -161,14 +135,11 @@ class Piecewise:
         return total
 
 
-def _line(x: np.ndarray, y: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
-    return lambda t: np.interp(t, x, y)
-
-
 class ProfileSet:
     """The γ interpolants of many planes sampled on one γ grid (the rows of ``values``, planes × γ),
     evaluated together: each plane's is :class:`Piecewise`'s (same segments, modes and end
-    conditions), but the planes whose segments coincide (the same kinks, so the same pieces) share one
+    conditions, from the same :func:`_pieces` and :func:`_batched`; a Piecewise is a set of one
+    plane), but the planes whose segments coincide (the same kinks, so the same pieces) share one
     spline through their stacked values, built and evaluated once. A distribution of 144 planes then
     costs one spline instead of 144, and one evaluation per piece instead of one per plane."""
 
