@@ -164,9 +164,10 @@ READ_WAIT_S = 0.002
 class WaitingPortHandler(PortHandler):
     """The SDK's PortHandler, but a read of an empty line waits (``select``, up to
     :data:`READ_WAIT_S`) for a byte to arrive. The SDK opens the port non-blocking and its
-    ``rxPacket`` calls ``readPort`` in a loop until the reply or the packet timeout: a spin that kept
-    a core busy for every exchange, on a Raspberry Pi as here, and on a 2-core machine took it from
-    the emulator that had to answer. The bytes read and the timeouts are the SDK's."""
+    ``rxPacket`` calls ``readPort`` in a loop until the reply or the packet timeout: a spin that keeps
+    a core busy for every exchange (8,665 reads for one unanswered ping over a pty), and on the
+    2-core test machine took it from the emulator that had to answer. The bytes read and the
+    timeouts are the SDK's."""
 
     def readPort(self, length):  # noqa: N802 (the SDK's name)
         data = self.ser.read(length)

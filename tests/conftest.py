@@ -21,8 +21,9 @@ sys.dont_write_bytecode = False
 def _files_in_memory(folder: Path = Path("/dev/shm"), room: int = 1 << 30) -> None:
     """The suite's files (pytest's tmp_path, tempfile's, those of the processes it starts) on a tmpfs
     where one with room is writable and TMPDIR is not set: the store commits each point with an
-    fsync (synchronous=FULL), and on this machine's disk those took about a tenth of the fast lane
-    (99 s → 88 s on tmpfs). What the tests run and check is the same; elsewhere they use the disk.
+    fsync (synchronous=FULL), which costs nothing there (on this machine the fast lane took 98.9 s
+    on tmpfs and 104.5 s on disk, one run each: within the machine's noise). What the tests run
+    and check is the same; elsewhere they use the disk.
     A test's files are kept only when it fails (``tmp_path_retention_policy``), so that the tmpfs's
     memory is given back."""
     if "TMPDIR" in os.environ or not folder.is_dir() or not os.access(folder, os.W_OK | os.X_OK):

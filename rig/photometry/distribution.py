@@ -101,11 +101,10 @@ class Distribution:
         each plane's :class:`rig.interp.Piecewise`, "linear" mode, even at the poles), evaluated
         together and built once: a distribution is immutable, and evaluating it at many directions
         (exports, designer tables) would otherwise build every plane's spline per call."""
-        from goniorig.photometry.interp import ProfileSet  # deferred: would load scipy
+        from goniorig.photometry.interp import ProfileSet, pole_ends  # deferred: would load scipy
 
         _, cd = self.expanded()
-        g = self.gamma_deg
-        return ProfileSet(g, cd, even_ends=(abs(g[0]) < 1e-9, abs(g[-1] - 180.0) < 1e-9))
+        return ProfileSet(self.gamma_deg, cd, even_ends=pole_ends(self.gamma_deg))
 
     @cached_property
     def c_basis(self):

@@ -59,9 +59,9 @@ def zero_breaks(y: np.ndarray) -> list[int]:
 
 
 def _spline(x: np.ndarray, y: np.ndarray, even_lo: bool, even_hi: bool) -> Callable[[np.ndarray], np.ndarray]:
-    if x.size == 2:
-        return lambda t: np.interp(t, x, y)
-    flat = 0.0 if y.ndim == 1 else np.zeros(y.shape[1:])  # zero slope (of every column of a 2-D y)
+    """The cubic spline through (x, every column of y), three samples or more (two are a line,
+    :func:`_batched`): zero slope at an even end, else not-a-knot (natural with three samples)."""
+    flat = np.zeros(y.shape[1:])  # zero slope, of every column
     left = (1, flat) if even_lo else "not-a-knot"
     right = (1, flat) if even_hi else "not-a-knot"
     if x.size == 3 and left == right == "not-a-knot":
@@ -71,10 +71,14 @@ def _spline(x: np.ndarray, y: np.ndarray, even_lo: bool, even_hi: bool) -> Calla
     return CubicSpline(x, y, bc_type=(left, right))
 
 
+def pole_ends(gamma_deg) -> tuple[bool, bool]:
+    """Whether a γ grid's first and last samples are the poles (0°, 180°), about which a profile is even."""
+    return abs(gamma_deg[0]) < 1e-9, abs(gamma_deg[-1] - 180.0) < 1e-9
+
+
 def gamma_profile(gamma_deg, values, mode: str = "linear") -> Piecewise:
     """The γ interpolant of one plane's values: even about a pole (0° or 180°) the grid reaches."""
-    even = (abs(gamma_deg[0]) < 1e-9, abs(gamma_deg[-1] - 180.0) < 1e-9)
-    return Piecewise(gamma_deg, values, mode=mode, even_ends=even)
+    return Piecewise(gamma_deg, values, mode=mode, even_ends=pole_ends(gamma_deg))
 
 
 class Piecewise:
